@@ -1,0 +1,382 @@
+"""Improved Extended Active Observer of order N (IEAOB-N), thesis 3.4 and 3.6.
+
+State (3.15), in this order (sizes in brackets; blocks drop out with the variant switches):
+
+    X = [q (n), qd (n), theta (m), vv (n), vc (n), T_e (n), T_e' (n), ..., T_e^(N-1) (n)]
+
+Continuous model (3.15a) / observer (3.16)-(3.17):
+
+    qdd     = M^-1 (T_c - C qd - g - T_f - T_e),   T_f = vc sign(qd) + vv qd  (3.10)
+    theta'  = 0, vv' = 0, vc' = 0                  (random walks through Q)
+    T_e^(j)' = T_e^(j+1),  T_e^(N-1)' = 0          (N-th order Gauss-Markov chain, (3.14))
+    Y = H X + eta,  H = [I 0 ... 0]                (3.15b)
+
+Jacobian F (3.17b): d qdd / d[q, qd, theta, vv, vc, T_e] = [F1, F2, F3, F4, F5, F6] with
+F1 = -M^-1 (dM/dq qdd + d(Cqd)/dq + dg/dq), F2 = -M^-1 (d(Cqd)/dqd + dT_f/dqd),
+F3 = -M^-1 (dM/dtheta qdd + d(Cqd)/dtheta + dg/dtheta) = -M^-1 Y(q, qd, qdd),
+F4 = -M^-1 diag(qd), F5 = -M^-1 diag(sign qd), F6 = -M^-1.
+
+Discrete filter (3.25)-(3.27), which this class implements step by step:
+
+    X_k+1/k  = X_k + f(X_k, T_c(k)) Ts                    (3.27a)
+    Phi      = I + F Ts,   Gamma = (I + F Ts / 2) Ts       (3.26a), (3.26b)
+    P_k+1/k  = Phi P_k Phi^T + Gamma Q Gamma^T             (3.27f)
+    e_k+1    = Y_k+1 - H X_k+1/k                           (3.27d)
+    K_k+1    = P_k+1/k H^T (H P_k+1/k H^T + R)^-1           (= P_k+1 H^T R^-1 of (3.27e))
+    X_k+1    = X_k+1/k + K_k+1 e_k+1                       (3.27b), (3.27c)
+    P_k+1    = P_k+1/k - K_k+1 H P_k+1/k                   (3.27g)
+
+Variants (switches): ``estimate_friction=False`` is the EAOB of 3.3 (no friction states; the
+fixed vv, vc given are used, zero by default); ``estimate_theta=False, estimate_friction=False``
+is the "external force only" observer of 3.7 simulation 2. ``form="ud"`` runs the UD-IEAOB of
+5.2 (modified weighted Gram-Schmidt time update (5.2)-(5.7), Bierman measurement update
+(5.8)-(5.11)), mathematically equal to the standard form. ``contact`` enables contact-aware
+process noise for the T_e states (:mod:`eaob_teleop.estimation.contact`).
+
+Structure used for speed: H only selects q, so the update touches P[:, :n]; F differs from the
+constant part only in the n rows of qd, so Phi and Gamma are kept as buffers whose constant rows
+are written once and only the qd rows are rewritten each step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import ud as _ud
+from .base import Estimate, Estimator
+from .contact import ContactAwareQ
+from .covariance import as_covariance, as_vector
+
+__all__ = ["IEAOB", "StateLayout"]
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """Index slices of the IEAOB state vector (3.15)."""
+
+    n: int
+    n_theta: int
+    order: int
+    estimate_theta: bool
+    estimate_friction: bool
+
+    @property
+    def q(self) -> slice:
+        return slice(0, self.n)
+
+    @property
+    def qd(self) -> slice:
+        return slice(self.n, 2 * self.n)
+
+    @property
+    def theta(self) -> slice:
+        s = 2 * self.n
+        return slice(s, s + (self.n_theta if self.estimate_theta else 0))
+
+    @property
+    def vv(self) -> slice:
+        s = self.theta.stop
+        return slice(s, s + (self.n if self.estimate_friction else 0))
+
+    @property
+    def vc(self) -> slice:
+        s = self.vv.stop
+        return slice(s, s + (self.n if self.estimate_friction else 0))
+
+    @property
+    def params(self) -> slice:
+        """theta, vv and vc together (the constant-parameter states)."""
+        return slice(self.theta.start, self.vc.stop)
+
+    def te(self, j: int = 0) -> slice:
+        """The j-th derivative of T_e (j = 0 .. order-1)."""
+        s = self.vc.stop + j * self.n
+        return slice(s, s + self.n)
+
+    @property
+    def te_chain(self) -> slice:
+        return slice(self.vc.stop, self.vc.stop + self.order * self.n)
+
+    @property
+    def size(self) -> int:
+        return self.te_chain.stop
+
+    def names(self, theta_names: list[str] | None = None) -> list[str]:
+        """Human-readable state names, e.g. for parameter descriptions and plots."""
+        idx = [f"{i + 1}" for i in range(self.n)]
+        out = [f"q{i}" for i in idx] + [f"qd{i}" for i in idx]
+        if self.estimate_theta:
+            out += theta_names or [f"theta{i + 1}" for i in range(self.n_theta)]
+        if self.estimate_friction:
+            out += [f"vv{i}" for i in idx] + [f"vc{i}" for i in idx]
+        for j in range(self.order):
+            out += [f"Te{i}" + ("'" * j) for i in idx]
+        return out
+
+
+class IEAOB(Estimator):
+    """IEAOB-N of thesis (3.15)-(3.17), discretized per (3.25)-(3.27); standard or UD form.
+
+    Args:
+        model: the robot model the observer assumes (:class:`~eaob_teleop.models.base.RobotModel`).
+        order: N >= 1, the order of the T_e Gauss-Markov chain (3.14).
+        estimate_theta: include theta in the state (False: use ``theta`` fixed).
+        estimate_friction: include vv, vc in the state (False: the EAOB; use ``vv``, ``vc`` fixed).
+        form: ``"standard"`` (3.27) or ``"ud"`` (5.2).
+        x0: initial state (size of the layout); default q, qd, T_e zero and the parameters from
+            ``theta``/``vv``/``vc``.
+        P0: initial covariance, diagonal or full. Default 1e-4 on every state.
+        Q: process noise, diagonal or full (3.16b). Default 1e-10 and 0.5 on the last T_e state.
+        R: measurement noise, diagonal (n,) or full.
+        theta, vv, vc: assumed/initial parameter values (default model.theta_nominal, zeros).
+        init_from_measurement: on the first step set q_hat to the measurement (5.3: "q0 is set
+            to be the first measurement"), else start from x0's q.
+        contact: contact-aware T_e process noise config (dict) or None.
+        name: metrics name; default ``ieaob<N>`` / ``ud_ieaob<N>`` / ``eaob``.
+        ud_kernel: UD form only: ``"c"``, ``"numpy"`` or None (the compiled kernel if built).
+
+    Raises:
+        ValueError: bad order, form, vector length, non-finite or negative covariance.
+    """
+
+    def __init__(
+        self,
+        model,
+        *,
+        order: int = 1,
+        estimate_theta: bool = True,
+        estimate_friction: bool = True,
+        form: str = "standard",
+        x0=None,
+        P0=None,
+        Q=None,
+        R=None,
+        theta=None,
+        vv=None,
+        vc=None,
+        init_from_measurement: bool = True,
+        contact: dict | None = None,
+        name: str | None = None,
+        ud_kernel: str | None = None,
+    ) -> None:
+        super().__init__(model)
+        if int(order) != order or order < 1:
+            raise ValueError(f"order: must be an integer >= 1, got {order!r}")
+        if form not in ("standard", "ud"):
+            raise ValueError(f"form: must be 'standard' or 'ud', got {form!r}")
+        n = model.n
+        self.order = int(order)
+        self.form = form
+        self.layout = L = StateLayout(n, model.n_theta, self.order, bool(estimate_theta),
+                                      bool(estimate_friction))
+        nx = self.nx = L.size
+        if name is None:
+            base = "eaob" if (estimate_theta and not estimate_friction and order == 1) else f"ieaob{order}"
+            name = ("ud_" + base) if form == "ud" else base
+        self.name = name
+
+        self.theta_fixed = as_vector("theta", model.theta_nominal if theta is None else theta,
+                                     model.n_theta)
+        self.vv_fixed = as_vector("vv", np.zeros(n) if vv is None else vv, n)
+        self.vc_fixed = as_vector("vc", np.zeros(n) if vc is None else vc, n)
+        if x0 is None:
+            x0 = np.zeros(nx)
+            x0[L.theta] = self.theta_fixed if L.estimate_theta else x0[L.theta]
+            if L.estimate_friction:
+                x0[L.vv] = self.vv_fixed
+                x0[L.vc] = self.vc_fixed
+        self.x0 = as_vector("x0", x0, nx)
+        if P0 is None:
+            P0 = np.full(nx, 1e-4)
+        if Q is None:
+            Q = np.full(nx, 1e-10)
+            Q[L.te(self.order - 1)] = 0.5
+        self.P0 = as_covariance("P0", P0, nx)
+        self.set_noise(Q=Q, R=R if R is not None else np.full(n, 1e-4))
+        self.init_from_measurement = bool(init_from_measurement)
+        self.contact = ContactAwareQ.from_config(n, self.order, contact) if contact is not None else None
+
+        # constant parts of F, Phi, Gamma: only the qd rows (n:2n) change per step
+        self._F_const = np.zeros((nx, nx))
+        self._F_const[L.q, L.qd] = np.eye(n)
+        for j in range(self.order - 1):
+            self._F_const[L.te(j), L.te(j + 1)] = np.eye(n)
+        self._I = np.eye(nx)
+        self._A = np.zeros((n, nx))  # the qd rows of F: [F1 F2 F3 F4 F5 F6 0 ...]
+        self._Phi = np.empty((nx, nx))
+        self._Gamma = np.empty((nx, nx))
+        self._dt_cached = None
+        if form == "ud":
+            H = np.zeros((n, nx))
+            H[:, L.q] = np.eye(n)
+            self._ud = _ud.UDStep(nx, n, H, kernel=ud_kernel)
+        self.reset()
+
+    # --- configuration at run time ----------------------------------------------------
+    def set_noise(self, Q=None, R=None) -> None:
+        """Replace Q and/or R; takes effect on the next step. Validates first, then applies."""
+        Qm = as_covariance("Q", Q, self.nx) if Q is not None else None
+        Rm = as_covariance("R", R, self.n, positive=True) if R is not None else None
+        if Qm is not None:
+            self.Q = Qm
+            self._Q_diag = np.diag(Qm).copy() if np.count_nonzero(Qm - np.diag(np.diag(Qm))) == 0 else None
+        if Rm is not None:
+            self.R = Rm
+
+    def set_initial(self, x0=None, P0=None) -> None:
+        """Replace x0 and/or P0; takes effect on :meth:`reset`."""
+        x = as_vector("x0", x0, self.nx) if x0 is not None else None
+        P = as_covariance("P0", P0, self.nx) if P0 is not None else None
+        if x is not None:
+            self.x0 = x
+        if P is not None:
+            self.P0 = P
+
+    def reset(self) -> None:
+        self.x = self.x0.copy()
+        self.P = self.P0.copy()
+        if self.form == "ud":
+            self._ud.set_P(self.P)
+        self._initialized = False
+        self.k = 0
+        self._last_qdd = np.zeros(self.n)
+        self._last_innov = np.zeros(self.n)
+        self._last_nis = 0.0
+        self.healthy = True
+        if self.contact is not None:
+            self.contact.reset()
+
+    # --- model pieces -------------------------------------------------------------------
+    def _parts(self, x: np.ndarray):
+        L = self.layout
+        theta = x[L.theta] if L.estimate_theta else self.theta_fixed
+        vv = x[L.vv] if L.estimate_friction else self.vv_fixed
+        vc = x[L.vc] if L.estimate_friction else self.vc_fixed
+        return x[L.q], x[L.qd], theta, vv, vc, x[L.te(0)]
+
+    def jacobian(self, x: np.ndarray, tau_c: np.ndarray):
+        """f(x, T_c) and F = df/dx (3.17), plus the model's linearization at x."""
+        L = self.layout
+        q, qd, theta, vv, vc, te = self._parts(x)
+        sgn = np.sign(qd)
+        lin = self.model.linearization(q, qd, tau_c - vc * sgn - vv * qd - te, theta)
+        A = self._A
+        Minv = lin.Minv
+        A[:, L.q] = lin.dtau_dq                               # F1 (dT_f/dq = 0)
+        A[:, L.qd] = lin.dtau_dqd + np.diag(vv)               # F2
+        if L.estimate_theta:
+            A[:, L.theta] = lin.Y                             # F3
+        if L.estimate_friction:
+            A[:, L.vv] = np.diag(qd)                          # F4
+            A[:, L.vc] = np.diag(sgn)                         # F5
+        A[:, L.te(0)] = np.eye(self.n)                        # F6
+        Fqd = -(Minv @ A)
+        return lin, Fqd
+
+    def f(self, x: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """The drift f(X, T_c) of (3.17a) given the model's qdd at x."""
+        L = self.layout
+        out = np.zeros(self.nx)
+        out[L.q] = x[L.qd]
+        out[L.qd] = qdd
+        for j in range(self.order - 1):
+            out[L.te(j)] = x[L.te(j + 1)]
+        return out
+
+    def transition(self, Fqd: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Phi = I + F dt and Gamma = (I + F dt / 2) dt of (3.26), as internal buffers."""
+        L = self.layout
+        if self._dt_cached != dt:
+            self._Phi[:] = self._I + self._F_const * dt
+            self._Gamma[:] = (self._I + self._F_const * (0.5 * dt)) * dt
+            self._dt_cached = dt
+        Phi, Gamma = self._Phi, self._Gamma
+        Phi[L.qd] = Fqd * dt
+        Gamma[L.qd] = Fqd * (0.5 * dt * dt)
+        Phi[L.qd, L.qd] += np.eye(self.n)
+        Gamma[L.qd, L.qd] += dt * np.eye(self.n)
+        return Phi, Gamma
+
+    def current_Q(self) -> np.ndarray:
+        """The process noise of this step (contact-aware Q switches the T_e block)."""
+        if self.contact is None:
+            return self.Q
+        L = self.layout
+        Q = self.Q.copy()
+        idx = np.arange(L.te_chain.start, L.te_chain.stop)
+        Q[idx, idx] = self.contact.te_q()
+        scale = self.contact.param_scale()
+        if scale != 1.0:
+            Q[L.params, L.params] *= scale
+        return Q
+
+    # --- the step -----------------------------------------------------------------------
+    def step(self, y: np.ndarray, tau_applied: np.ndarray, dt: float) -> Estimate:
+        L = self.layout
+        y = np.asarray(y, dtype=float)
+        if not self._initialized:
+            if self.init_from_measurement:
+                self.x[L.q] = y
+            self._initialized = True
+            lin, _ = self.jacobian(self.x, np.asarray(tau_applied, dtype=float) * 0.0)
+            self._last_qdd = lin.qdd
+            return self._estimate()
+        tau = np.asarray(tau_applied, dtype=float)
+        x = self.x
+        lin, Fqd = self.jacobian(x, tau)
+        x_pred = x + self.f(x, lin.qdd) * dt                     # (3.27a)
+        Phi, Gamma = self.transition(Fqd, dt)                    # (3.26)
+        Q = self.current_Q()
+        e = y - x_pred[L.q]                                      # (3.27d)
+        if self.form == "standard":
+            P_pred = Phi @ self.P @ Phi.T + Gamma @ Q @ Gamma.T  # (3.27f)
+            P_pred = 0.5 * (P_pred + P_pred.T)
+            S = P_pred[L.q, L.q] + self.R                        # H P H^T + R
+            PHt = P_pred[:, L.q]
+            K = np.linalg.solve(S, PHt.T).T                      # (3.27e)
+            self.x = x_pred + K @ e                              # (3.27b), (3.27c)
+            self.P = P_pred - K @ PHt.T                          # (3.27g)
+            S_diag = np.diag(S)
+            self._last_nis = float(e @ np.linalg.solve(S, e))
+        else:
+            self.x, S_diag, self._last_nis = self._ud.step(
+                x_pred, Phi, Gamma, Q, self.R, y)                 # (5.2)-(5.11)
+        self.k += 1
+        self._last_qdd = lin.qdd
+        self._last_innov = e
+        if self.contact is not None:
+            self.contact.update(e, S_diag, self.x[L.te(0)], dt)
+        if not (np.all(np.isfinite(self.x)) and np.all(S_diag > 0)):
+            self.healthy = False
+        return self._estimate()
+
+    # --- outputs ------------------------------------------------------------------------
+    @property
+    def covariance(self) -> np.ndarray:
+        """The posterior covariance P (reconstructed from U D U^T in the UD form)."""
+        if self.form == "ud":
+            return self._ud.P
+        return self.P
+
+    def _estimate(self) -> Estimate:
+        L = self.layout
+        x = self.x
+        q, qd, theta, vv, vc, te = self._parts(x)
+        if self.form == "ud":
+            U, D = self._ud.U, self._ud.D
+            p_diag = np.einsum("ij,j,ij->i", U, D, U)
+        else:
+            p_diag = np.diag(self.P).copy()
+        derivs = np.array([x[L.te(j)] for j in range(1, self.order)]).reshape(self.order - 1, self.n)
+        return Estimate(
+            q=q.copy(), qd=qd.copy(), qdd=self._last_qdd.copy(), te=te.copy(),
+            tf=vc * np.sign(qd) + vv * qd,                        # (3.18)
+            theta=np.array(theta, dtype=float), vv=np.array(vv, dtype=float),
+            vc=np.array(vc, dtype=float), te_derivs=derivs, p_diag=p_diag,
+            innovation=self._last_innov.copy(), nis=self._last_nis,
+            contact=bool(self.contact is not None and self.contact.in_contact.any()),
+            healthy=self.healthy and bool(np.all(np.isfinite(x))),
+        )
