@@ -1,0 +1,291 @@
+#!/usr/bin/env bash
+# Build and install everything the project needs into ./.venv (idempotent, fast when up to date).
+#
+#   bash scripts/setup.sh            # from anywhere; works in a fresh clone
+#
+# Steps (each is skipped when its inputs are unchanged since its last success; the hashes live in
+# .venv/.eaob_setup_stamp, so deleting .venv, or that file, redoes everything):
+#   1 venv        create .venv with python3.11 (or $PYTHON) if missing
+#   2 packages    pip at the locked version, then `pip install -r requirements.lock`
+#   3 cmake-paths point the ROS wheels' hard-coded builder paths (/opt/python/cp311-cp311/...) at
+#                 this interpreter's include dir and numpy's include dir
+#   4 msg         cmake-build msg/ (eaob_teleop_msgs) into build/msg, install into the venv prefix
+#   5 c-kernel    gcc each eaob_teleop/**/_*_kernel.c (e.g. estimation/_ud_kernel.c) -> .so beside it
+#   6 package     pip install -e . --no-deps (console_scripts into .venv/bin, share/eaob_teleop/...)
+#   7 verify      import rclpy and the generated messages in a fresh interpreter
+#
+# Environment: PYTHON (interpreter for a new venv, default python3.11), EAOB_NO_C_KERNEL=1 (skip
+# step 5), EAOB_SETUP_FORCE=1 (ignore the stamps, redo every step), EAOB_SETUP_VERBOSE=1 (show the
+# commands' output even on success).
+set -euo pipefail
+set -o errtrace  # the ERR trap (the FAILED report) also fires inside functions
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+
+VENV="$ROOT/.venv"
+VPY="$VENV/bin/python"
+STAMP="$VENV/.eaob_setup_stamp"
+BUILD_MSG="$ROOT/build/msg"
+LOG_DIR="$ROOT/build/setup-logs"
+PY_FOR_VENV="${PYTHON:-python3.11}"
+KERNEL_FLAGS=(-O3 -march=x86-64-v2 -fPIC -shared)
+BUILDER_PYINC="/opt/python/cp311-cp311/include/python3.11"
+BUILDER_NPINC="/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include"
+TOTAL=7
+T0=$(date +%s.%N)
+
+# The ROS wheels' ros_wheels_bootstrapper.pth re-execs every venv interpreter once with
+# LD_LIBRARY_PATH pointing at the venv's ROS libraries, unless this guard is already set. A value
+# inherited from some other process (another venv, a pytest run) must not stop ours from doing so.
+unset _ROS_WHEELS_BOOTSTRAP_COMPLETE
+export PIP_DISABLE_PIP_VERSION_CHECK=1 PIP_NO_INPUT=1
+
+mkdir -p "$LOG_DIR"
+CURRENT_STEP=""
+CURRENT_LOG=""
+
+say() { echo "[setup] $*"; }
+
+on_error() {
+    local rc=$?
+    echo "setup.sh: FAILED at step '${CURRENT_STEP:-?}' (exit $rc)" >&2
+    if [[ -n "$CURRENT_LOG" && -s "$CURRENT_LOG" ]]; then
+        echo "---- output of the failed command ($CURRENT_LOG) ----" >&2
+        tail -n 200 "$CURRENT_LOG" >&2
+        echo "---- end of output ----" >&2
+    fi
+    exit "$rc"
+}
+trap on_error ERR
+
+# run CMD...: run a command with its output in the step's log (shown on failure, or always with
+# EAOB_SETUP_VERBOSE=1); a failure ends the script through on_error.
+run() {
+    echo "+ $*" >> "$CURRENT_LOG"
+    if [[ "${EAOB_SETUP_VERBOSE:-0}" == 1 ]]; then
+        "$@" 2>&1 | tee -a "$CURRENT_LOG"
+        return "${PIPESTATUS[0]}"
+    fi
+    "$@" >> "$CURRENT_LOG" 2>&1
+}
+
+step() {  # step N KEY "description"
+    CURRENT_STEP="$1/$TOTAL $2: $3"
+    CURRENT_LOG="$LOG_DIR/$1-$2.log"
+    : > "$CURRENT_LOG"
+    say "step $1/$TOTAL: $3"
+}
+
+# --- stamps: one "KEY HASH" line per step in $STAMP ------------------------------------------
+stamp_get() { [[ -f "$STAMP" ]] && awk -v k="$1" '$1 == k { print $2 }' "$STAMP" || true; }
+stamp_set() {
+    local tmp="$STAMP.tmp"
+    { [[ -f "$STAMP" ]] && awk -v k="$1" '$1 != k' "$STAMP"; echo "$1 $2"; } > "$tmp" || true
+    mv "$tmp" "$STAMP"
+}
+up_to_date() {  # up_to_date KEY HASH: true when the stamp matches (and no force)
+    [[ "${EAOB_SETUP_FORCE:-0}" != 1 && "$(stamp_get "$1")" == "$2" ]]
+}
+skip() { say "    up to date, skipped ($1)"; }
+CHANGED=0  # set when any step did work: step 7 then verifies
+
+# hash_of PATH...: one hash over the names and contents of the files (directories recursively,
+# __pycache__ and build products excluded); missing paths hash as "absent".
+hash_of() {
+    local p
+    for p in "$@"; do
+        if [[ -d "$p" ]]; then
+            find "$p" -type f ! -path '*/__pycache__/*' ! -name '*.pyc' ! -name '*.so' -print0 \
+                | LC_ALL=C sort -z | xargs -0 -r sha256sum
+        elif [[ -f "$p" ]]; then
+            sha256sum "$p"
+        else
+            echo "absent $p"
+        fi
+    done | sha256sum | cut -c1-64
+}
+
+LOCK_HASH="$(hash_of requirements.lock)"
+
+# --- 1. venv -------------------------------------------------------------------------------------
+step 1 venv "Python virtual environment .venv"
+# -S: no site, so no .pth (and no ROS re-exec) just to ask the version.
+if [[ -x "$VPY" ]] && "$VPY" -S -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' 2>/dev/null; then
+    skip "$("$VPY" -S -c 'import sys; print(sys.version.split()[0])') at .venv"
+else
+    if ! command -v "$PY_FOR_VENV" > /dev/null; then
+        echo "no $PY_FOR_VENV on PATH (set PYTHON=/path/to/python3.11)" > "$CURRENT_LOG"
+        false
+    fi
+    [[ -e "$VENV" ]] && run rm -rf "$VENV"
+    run "$PY_FOR_VENV" -m venv "$VENV"
+    say "    created .venv with $("$VPY" -S -c 'import sys; print(sys.version.split()[0])')"
+    CHANGED=1
+fi
+
+# --- 2. packages from the lock ----------------------------------------------------------------
+step 2 packages "Python packages from requirements.lock"
+if up_to_date packages "$LOCK_HASH"; then
+    skip "requirements.lock unchanged"
+else
+    PIP_PIN="$(grep -iE '^pip==' requirements.lock || true)"
+    run "$VPY" -m pip install --upgrade "${PIP_PIN:-pip}"
+    run "$VPY" -m pip install -r requirements.lock
+    stamp_set packages "$LOCK_HASH"
+    # New files from the wheels: the CMake path fix and everything built on them are stale now.
+    stamp_set cmake-paths none
+    stamp_set msg none
+    say "    installed $(grep -cvE '^\s*(#|$)' requirements.lock) pinned packages"
+    CHANGED=1
+fi
+
+# --- 3. CMake path fix ---------------------------------------------------------------------------
+step 3 cmake-paths "fix the ROS wheels' hard-coded CMake include paths"
+PATHS_HASH="$(printf '%s\n' "$LOCK_HASH" "$VENV" | sha256sum | cut -c1-64)"
+if up_to_date cmake-paths "$PATHS_HASH"; then
+    skip "already pointing at this interpreter"
+else
+    # sysconfig's include dir is the base interpreter's (venvs have none of their own).
+    PYINC="$("$VPY" -c 'import sysconfig; print(sysconfig.get_paths()["include"])' 2>> "$CURRENT_LOG")"
+    NPINC="$("$VPY" -c 'import numpy; print(numpy.get_include())' 2>> "$CURRENT_LOG")"
+    echo "python include: $PYINC; numpy include: $NPINC" >> "$CURRENT_LOG"
+    if [[ ! -f "$PYINC/Python.h" ]]; then
+        echo "no Python.h in $PYINC: install the development headers of $PY_FOR_VENV" >> "$CURRENT_LOG"
+        false
+    fi
+    [[ -f "$NPINC/numpy/arrayobject.h" ]] || { echo "no numpy headers in $NPINC" >> "$CURRENT_LOG"; false; }
+    # Every text file of the venv that names either builder path: the *rosidl_generator_pyExport.cmake
+    # targets of all message packages, and a few pkg-config files. (The ament index's
+    # parent_prefix_path entries name /opt/python/cp311-cp311 alone; nothing here reads them.)
+    mapfile -d '' FILES < <(grep -rlIZ -e "$BUILDER_PYINC" -e "$BUILDER_NPINC" \
+        "$VENV/share" "$VENV/lib" 2>/dev/null || true)
+    if (( ${#FILES[@]} )); then
+        run sed -i -e "s#$BUILDER_PYINC#$PYINC#g" -e "s#$BUILDER_NPINC#$NPINC#g" "${FILES[@]}"
+    fi
+    LEFT="$(grep -rlI -e "$BUILDER_PYINC" -e "$BUILDER_NPINC" "$VENV/share" "$VENV/lib" 2>/dev/null || true)"
+    if [[ -n "$LEFT" ]]; then echo "still naming the builder paths: $LEFT" >> "$CURRENT_LOG"; false; fi
+    say "    rewrote ${#FILES[@]} files"
+    stamp_set cmake-paths "$PATHS_HASH"
+    CHANGED=1
+fi
+
+# --- 4. msg/ -> eaob_teleop_msgs -----------------------------------------------------------------
+step 4 msg "build and install msg/ (eaob_teleop_msgs) with CMake"
+MSG_HASH="$(printf '%s\n' "$LOCK_HASH" "$VENV" "$(hash_of msg)" | sha256sum | cut -c1-64)"
+# (-S skips site, which is also what makes sys.prefix the venv's: build the path by hand.)
+SITE="$VENV/lib/python$("$VPY" -S -c 'import sys; print("%d.%d" % sys.version_info[:2])')/site-packages"
+if up_to_date msg "$MSG_HASH" && [[ -f "$SITE/eaob_teleop_msgs/msg/__init__.py" ]]; then
+    skip "msg/ unchanged"
+else
+    command -v cmake > /dev/null || { echo "cmake not found on PATH" >> "$CURRENT_LOG"; false; }
+    # A clean build each time: the CMake cache remembers the venv and the wheels' paths.
+    run rm -rf "$BUILD_MSG"
+    export VIRTUAL_ENV="$VENV"
+    PATH="$VENV/bin:$PATH" CMAKE_PREFIX_PATH="$VENV" AMENT_PREFIX_PATH="$VENV" \
+        run cmake -S msg -B "$BUILD_MSG" \
+            -DCMAKE_INSTALL_PREFIX="$VENV" \
+            -DPython3_EXECUTABLE="$VPY" \
+            -DBUILD_TESTING=OFF \
+            -DCMAKE_BUILD_TYPE=Release
+    PATH="$VENV/bin:$PATH" CMAKE_PREFIX_PATH="$VENV" AMENT_PREFIX_PATH="$VENV" \
+        run cmake --build "$BUILD_MSG" -j "$(nproc 2>/dev/null || echo 2)"
+    PATH="$VENV/bin:$PATH" run cmake --install "$BUILD_MSG"
+    stamp_set msg "$MSG_HASH"
+    say "    installed eaob_teleop_msgs into .venv"
+    CHANGED=1
+fi
+
+# --- 5. optional C kernels ----------------------------------------------------------------------
+# Every eaob_teleop/**/_*_kernel.c (e.g. estimation/_ud_kernel.c) becomes the .so beside it, which
+# the Python code loads through ctypes when present (and falls back to numpy when not).
+step 5 c-kernel "C kernels eaob_teleop/**/_*_kernel.c (optional)"
+mapfile -t KERNEL_SRCS < <(find eaob_teleop -name '_*_kernel.c' -type f 2>/dev/null | LC_ALL=C sort)
+# A .so whose source is gone is a stale build product of this step: remove it.
+while IFS= read -r so; do
+    [[ -f "${so%.so}.c" ]] || { rm -f "$so"; say "    removed $so (its source is gone)"; }
+done < <(find eaob_teleop -name '_*_kernel.so' -type f 2>/dev/null)
+if [[ "${EAOB_NO_C_KERNEL:-0}" == 1 ]]; then
+    skip "EAOB_NO_C_KERNEL=1"
+elif (( ${#KERNEL_SRCS[@]} == 0 )); then
+    skip "no eaob_teleop/**/_*_kernel.c in the tree"
+elif ! command -v gcc > /dev/null; then
+    echo "[setup] WARNING: gcc not found: ${KERNEL_SRCS[*]} not compiled, the Python fallback will be used" >&2
+    skip "no gcc"
+else
+    K_HASH="$(printf '%s\n' "$(hash_of "${KERNEL_SRCS[@]}")" "${KERNEL_FLAGS[*]}" \
+        "$(gcc -dumpfullversion 2>/dev/null || true)" | sha256sum | cut -c1-64)"
+    ALL_BUILT=1
+    for src in "${KERNEL_SRCS[@]}"; do [[ -f "${src%.c}.so" ]] || ALL_BUILT=0; done
+    if up_to_date c-kernel "$K_HASH" && (( ALL_BUILT )); then
+        skip "${KERNEL_SRCS[*]} unchanged"
+    else
+        for src in "${KERNEL_SRCS[@]}"; do
+            so="${src%.c}.so"
+            run gcc "${KERNEL_FLAGS[@]}" -o "$so.tmp" "$src" -lm
+            run mv -f "$so.tmp" "$so"
+            say "    built $so"
+        done
+        stamp_set c-kernel "$K_HASH"
+        CHANGED=1
+    fi
+fi
+
+# --- 6. the eaob_teleop package itself -----------------------------------------------------------
+step 6 package "pip install -e . (eaob_teleop, console_scripts)"
+PKG_HASH="$(printf '%s\n' "$LOCK_HASH" "$VENV" "$(hash_of setup.py setup.cfg package.xml resource scripts/setup.sh)" \
+    | sha256sum | cut -c1-64)"
+SHARE="$VENV/share/eaob_teleop"
+AMENT_PTH="$SITE/eaob_ament_prefix.pth"
+if up_to_date package "$PKG_HASH" && compgen -G "$SITE/eaob_teleop-*.dist-info" > /dev/null \
+        && [[ -f "$AMENT_PTH" && -L "$SHARE/package.xml" ]]; then
+    skip "setup.py, setup.cfg, package.xml, resource/ unchanged"
+else
+    # --no-deps: the lock installed the dependencies; --no-build-isolation: build with the locked
+    # setuptools, no index access.
+    run "$VPY" -m pip install --no-deps --no-build-isolation -e .
+    # An editable wheel carries no data_files: lay out the ROS side of the install by hand, as
+    # `colcon build --symlink-install` would: the ament index marker, and share/eaob_teleop/ with
+    # package.xml and config/ as links into the tree (config edits are live, no reinstall).
+    run mkdir -p "$VENV/share/ament_index/resource_index/packages" "$SHARE"
+    run cp -f "resource/eaob_teleop" "$VENV/share/ament_index/resource_index/packages/eaob_teleop"
+    run ln -sfn "$ROOT/package.xml" "$SHARE/package.xml"
+    run ln -sfn "$ROOT/config" "$SHARE/config"
+    # The venv is the ROS install prefix, but nothing "sources" it: this .pth puts it first on
+    # AMENT_PREFIX_PATH in every venv interpreter (and so in its children), so that
+    # ament_index_python finds eaob_teleop, eaob_teleop_msgs and the wheels' packages.
+    echo 'import os, sys; _p = [x for x in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if x and x != sys.prefix]; os.environ["AMENT_PREFIX_PATH"] = os.pathsep.join([sys.prefix] + _p); del _p' \
+        > "$AMENT_PTH"
+    stamp_set package "$PKG_HASH"
+    say "    installed eaob_teleop (editable)"
+    CHANGED=1
+fi
+
+# --- 7. verify -------------------------------------------------------------------------------------
+step 7 verify "import check in a fresh interpreter"
+if [[ "$CHANGED" == 0 && "${EAOB_SETUP_FORCE:-0}" != 1 ]]; then
+    skip "nothing changed"
+else
+    [[ -x "$VENV/bin/eaob-scenario" ]] || { echo "console script .venv/bin/eaob-scenario missing" >> "$CURRENT_LOG"; false; }
+    # From / so that eaob_teleop comes from the editable install, not from the working directory.
+    run env -C / "$VPY" -c '
+import rclpy, numpy, yaml, matplotlib, pinocchio
+from std_msgs.msg import Header
+from sensor_msgs.msg import JointState
+from diagnostic_msgs.msg import DiagnosticArray
+from std_srvs.srv import Trigger
+from eaob_teleop_msgs.msg import Estimate, TeleopPacket, RelayStats
+import eaob_teleop
+from ament_index_python.packages import get_package_share_directory
+import os
+assert os.path.isfile(os.path.join(get_package_share_directory("eaob_teleop"), "package.xml"))
+assert os.path.isdir(os.path.join(get_package_share_directory("eaob_teleop_msgs"), "msg"))
+e = Estimate(position=[1.0, 2.0], estimator="ieaob1")
+assert list(e.position) == [1.0, 2.0], e.position
+print("ok: rclpy", rclpy.__file__, "| eaob_teleop", eaob_teleop.__file__)
+'
+    say "    rclpy, eaob_teleop_msgs and eaob_teleop import"
+fi
+
+CURRENT_STEP=""
+say "done in $(awk -v a="$T0" -v b="$(date +%s.%N)" 'BEGIN { printf "%.1f", b - a }') s; activate with: source .venv/bin/activate"
