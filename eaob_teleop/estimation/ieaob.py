@@ -45,6 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _kernel
 from . import ud as _ud
 from .base import Estimate, Estimator
 from .contact import ContactAwareQ
@@ -136,7 +137,9 @@ class IEAOB(Estimator):
             to be the first measurement"), else start from x0's q.
         contact: contact-aware T_e process noise config (dict) or None.
         name: metrics name; default ``ieaob<N>`` / ``ud_ieaob<N>`` / ``eaob``.
-        ud_kernel: UD form only: ``"c"``, ``"numpy"`` or None (the compiled kernel if built).
+        kernel: ``"c"`` (compiled kernel, _ieaob_kernel.c), ``"numpy"`` (the reference
+            implementation) or None (the kernel when it is built). A full (non-diagonal) Q, and
+            in the UD form a full R, always take the numpy path.
 
     Raises:
         ValueError: bad order, form, vector length, non-finite or negative covariance.
@@ -160,7 +163,7 @@ class IEAOB(Estimator):
         init_from_measurement: bool = True,
         contact: dict | None = None,
         name: str | None = None,
-        ud_kernel: str | None = None,
+        kernel: str | None = None,
     ) -> None:
         super().__init__(model)
         if int(order) != order or order < 1:
@@ -205,15 +208,57 @@ class IEAOB(Estimator):
         for j in range(self.order - 1):
             self._F_const[L.te(j), L.te(j + 1)] = np.eye(n)
         self._I = np.eye(nx)
-        self._A = np.zeros((n, nx))  # the qd rows of F: [F1 F2 F3 F4 F5 F6 0 ...]
+        self._In = np.eye(n)
+        self._A = np.zeros((n, nx))  # the qd rows of F before -M^-1: [F1 F2 F3 F4 F5 F6 0 ...]
         self._Phi = np.empty((nx, nx))
         self._Gamma = np.empty((nx, nx))
         self._dt_cached = None
+        self._diag_n = np.arange(n)
+        # persistent state buffers (the compiled kernel updates them in place)
+        self.x = np.zeros(nx)
+        self.P = np.zeros((nx, nx))
+        if kernel is None:
+            kernel = "c" if _kernel.LIB is not None else "numpy"
+        if kernel not in ("c", "numpy"):
+            raise ValueError(f"kernel: must be 'c' or 'numpy', got {kernel!r}")
+        if kernel == "c" and _kernel.LIB is None:
+            raise ValueError("kernel: the compiled IEAOB kernel is not built (run scripts/setup.sh)")
+        self.kernel = kernel
         if form == "ud":
             H = np.zeros((n, nx))
             H[:, L.q] = np.eye(n)
-            self._ud = _ud.UDStep(nx, n, H, kernel=ud_kernel)
+            self._ud = _ud.UDStep(nx, n, H, kernel=kernel)
+        if kernel == "c":
+            self._setup_kernel_buffers()
         self.reset()
+
+    def _setup_kernel_buffers(self) -> None:
+        L, n, nx, m = self.layout, self.n, self.nx, self.model.n_theta
+        self._lay = np.array([n, m, nx, self.order, L.theta.start, int(L.estimate_theta),
+                              int(L.estimate_friction), L.vv.start, L.vc.start, L.te(0).start],
+                             dtype=np.int32)
+        self._lin = np.zeros(n + 3 * n * n + n * m)
+        o = np.cumsum([0, n, n * n, n * n, n * n, n * m])
+        self._lin_parts = [self._lin[o[i]:o[i + 1]] for i in range(5)]
+        self._fixed = np.concatenate([self.vv_fixed, self.vc_fixed])
+        self._qbuf = np.zeros(nx)
+        self._ybuf = np.zeros(n)
+        self._out = np.zeros(n + 1)
+        self._ebuf = np.zeros(n)
+        self._rdiag = np.zeros(n)
+        self._Rbuf = np.zeros((n, n))
+        ud_work = nx * 2 * nx + 4 * nx + 3 * nx
+        self._work = np.zeros(4 * n * nx + 2 * nx * nx + 3 * nx + n * n + ud_work)
+        self._unit = np.zeros(nx, dtype=np.int32)
+        addr = lambda a: a.ctypes.data  # noqa: E731
+        self._addr_std = [addr(self._lay), m, None, addr(self.x), addr(self.P), addr(self._qbuf),
+                          addr(self._Rbuf), addr(self._ybuf), addr(self._lin), addr(self._fixed),
+                          addr(self._out), addr(self._ebuf), addr(self._work), addr(self._unit)]
+        if self.form == "ud":
+            self._addr_ud = [addr(self._lay), m, None, addr(self.x), addr(self._ud.U),
+                             addr(self._ud.D), addr(self._qbuf), addr(self._rdiag), addr(self._ybuf),
+                             addr(self._lin), addr(self._fixed), addr(self._out), addr(self._work),
+                             addr(self._unit)]
 
     # --- configuration at run time ----------------------------------------------------
     def set_noise(self, Q=None, R=None) -> None:
@@ -222,9 +267,14 @@ class IEAOB(Estimator):
         Rm = as_covariance("R", R, self.n, positive=True) if R is not None else None
         if Qm is not None:
             self.Q = Qm
-            self._Q_diag = np.diag(Qm).copy() if np.count_nonzero(Qm - np.diag(np.diag(Qm))) == 0 else None
+            diag = np.diag(Qm).copy()
+            self._Q_diag = diag if not np.any(Qm - np.diag(diag)) else None
         if Rm is not None:
             self.R = Rm
+            self._R_diagonal = not np.any(Rm - np.diag(np.diag(Rm)))
+            if hasattr(self, "_Rbuf"):
+                self._Rbuf[:] = Rm
+                self._rdiag[:] = np.diag(Rm)
 
     def set_initial(self, x0=None, P0=None) -> None:
         """Replace x0 and/or P0; takes effect on :meth:`reset`."""
@@ -236,10 +286,13 @@ class IEAOB(Estimator):
             self.P0 = P
 
     def reset(self) -> None:
-        self.x = self.x0.copy()
-        self.P = self.P0.copy()
+        self.x[:] = self.x0
+        self.P[:] = self.P0
         if self.form == "ud":
             self._ud.set_P(self.P)
+        if self.kernel == "c":
+            self._Rbuf[:] = self.R
+            self._rdiag[:] = np.diag(self.R)
         self._initialized = False
         self.k = 0
         self._last_qdd = np.zeros(self.n)
@@ -257,24 +310,32 @@ class IEAOB(Estimator):
         vc = x[L.vc] if L.estimate_friction else self.vc_fixed
         return x[L.q], x[L.qd], theta, vv, vc, x[L.te(0)]
 
-    def jacobian(self, x: np.ndarray, tau_c: np.ndarray):
-        """f(x, T_c) and F = df/dx (3.17), plus the model's linearization at x."""
+    def _linearize(self, x: np.ndarray, tau_c: np.ndarray):
+        """The model's linearization at x with the net torque T_c - T_f - T_e of (3.9)."""
+        q, qd, theta, vv, vc, te = self._parts(x)
+        return self.model.linearization(q, qd, tau_c - vc * np.sign(qd) - vv * qd - te, theta)
+
+    def _fqd(self, lin, x: np.ndarray) -> np.ndarray:
+        """The qd rows of F (3.17b): -M^-1 [F1' F2' F3' F4' F5' F6'] (numpy reference)."""
         L = self.layout
         q, qd, theta, vv, vc, te = self._parts(x)
-        sgn = np.sign(qd)
-        lin = self.model.linearization(q, qd, tau_c - vc * sgn - vv * qd - te, theta)
         A = self._A
-        Minv = lin.Minv
+        i = self._diag_n
         A[:, L.q] = lin.dtau_dq                               # F1 (dT_f/dq = 0)
-        A[:, L.qd] = lin.dtau_dqd + np.diag(vv)               # F2
+        A[:, L.qd] = lin.dtau_dqd
+        A[i, L.qd.start + i] += vv                            # F2: + dT_f/dqd
         if L.estimate_theta:
             A[:, L.theta] = lin.Y                             # F3
         if L.estimate_friction:
-            A[:, L.vv] = np.diag(qd)                          # F4
-            A[:, L.vc] = np.diag(sgn)                         # F5
-        A[:, L.te(0)] = np.eye(self.n)                        # F6
-        Fqd = -(Minv @ A)
-        return lin, Fqd
+            A[i, L.vv.start + i] = qd                         # F4
+            A[i, L.vc.start + i] = np.sign(qd)                # F5
+        A[i, L.te(0).start + i] = 1.0                         # F6
+        return -(lin.Minv @ A)
+
+    def jacobian(self, x: np.ndarray, tau_c: np.ndarray):
+        """The model's linearization at x and the qd rows of F = df/dx (3.17b)."""
+        lin = self._linearize(x, tau_c)
+        return lin, self._fqd(lin, x)
 
     def f(self, x: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """The drift f(X, T_c) of (3.17a) given the model's qdd at x."""
@@ -296,37 +357,71 @@ class IEAOB(Estimator):
         Phi, Gamma = self._Phi, self._Gamma
         Phi[L.qd] = Fqd * dt
         Gamma[L.qd] = Fqd * (0.5 * dt * dt)
-        Phi[L.qd, L.qd] += np.eye(self.n)
-        Gamma[L.qd, L.qd] += dt * np.eye(self.n)
+        Phi[L.qd, L.qd] += self._In
+        Gamma[L.qd, L.qd] += dt * self._In
         return Phi, Gamma
 
-    def current_Q(self) -> np.ndarray:
-        """The process noise of this step (contact-aware Q switches the T_e block)."""
+    def _noise_diag(self) -> np.ndarray | None:
+        """This step's diagonal Q (contact-aware Q switches the T_e block), None if Q is full."""
+        if self._Q_diag is None:
+            return None
         if self.contact is None:
-            return self.Q
+            return self._Q_diag
         L = self.layout
-        Q = self.Q.copy()
-        idx = np.arange(L.te_chain.start, L.te_chain.stop)
-        Q[idx, idx] = self.contact.te_q()
+        q = self._Q_diag.copy()
+        q[L.te_chain] = self.contact.te_q()
         scale = self.contact.param_scale()
         if scale != 1.0:
-            Q[L.params, L.params] *= scale
+            q[L.params] *= scale
+        return q
+
+    def current_Q(self) -> np.ndarray:
+        """The process noise matrix of this step."""
+        q = self._noise_diag()
+        if q is not None:
+            return np.diag(q)
+        Q = self.Q.copy()
+        if self.contact is not None:
+            L = self.layout
+            idx = np.arange(L.te_chain.start, L.te_chain.stop)
+            Q[idx, idx] = self.contact.te_q()
+            scale = self.contact.param_scale()
+            if scale != 1.0:
+                Q[L.params, L.params] *= scale
         return Q
 
     # --- the step -----------------------------------------------------------------------
     def step(self, y: np.ndarray, tau_applied: np.ndarray, dt: float) -> Estimate:
         L = self.layout
         y = np.asarray(y, dtype=float)
+        tau = np.asarray(tau_applied, dtype=float)
         if not self._initialized:
             if self.init_from_measurement:
                 self.x[L.q] = y
             self._initialized = True
-            lin, _ = self.jacobian(self.x, np.asarray(tau_applied, dtype=float) * 0.0)
-            self._last_qdd = lin.qdd
+            self._last_qdd = self._linearize(self.x, np.zeros(self.n)).qdd
             return self._estimate()
-        tau = np.asarray(tau_applied, dtype=float)
         x = self.x
-        lin, Fqd = self.jacobian(x, tau)
+        lin = self._linearize(x, tau)
+        qvec = self._noise_diag()
+        if self.kernel == "c" and qvec is not None and (self.form == "standard" or self._R_diagonal):
+            S_diag, e = self._step_kernel(lin, qvec, y, dt)
+        else:
+            S_diag, e = self._step_numpy(lin, y, dt)
+        self.k += 1
+        self._last_qdd = lin.qdd
+        self._last_innov = e
+        if self.contact is not None:
+            self.contact.update(e, S_diag, self.x[L.te(0)], dt)
+        if not (math.isfinite(float(self.x.sum())) and S_diag.min() > 0):
+            self.healthy = False
+        return self._estimate()
+
+    def _step_numpy(self, lin, y: np.ndarray, dt: float):
+        """The reference implementation of (3.26)-(3.27) in numpy."""
+        L = self.layout
+        x = self.x
+        Fqd = self._fqd(lin, x)
         x_pred = x + self.f(x, lin.qdd) * dt                     # (3.27a)
         Phi, Gamma = self.transition(Fqd, dt)                    # (3.26)
         Q = self.current_Q()
@@ -337,21 +432,39 @@ class IEAOB(Estimator):
             S = P_pred[L.q, L.q] + self.R                        # H P H^T + R
             PHt = P_pred[:, L.q]
             K = np.linalg.solve(S, PHt.T).T                      # (3.27e)
-            self.x = x_pred + K @ e                              # (3.27b), (3.27c)
-            self.P = P_pred - K @ PHt.T                          # (3.27g)
-            S_diag = np.diag(S)
+            self.x[:] = x_pred + K @ e                           # (3.27b), (3.27c)
+            self.P[:] = P_pred - K @ PHt.T                       # (3.27g)
+            S_diag = np.diag(S).copy()
             self._last_nis = float(e @ np.linalg.solve(S, e))
         else:
-            self.x, S_diag, self._last_nis = self._ud.step(
-                x_pred, Phi, Gamma, Q, self.R, y)                 # (5.2)-(5.11)
-        self.k += 1
-        self._last_qdd = lin.qdd
-        self._last_innov = e
-        if self.contact is not None:
-            self.contact.update(e, S_diag, self.x[L.te(0)], dt)
-        if not (np.all(np.isfinite(self.x)) and np.all(S_diag > 0)):
-            self.healthy = False
-        return self._estimate()
+            xs, S_diag, self._last_nis = self._ud.step(x_pred, Phi, Gamma, Q, self.R, y)  # (5.2)-(5.11)
+            self.x[:] = xs
+        return S_diag, e
+
+    def _step_kernel(self, lin, qvec: np.ndarray, y: np.ndarray, dt: float):
+        """The same step through the compiled kernel (_ieaob_kernel.c), in place on x and P/UD."""
+        n = self.n
+        lp = self._lin_parts
+        lp[0][:] = lin.qdd
+        lp[1][:] = lin.Minv.ravel()
+        lp[2][:] = lin.dtau_dq.ravel()
+        lp[3][:] = lin.dtau_dqd.ravel()
+        if self.layout.estimate_theta:
+            lp[4][:] = lin.Y.ravel()
+        self._qbuf[:] = qvec
+        self._ybuf[:] = y
+        if self.form == "standard":
+            a = self._addr_std
+            a[2] = dt
+            _kernel.LIB.ieaob_std_step(*a)
+            e = self._ebuf.copy()
+        else:
+            e = y - (self.x[:n] + self.x[n:2 * n] * dt)          # (3.27d) against the prediction
+            a = self._addr_ud
+            a[2] = dt
+            _kernel.LIB.ieaob_ud_step(*a)
+        self._last_nis = float(self._out[n])
+        return self._out[:n].copy(), e
 
     # --- outputs ------------------------------------------------------------------------
     @property
@@ -363,20 +476,19 @@ class IEAOB(Estimator):
 
     def _estimate(self) -> Estimate:
         L = self.layout
-        x = self.x
+        x = self.x.copy()
         q, qd, theta, vv, vc, te = self._parts(x)
         if self.form == "ud":
             U, D = self._ud.U, self._ud.D
             p_diag = np.einsum("ij,j,ij->i", U, D, U)
         else:
-            p_diag = np.diag(self.P).copy()
-        derivs = np.array([x[L.te(j)] for j in range(1, self.order)]).reshape(self.order - 1, self.n)
+            p_diag = self.P.diagonal().copy()
         return Estimate(
-            q=q.copy(), qd=qd.copy(), qdd=self._last_qdd.copy(), te=te.copy(),
+            q=q, qd=qd, qdd=self._last_qdd, te=te,
             tf=vc * np.sign(qd) + vv * qd,                        # (3.18)
-            theta=np.array(theta, dtype=float), vv=np.array(vv, dtype=float),
-            vc=np.array(vc, dtype=float), te_derivs=derivs, p_diag=p_diag,
-            innovation=self._last_innov.copy(), nis=self._last_nis,
+            theta=theta, vv=vv, vc=vc,
+            te_derivs=x[L.te(1).start:L.te_chain.stop].reshape(self.order - 1, self.n),
+            p_diag=p_diag, innovation=self._last_innov, nis=self._last_nis,
             contact=bool(self.contact is not None and self.contact.in_contact.any()),
-            healthy=self.healthy and bool(np.all(np.isfinite(x))),
+            healthy=self.healthy,
         )

@@ -9,7 +9,7 @@ is decorrelated by its Cholesky factor (y -> L^-1 y, H -> L^-1 H), so every scal
 an independent noise.
 
 Two implementations of the same algorithm:
-- ``_ud_kernel.c`` (built by scripts/setup.sh into ``_ud_kernel.so``, called through ctypes):
+- ``_ieaob_kernel.c`` (built by scripts/setup.sh, called through ctypes, see ``_kernel.py``):
   the fast path. At 25 states a numpy MWGS costs ~25 sequential rounds of several numpy calls
   each (~0.3-0.4 ms), while the same loops in C take tens of microseconds;
 - :func:`mwgs` / :func:`bierman` below in numpy: the reference the tests compare the kernel
@@ -18,35 +18,15 @@ Two implementations of the same algorithm:
 
 from __future__ import annotations
 
-import ctypes
-import os
-from pathlib import Path
-
 import numpy as np
 
-__all__ = ["udu", "mwgs", "bierman", "UDStep", "KERNEL", "load_kernel"]
+from ._kernel import LIB
 
-_LIB_PATH = Path(__file__).with_name("_ud_kernel.so")
+__all__ = ["udu", "mwgs", "bierman", "UDStep", "KERNEL"]
 
-
-def load_kernel(path: os.PathLike | str | None = None):
-    """Load the compiled kernel; None if it is not built (then the numpy path is used)."""
-    p = Path(path) if path is not None else _LIB_PATH
-    if not p.exists():
-        return None
-    try:
-        lib = ctypes.CDLL(str(p))
-    except OSError:
-        return None
-    fn = lib.ud_step
-    fn.restype = None
-    fn.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int] + [ctypes.c_void_p] * 11
-    return fn
-
-
-_KERNEL_FN = load_kernel()
-#: which implementation the UD-IEAOB uses: "c" (compiled kernel) or "numpy"
-KERNEL = "c" if _KERNEL_FN is not None else "numpy"
+_KERNEL_FN = LIB.ud_step if LIB is not None else None
+#: which implementation is available by default: "c" (compiled kernel) or "numpy"
+KERNEL = "c" if LIB is not None else "numpy"
 
 
 def udu(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -133,7 +113,7 @@ class UDStep:
         self._r = np.zeros(nz)
         self._z = np.zeros(nz)
         self._out = np.zeros(nz + 1)
-        self._work = np.zeros(nx * 2 * nx + 4 * nx + 3 * nx)
+        self._work = np.zeros(nx * 2 * nx + 4 * nx + 3 * nx)  # ud_step's work layout
         self._R_cached: np.ndarray | None = None
         self._Q_cached: np.ndarray | None = None
         self._addr = [a.ctypes.data for a in (self.U, self.D, self._x, self._Phi, self._G, self._q,

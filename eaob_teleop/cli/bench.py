@@ -1,0 +1,50 @@
+"""``eaob-bench [observer|scenario|graph|all] [--json FILE]``: the DESIGN "Performance" figures."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from .. import bench
+
+_NOT_YET = {
+    "scenario": "the bilateral offline runner (teleoperation core issue)",
+    "graph": "the ROS 2 node suite (node suite issue)",
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="eaob-bench",
+        description="Measure observer step time (and, once built, scenario and graph figures).",
+    )
+    parser.add_argument("which", nargs="?", default="all", choices=["observer", "scenario", "graph", "all"])
+    parser.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    parser.add_argument("--steps", type=int, default=4000, help="observer: steps per round")
+    parser.add_argument("--rounds", type=int, default=3, help="observer: interleaved rounds")
+    args = parser.parse_args(argv)
+
+    result: dict = {}
+    wanted = ["observer", "scenario", "graph"] if args.which == "all" else [args.which]
+    for name in wanted:
+        if name in _NOT_YET:
+            print(f"eaob-bench {name}: not available yet: needs {_NOT_YET[name]}", file=sys.stderr)
+            if args.which != "all":
+                return 2
+            continue
+        r = bench.bench_observer(steps=args.steps, rounds=args.rounds)
+        result["observer"] = r
+        print(f"observer ({r['model']}, {r['states']} states, {r['steps']} steps, kernel {r['kernel']}):")
+        print(f"  IEAOB-1 standard  {r['ieaob1_us']:8.1f} us/step (median)")
+        print(f"  UD-IEAOB-1        {r['ud_ieaob1_us']:8.1f} us/step  ({r['ud_over_standard']:.2f} x standard)")
+        print(f"  filterpy EKF      {r['filterpy_us']:8.1f} us/step  (standard is {r['speedup_vs_filterpy']:.2f} x faster)")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(result, fh, indent=2)
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

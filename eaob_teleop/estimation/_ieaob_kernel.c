@@ -1,0 +1,398 @@
+/*
+ * Compiled hot path of the IEAOB-N (ieaob.py) and the UD-IEAOB (ud.py).
+ *
+ * - ieaob_std_step: one step of the discrete IEAOB (3.27) in the standard form: F of (3.17b)
+ *   from the model's linearization, the Euler prediction (3.27a), P~ = Phi P Phi^T +
+ *   Gamma Q Gamma^T with Phi = I + F Ts, Gamma = (I + F Ts / 2) Ts (3.26), the update
+ *   (3.27d)-(3.27g) with H = [I 0 ... 0]. Structure used: every row of F except the n rows of
+ *   qd has at most one non-zero (a 1: q' = qd, T_e^(j)' = T_e^(j+1)), so Phi and Gamma are kept
+ *   as "unit-sparse rows + n dense rows" and never multiplied densely.
+ * - ieaob_ud_step: the same F and prediction, then the UD time update by modified weighted
+ *   Gram-Schmidt (MWGS, (5.2)-(5.7), Theorem 5.1) and sequential scalar Bierman measurement
+ *   updates ((5.8)-(5.11), Theorem 5.2), in place on U (unit upper triangular) and D.
+ * - ud_step: the UD covariance step alone, given dense Phi and G (used by ud.UDStep).
+ *
+ * Built by scripts/setup.sh into _ieaob_kernel.so and called through ctypes. ieaob.py and ud.py
+ * hold numpy implementations of the same algorithms: the reference the tests compare this
+ * kernel against (to 1e-12), and the fallback when the library is missing.
+ * All matrices are row-major doubles.
+ */
+#include <math.h>
+#include <string.h>
+
+/* P~ = W diag(dw) W^T with W = [Phi U, G] (nx x m); returns its U-D factors in U, D. (5.6)-(5.7)
+ * W is overwritten (its rows are orthogonalized in place). */
+static void mwgs(int nx, int m, double *W, const double *dw, double *U, double *D, double *tmp)
+{
+    memset(U, 0, sizeof(double) * (size_t)nx * nx);
+    for (int j = nx - 1; j >= 0; --j) {
+        double *wj = W + (size_t)j * m;
+        double dj = 0.0;
+        for (int k = 0; k < m; ++k) {
+            tmp[k] = dw[k] * wj[k];           /* D~ w_j */
+            dj += wj[k] * tmp[k];             /* (5.6): d_j = <w_j, w_j>_D~ */
+        }
+        D[j] = dj;
+        U[(size_t)j * nx + j] = 1.0;
+        if (dj <= 0.0) {                      /* rank deficient: leave the column at e_j */
+            continue;
+        }
+        const double inv = 1.0 / dj;
+        for (int i = 0; i < j; ++i) {
+            double *wi = W + (size_t)i * m;
+            double s = 0.0;
+            for (int k = 0; k < m; ++k) s += wi[k] * tmp[k];
+            const double u = s * inv;         /* (5.7): u_ij = <w_i, w_j>_D~ / d_j */
+            U[(size_t)i * nx + j] = u;
+            for (int k = 0; k < m; ++k) wi[k] -= u * wj[k];  /* w_i := w_i - u_ij w_j */
+        }
+    }
+}
+
+/* One scalar measurement z = h^T x + v, var(v) = r, with residual `resid` = z - h^T x.
+ * Bierman's update (5.10)-(5.11) on U, D in place; x += K resid. Returns alpha_n = h^T P h + r. */
+static double bierman(int nx, double *U, double *D, double *x, const double *h, double r,
+                      double resid, double *f, double *v, double *b)
+{
+    /* f = U^T h, v = D f */
+    for (int j = 0; j < nx; ++j) {
+        double s = 0.0;
+        for (int i = 0; i <= j; ++i) s += U[(size_t)i * nx + j] * h[i];
+        f[j] = s;
+        v[j] = D[j] * s;
+    }
+    double alpha = r + v[0] * f[0];           /* (5.10) */
+    D[0] = D[0] * r / alpha;
+    b[0] = v[0];
+    for (int j = 1; j < nx; ++j) {            /* (5.11) */
+        const double alpha_prev = alpha;
+        alpha = alpha_prev + f[j] * v[j];
+        D[j] = D[j] * alpha_prev / alpha;
+        b[j] = v[j];
+        const double p = -f[j] / alpha_prev;
+        for (int i = 0; i < j; ++i) {
+            double *uij = U + (size_t)i * nx + j;
+            const double u_old = *uij;
+            *uij = u_old + b[i] * p;
+            b[i] += u_old * v[j];
+        }
+    }
+    const double g = resid / alpha;           /* K = b / alpha_n */
+    for (int i = 0; i < nx; ++i) x[i] += b[i] * g;
+    return alpha;
+}
+
+/*
+ * Full UD step. Inputs: Phi (nx x nx), G (nx x ng) with process noise diag qd (ng) (the caller
+ * factors a full Q into G Uq, Dq), measurement rows Hm (nz x nx) with independent variances r (nz)
+ * (the caller decorrelates a full R), measurements z (nz). x (nx) holds the prediction on entry
+ * and the posterior on exit. work: at least nx*(nx+ng) + 2*(nx+ng) + 3*nx doubles.
+ * out: [0..nz) = prior innovation variances (H P~ H^T + r)_ii, [nz] = NIS of the innovation.
+ */
+void ud_step(int nx, int ng, int nz, double *U, double *D, double *x, const double *Phi,
+             const double *G, const double *qd, const double *Hm, const double *r, const double *z,
+             double *work, double *out)
+{
+    const int m = nx + ng;
+    double *W = work;
+    double *dw = W + (size_t)nx * m;
+    double *tmp = dw + m;
+    double *f = tmp + m;
+    double *v = f + nx;
+    double *b = v + nx;
+    /* W = [Phi U, G] (5.3), dw = [D, q] (5.4) */
+    for (int i = 0; i < nx; ++i) {
+        const double *phi = Phi + (size_t)i * nx;
+        double *wi = W + (size_t)i * m;
+        for (int j = 0; j < nx; ++j) {
+            double s = 0.0;
+            for (int k = 0; k <= j; ++k) s += phi[k] * U[(size_t)k * nx + j];
+            wi[j] = s;
+        }
+        memcpy(wi + nx, G + (size_t)i * ng, sizeof(double) * (size_t)ng);
+    }
+    memcpy(dw, D, sizeof(double) * (size_t)nx);
+    memcpy(dw + nx, qd, sizeof(double) * (size_t)ng);
+    mwgs(nx, m, W, dw, U, D, tmp);            /* (5.5)-(5.7) */
+    /* prior innovation variances and residuals of the batch (for NIS and the contact detector) */
+    double nis = 0.0;
+    for (int l = 0; l < nz; ++l) {
+        const double *h = Hm + (size_t)l * nx;
+        /* h^T U D U^T h */
+        double s2 = 0.0;
+        for (int j = 0; j < nx; ++j) {
+            double s = 0.0;
+            for (int i = 0; i <= j; ++i) s += U[(size_t)i * nx + j] * h[i];
+            s2 += D[j] * s * s;
+        }
+        out[l] = s2 + r[l];
+    }
+    /* sequential scalar updates; residual against the current (partially updated) x */
+    for (int l = 0; l < nz; ++l) {
+        const double *h = Hm + (size_t)l * nx;
+        double hx = 0.0;
+        for (int i = 0; i < nx; ++i) hx += h[i] * x[i];
+        const double resid = z[l] - hx;
+        const double alpha = bierman(nx, U, D, x, h, r[l], resid, f, v, b);
+        nis += resid * resid / alpha;         /* sum of sequential NIS = e^T S^-1 e */
+    }
+    out[nz] = nis;
+}
+
+/* ----------------------------------------------------------------------------------------- */
+/* IEAOB-N state layout (see StateLayout in ieaob.py). lay = {n, m_est, nx, order, o_theta,
+ * est_theta, est_fric, o_vv, o_vc, o_te}. */
+enum { L_N, L_M, L_NX, L_ORDER, L_OTHETA, L_ETHETA, L_EFRIC, L_OVV, L_OVC, L_OTE };
+
+/* Build the n dense rows of F (the qd rows) and the sparse map of the other rows, and the
+ * Euler prediction. lin = [qdd (n), Minv (n*n), dtau_dq (n*n), dtau_dqd (n*n), Y (n*m)], with m
+ * the model's n_theta. fixed = [vv (n), vc (n)] used when friction is not estimated.
+ * Fqd: out (n x nx). unit: out (nx): for a row r outside the qd block, the column of its single
+ * 1 in F, or -1 if the row of F is zero. xp: out, the prediction (3.27a). */
+static void build_F(const int *lay, double dt, const double *x, const double *lin, int m,
+                    const double *fixed, double *Fqd, int *unit, double *xp, double *A)
+{
+    const int n = lay[L_N], nx = lay[L_NX], order = lay[L_ORDER];
+    const double *qdd = lin, *Minv = lin + n, *dq = Minv + n * n, *dqd = dq + n * n, *Y = dqd + n * n;
+    const double *qd = x + n;
+    const double *vv = lay[L_EFRIC] ? x + lay[L_OVV] : fixed;
+    memset(A, 0, sizeof(double) * (size_t)n * nx);
+    for (int i = 0; i < n; ++i) {
+        double *a = A + (size_t)i * nx;
+        const double s = (qd[i] > 0.0) - (qd[i] < 0.0);
+        for (int j = 0; j < n; ++j) {
+            a[j] = dq[i * n + j];                               /* F1: d tau / dq */
+            a[n + j] = dqd[i * n + j];                          /* F2: d(C qd)/dqd ... */
+        }
+        a[n + i] += vv[i];                                      /* ... + dT_f/dqd */
+        if (lay[L_ETHETA])
+            for (int j = 0; j < m; ++j) a[lay[L_OTHETA] + j] = Y[i * m + j];  /* F3 */
+        if (lay[L_EFRIC]) {
+            a[lay[L_OVV] + i] = qd[i];                          /* F4 */
+            a[lay[L_OVC] + i] = s;                              /* F5 */
+        }
+        a[lay[L_OTE] + i] = 1.0;                                /* F6 */
+    }
+    for (int i = 0; i < n; ++i)                                 /* Fqd = -Minv A */
+        for (int c = 0; c < nx; ++c) {
+            double acc = 0.0;
+            for (int k = 0; k < n; ++k) acc += Minv[i * n + k] * A[(size_t)k * nx + c];
+            Fqd[(size_t)i * nx + c] = -acc;
+        }
+    for (int r = 0; r < nx; ++r) unit[r] = -1;
+    for (int i = 0; i < n; ++i) unit[i] = n + i;                /* q' = qd */
+    for (int j = 0; j + 1 < order; ++j)
+        for (int i = 0; i < n; ++i) unit[lay[L_OTE] + j * n + i] = lay[L_OTE] + (j + 1) * n + i;
+    /* (3.27a): X_k+1/k = X_k + f(X_k, T_c) Ts */
+    for (int r = 0; r < nx; ++r) xp[r] = x[r] + (unit[r] >= 0 ? x[unit[r]] * dt : 0.0);
+    for (int i = 0; i < n; ++i) xp[n + i] = x[n + i] + qdd[i] * dt;
+}
+
+/* Small symmetric positive definite solve by Cholesky: S (n x n) -> L in place; returns 0 if
+ * S is not positive definite. */
+static int cholesky(int n, double *S)
+{
+    for (int j = 0; j < n; ++j) {
+        double d = S[j * n + j];
+        for (int k = 0; k < j; ++k) d -= S[j * n + k] * S[j * n + k];
+        if (!(d > 0.0)) return 0;
+        d = sqrt(d);
+        S[j * n + j] = d;
+        for (int i = j + 1; i < n; ++i) {
+            double v = S[i * n + j];
+            for (int k = 0; k < j; ++k) v -= S[i * n + k] * S[j * n + k];
+            S[i * n + j] = v / d;
+        }
+    }
+    return 1;
+}
+
+/* Solve L L^T z = b in place (L from cholesky). */
+static void chol_solve(int n, const double *L, double *b)
+{
+    for (int i = 0; i < n; ++i) {
+        double v = b[i];
+        for (int k = 0; k < i; ++k) v -= L[i * n + k] * b[k];
+        b[i] = v / L[i * n + i];
+    }
+    for (int i = n - 1; i >= 0; --i) {
+        double v = b[i];
+        for (int k = i + 1; k < n; ++k) v -= L[k * n + i] * b[k];
+        b[i] = v / L[i * n + i];
+    }
+}
+
+/*
+ * One standard-form IEAOB step. x (nx): posterior in, posterior out. P (nx x nx) in place.
+ * qdiag (nx): diagonal Q. R (n x n). y (n). out: [S_ii (n), NIS, x_pred (nx)... not stored],
+ * e (n): out, the innovation. work: >= n*nx*2 + nx*nx + 2*nx + n*n + n*nx doubles, iwork: nx ints.
+ * Returns 1, or 0 if S was not positive definite (x, P then hold the prediction).
+ */
+int ieaob_std_step(const int *lay, int m, double dt, double *x, double *P, const double *qdiag,
+                   const double *R, const double *y, const double *lin, const double *fixed,
+                   double *out, double *e, double *work, int *unit)
+{
+    const int n = lay[L_N], nx = lay[L_NX];
+    double *Fqd = work;                        /* n x nx */
+    double *A = Fqd + (size_t)n * nx;          /* n x nx */
+    double *T = A + (size_t)n * nx;            /* nx x nx */
+    double *xp = T + (size_t)nx * nx;          /* nx */
+    double *col = xp + nx;                     /* nx */
+    double *S = col + nx;                      /* n x n */
+    double *K = S + n * n;                     /* nx x n (row-major) */
+    build_F(lay, dt, x, lin, m, fixed, Fqd, unit, xp, A);
+
+    /* T = Phi P, Phi = I + dt F: unit rows add dt P[unit], dense rows add dt Fqd P (3.26a) */
+    for (int r = 0; r < nx; ++r) {
+        double *t = T + (size_t)r * nx;
+        const double *p = P + (size_t)r * nx;
+        if (r >= n && r < 2 * n) {
+            const double *f = Fqd + (size_t)(r - n) * nx;
+            for (int c = 0; c < nx; ++c) {
+                double acc = 0.0;
+                for (int k = 0; k < nx; ++k) acc += f[k] * P[(size_t)k * nx + c];
+                t[c] = p[c] + dt * acc;
+            }
+        } else if (unit[r] >= 0) {
+            const double *pu = P + (size_t)unit[r] * nx;
+            for (int c = 0; c < nx; ++c) t[c] = p[c] + dt * pu[c];
+        } else {
+            memcpy(t, p, sizeof(double) * (size_t)nx);
+        }
+    }
+    /* P~ = T Phi^T + Gamma Q Gamma^T (3.27f); column c of T Phi^T is T Phi_c^T. Write into P. */
+    for (int c = 0; c < nx; ++c) {
+        if (c >= n && c < 2 * n) {
+            const double *f = Fqd + (size_t)(c - n) * nx;
+            for (int r = 0; r < nx; ++r) {
+                const double *t = T + (size_t)r * nx;
+                double acc = 0.0;
+                for (int k = 0; k < nx; ++k) acc += t[k] * f[k];
+                col[r] = t[c] + dt * acc;
+            }
+        } else if (unit[c] >= 0) {
+            for (int r = 0; r < nx; ++r) col[r] = T[(size_t)r * nx + c] + dt * T[(size_t)r * nx + unit[c]];
+        } else {
+            for (int r = 0; r < nx; ++r) col[r] = T[(size_t)r * nx + c];
+        }
+        for (int r = 0; r < nx; ++r) P[(size_t)r * nx + c] = col[r];
+    }
+    /* Gamma = dt I + dt^2/2 F: entry (a, b) of Gamma Q Gamma^T = sum_k G_ak q_k G_bk */
+    const double h = 0.5 * dt * dt;
+    for (int a = 0; a < nx; ++a) {
+        const int da = (a >= n && a < 2 * n);
+        const double *fa = Fqd + (size_t)(a - n) * nx;
+        for (int b = 0; b <= a; ++b) {
+            const int db = (b >= n && b < 2 * n);
+            const double *fb = Fqd + (size_t)(b - n) * nx;
+            double acc = 0.0;
+            if (da && db) {
+                for (int k = 0; k < nx; ++k) {
+                    const double ga = h * fa[k] + (k == a ? dt : 0.0);
+                    const double gb = h * fb[k] + (k == b ? dt : 0.0);
+                    acc += ga * qdiag[k] * gb;
+                }
+            } else if (da || db) {
+                /* one dense row (d) and one sparse row (s): G_s = dt e_s + h e_unit(s) */
+                const int s_ = da ? b : a;
+                const double *fd = da ? fa : fb;
+                const int d_ = da ? a : b;
+                const double gs1 = fd[s_] * h + (s_ == d_ ? dt : 0.0);
+                acc = dt * qdiag[s_] * gs1;
+                if (unit[s_] >= 0) {
+                    const int u = unit[s_];
+                    acc += h * qdiag[u] * (fd[u] * h + (u == d_ ? dt : 0.0));
+                }
+            } else {
+                /* both sparse: G_a = dt e_a + h e_ua */
+                if (a == b) acc += dt * dt * qdiag[a];
+                if (unit[a] >= 0 && unit[a] == b) acc += h * dt * qdiag[b];
+                if (unit[b] >= 0 && unit[b] == a) acc += dt * h * qdiag[a];
+                if (unit[a] >= 0 && unit[a] == unit[b]) acc += h * h * qdiag[unit[a]];
+            }
+            P[(size_t)a * nx + b] += acc;
+            if (b != a) P[(size_t)b * nx + a] += acc;
+        }
+    }
+    /* symmetrize as the numpy reference does: P~ = (P~ + P~^T) / 2 */
+    for (int a = 0; a < nx; ++a)
+        for (int b = 0; b < a; ++b) {
+            const double v = 0.5 * (P[(size_t)a * nx + b] + P[(size_t)b * nx + a]);
+            P[(size_t)a * nx + b] = v;
+            P[(size_t)b * nx + a] = v;
+        }
+    /* update (3.27d)-(3.27g): S = P~[q, q] + R, K = P~[:, q] S^-1 */
+    for (int i = 0; i < n; ++i) {
+        e[i] = y[i] - xp[i];
+        for (int j = 0; j < n; ++j) S[i * n + j] = P[(size_t)i * nx + j] + R[i * n + j];
+        out[i] = S[i * n + i];
+    }
+    if (!cholesky(n, S)) {
+        memcpy(x, xp, sizeof(double) * (size_t)nx);
+        out[n] = 0.0;
+        return 0;
+    }
+    for (int r = 0; r < nx; ++r) {             /* row r of K solves S k = P~[q, r] */
+        double *k = K + (size_t)r * n;
+        for (int i = 0; i < n; ++i) k[i] = P[(size_t)i * nx + r];
+        chol_solve(n, S, k);
+    }
+    for (int i = 0; i < n; ++i) col[i] = e[i];
+    chol_solve(n, S, col);
+    double nis = 0.0;
+    for (int i = 0; i < n; ++i) nis += e[i] * col[i];
+    out[n] = nis;
+    for (int r = 0; r < nx; ++r) {
+        double acc = 0.0;
+        for (int i = 0; i < n; ++i) acc += K[(size_t)r * n + i] * e[i];
+        x[r] = xp[r] + acc;                    /* (3.27b), (3.27c) */
+    }
+    /* P = P~ - K P~[q, :]  (3.27g); T holds a copy of the first n rows */
+    memcpy(T, P, sizeof(double) * (size_t)n * nx);
+    for (int r = 0; r < nx; ++r)
+        for (int c = 0; c < nx; ++c) {
+            double acc = 0.0;
+            for (int i = 0; i < n; ++i) acc += K[(size_t)r * n + i] * T[(size_t)i * nx + c];
+            P[(size_t)r * nx + c] -= acc;
+        }
+    return 1;
+}
+
+/*
+ * One UD-form IEAOB step: F and prediction as above, dense Phi and Gamma, then ud_step.
+ * U, D in place; x posterior in/out; qdiag (nx) diagonal Q (a full Q goes through ud.UDStep);
+ * r (n): diagonal R; y (n). out: [S_ii (n), NIS]. work: >= 2*n*nx + 2*nx*nx + nx + ud work.
+ */
+void ieaob_ud_step(const int *lay, int m, double dt, double *x, double *U, double *D,
+                   const double *qdiag, const double *r, const double *y, const double *lin,
+                   const double *fixed, double *out, double *work, int *unit)
+{
+    const int n = lay[L_N], nx = lay[L_NX];
+    double *Fqd = work;
+    double *A = Fqd + (size_t)n * nx;
+    double *Phi = A + (size_t)n * nx;
+    double *G = Phi + (size_t)nx * nx;
+    double *xp = G + (size_t)nx * nx;
+    double *Hm = xp + nx;                      /* n x nx */
+    double *udw = Hm + (size_t)n * nx;
+    build_F(lay, dt, x, lin, m, fixed, Fqd, unit, xp, A);
+    const double h = 0.5 * dt * dt;
+    memset(Phi, 0, sizeof(double) * (size_t)nx * nx);
+    memset(G, 0, sizeof(double) * (size_t)nx * nx);
+    for (int a = 0; a < nx; ++a) {
+        double *pa = Phi + (size_t)a * nx, *ga = G + (size_t)a * nx;
+        if (a >= n && a < 2 * n) {
+            const double *f = Fqd + (size_t)(a - n) * nx;
+            for (int k = 0; k < nx; ++k) { pa[k] = dt * f[k]; ga[k] = h * f[k]; }
+        } else if (unit[a] >= 0) {
+            pa[unit[a]] = dt;
+            ga[unit[a]] = h;
+        }
+        pa[a] += 1.0;
+        ga[a] += dt;
+    }
+    memset(Hm, 0, sizeof(double) * (size_t)n * nx);
+    for (int i = 0; i < n; ++i) Hm[(size_t)i * nx + i] = 1.0;
+    memcpy(x, xp, sizeof(double) * (size_t)nx);
+    ud_step(nx, nx, n, U, D, x, Phi, G, qdiag, Hm, r, y, udw, out);
+}
