@@ -6,7 +6,7 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 bash scripts/setup.sh
 SCENARIO="${1:-thesis_3_7_sim1_disturbed}"
 OUT="${2:-runs/demo}"
-if ! .venv/bin/python -c 'import eaob_teleop.cli.scenario' 2> /dev/null; then
+if ! .venv/bin/python -c 'import importlib.util, sys; sys.exit(importlib.util.find_spec("eaob_teleop.cli.scenario") is None)'; then
     echo "[demo] eaob-scenario is not available yet (no eaob_teleop.cli.scenario): nothing to run"
     exit 0
 fi

@@ -251,10 +251,11 @@ else
     run cp -f "resource/eaob_teleop" "$VENV/share/ament_index/resource_index/packages/eaob_teleop"
     run ln -sfn "$ROOT/package.xml" "$SHARE/package.xml"
     run ln -sfn "$ROOT/config" "$SHARE/config"
-    # The venv is the ROS install prefix, but nothing "sources" it: this .pth puts it first on
+    # The venv is the ROS install prefix, but nothing "sources" it: this .pth adds it to
     # AMENT_PREFIX_PATH in every venv interpreter (and so in its children), so that
-    # ament_index_python finds eaob_teleop, eaob_teleop_msgs and the wheels' packages.
-    echo 'import os, sys; _p = [x for x in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if x and x != sys.prefix]; os.environ["AMENT_PREFIX_PATH"] = os.pathsep.join([sys.prefix] + _p); del _p' \
+    # ament_index_python finds eaob_teleop, eaob_teleop_msgs and the wheels' packages. Last, so that
+    # an overlay the user sourced (e.g. a colcon install/) still takes precedence, as with ROS.
+    echo 'import os, sys; _p = [x for x in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if x]; os.environ["AMENT_PREFIX_PATH"] = os.pathsep.join(_p + ([] if sys.prefix in _p else [sys.prefix])); del _p' \
         > "$AMENT_PTH"
     stamp_set package "$PKG_HASH"
     say "    installed eaob_teleop (editable)"
