@@ -1,0 +1,198 @@
+"""PNG figures of a run, laid out like the thesis figures (matplotlib, Agg backend, no display).
+
+Per estimator NAME:
+
+- ``NAME_tracking.png``: desired (D), actual (A) and estimated (E) position per joint
+  (Figures 3.2, 3.12, 3.22 ...), truth contact shaded;
+- ``NAME_te.png``: T_e estimate vs simulator truth per joint (Figures 3.3, 3.13, 3.23 ...);
+- ``NAME_params.png``: theta_hat / theta_true and vv_hat, vc_hat against the truth, for
+  estimators that estimate them (Figures 3.4, 3.5, 3.32, 5.3, 5.4);
+- ``NAME_nis.png``: normalized innovation squared and the estimator's contact flag against the
+  truth contact, for stochastic estimators.
+
+And ``te_compare.png``: every estimator's T_e on one axis per joint with the truth.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["plot_result", "plot_tracking", "plot_te", "plot_params", "plot_nis", "plot_te_compare"]
+
+_MAX_POINTS = 4000
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _dec(T: int) -> slice:
+    return slice(None, None, max(1, T // _MAX_POINTS))
+
+
+def _shade_contact(ax, t, contact) -> None:
+    """Shade the intervals where ``contact`` (T,) holds."""
+    if contact.size == 0 or not contact.any():
+        return
+    d = np.diff(contact.astype(np.int8))
+    starts = list(np.flatnonzero(d == 1) + 1)
+    stops = list(np.flatnonzero(d == -1))
+    if contact[0]:
+        starts.insert(0, 0)
+    if contact[-1]:
+        stops.append(contact.size - 1)
+    for a, b in zip(starts, stops):
+        ax.axvspan(t[a], t[b], color="0.85", zorder=0, lw=0)
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    _plt().close(fig)
+    return path
+
+
+def plot_tracking(lp, title: str, path: Path) -> Path:
+    plt = _plt()
+    a = lp.arrays
+    t = a["t"]
+    s = _dec(t.size)
+    n = a["q"].shape[1]
+    fig, axes = plt.subplots(n, 1, figsize=(8, 2.4 * n), sharex=True, squeeze=False)
+    for i in range(n):
+        ax = axes[i, 0]
+        _shade_contact(ax, t[s], a["contact"][s, i])
+        ax.plot(t[s], a["q_d"][s, i], "k--", lw=1.0, label="D (desired)")
+        ax.plot(t[s], a["q"][s, i], "b-", lw=1.2, label="A (actual)")
+        ax.plot(t[s], a["est_q"][s, i], "r:", lw=1.2, label="E (estimated)")
+        ax.set_ylabel(f"q{i + 1} (rad)")
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    axes[0, 0].set_title(title)
+    axes[-1, 0].set_xlabel("t (s)")
+    return _save(fig, path)
+
+
+def plot_te(lp, title: str, path: Path) -> Path:
+    plt = _plt()
+    a = lp.arrays
+    t = a["t"]
+    s = _dec(t.size)
+    n = a["te"].shape[1]
+    fig, axes = plt.subplots(n, 1, figsize=(8, 2.4 * n), sharex=True, squeeze=False)
+    for i in range(n):
+        ax = axes[i, 0]
+        _shade_contact(ax, t[s], a["contact"][s, i])
+        ax.plot(t[s], a["te"][s, i], "k-", lw=1.2, label="T_e (truth)")
+        ax.plot(t[s], a["est_te"][s, i], "r-", lw=0.9, alpha=0.85, label="T_e estimate")
+        ax.set_ylabel(f"T_e{i + 1} (N m)")
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    axes[0, 0].set_title(title)
+    axes[-1, 0].set_xlabel("t (s)")
+    return _save(fig, path)
+
+
+def plot_params(lp, theta_true, vv_true, vc_true, title: str, path: Path) -> Path:
+    plt = _plt()
+    a = lp.arrays
+    t = a["t"]
+    s = _dec(t.size)
+    rows = int(lp.estimates_theta) + int(lp.estimates_friction)
+    fig, axes = plt.subplots(rows, 1, figsize=(8, 2.8 * rows), sharex=True, squeeze=False)
+    r = 0
+    if lp.estimates_theta:
+        ax = axes[r, 0]
+        th = np.asarray(theta_true, dtype=float)
+        denom = np.where(np.abs(th) < 1e-12, 1.0, th)
+        for j in range(th.size):
+            ax.plot(t[s], a["est_theta"][s, j] / denom[j], lw=1.0, label=f"theta{j + 1}")
+        ax.axhline(1.0, color="k", ls="--", lw=0.8)
+        ax.set_ylabel("theta_hat / theta")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=7, ncol=min(th.size, 5))
+        r += 1
+    if lp.estimates_friction:
+        ax = axes[r, 0]
+        n = a["est_vv"].shape[1]
+        for j in range(n):
+            line, = ax.plot(t[s], a["est_vv"][s, j], lw=1.0, label=f"vv{j + 1}")
+            ax.axhline(vv_true[j], color=line.get_color(), ls="--", lw=0.7)
+            line, = ax.plot(t[s], a["est_vc"][s, j], lw=1.0, ls="-.", label=f"vc{j + 1}")
+            ax.axhline(vc_true[j], color=line.get_color(), ls=":", lw=0.7)
+        ax.set_ylabel("friction coefficients")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=7, ncol=min(2 * n, 6))
+    axes[0, 0].set_title(title + " (dashed: truth)")
+    axes[-1, 0].set_xlabel("t (s)")
+    return _save(fig, path)
+
+
+def plot_nis(lp, title: str, path: Path) -> Path:
+    plt = _plt()
+    a = lp.arrays
+    t = a["t"]
+    s = _dec(t.size)
+    fig, axes = plt.subplots(2, 1, figsize=(8, 4.5), sharex=True)
+    truth = a["contact"].any(axis=1)
+    _shade_contact(axes[0], t[s], truth[s])
+    axes[0].semilogy(t[s], np.maximum(a["est_nis"][s], 1e-12), "b-", lw=0.7)
+    axes[0].set_ylabel("NIS")
+    axes[0].grid(True, alpha=0.3)
+    axes[0].set_title(title)
+    axes[1].plot(t[s], truth[s].astype(float), "k-", lw=1.2, label="truth contact")
+    axes[1].plot(t[s], 0.9 * a["est_contact"][s].astype(float), "r-", lw=1.0, label="estimator flag")
+    axes[1].set_ylim(-0.1, 1.1)
+    axes[1].legend(loc="upper right", fontsize=8)
+    axes[1].set_xlabel("t (s)")
+    return _save(fig, path)
+
+
+def plot_te_compare(result, path: Path) -> Path:
+    plt = _plt()
+    loops = list(result.loops.values())
+    ref = loops[0].arrays
+    n = ref["te"].shape[1]
+    fig, axes = plt.subplots(n, 1, figsize=(8, 2.4 * n), sharex=True, squeeze=False)
+    for i in range(n):
+        ax = axes[i, 0]
+        s = _dec(ref["t"].size)
+        ax.plot(ref["t"][s], ref["te"][s, i], "k-", lw=1.6, label=f"truth ({loops[0].name} loop)")
+        for lp in loops:
+            a = lp.arrays
+            s = _dec(a["t"].size)
+            ax.plot(a["t"][s], a["est_te"][s, i], lw=0.8, alpha=0.85, label=lp.name)
+        ax.set_ylabel(f"T_e{i + 1} (N m)")
+        ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(loc="upper right", fontsize=7, ncol=3)
+    axes[0, 0].set_title(f"{result.scenario.name}: T_e estimates")
+    axes[-1, 0].set_xlabel("t (s)")
+    return _save(fig, path)
+
+
+def plot_result(result, out_dir) -> list[Path]:
+    """All figures of a :class:`~eaob_teleop.sim.runner.Result` into ``out_dir``; returns the paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    p = result.scenario.data["plant"]
+    paths: list[Path] = []
+    for name, lp in result.loops.items():
+        if lp.samples < 2:
+            continue
+        label = f"{result.scenario.name}: {name}" + ("" if lp.stable else f" (stopped at {lp.t_end_s:.2f} s)")
+        paths.append(plot_tracking(lp, label, out / f"{name}_tracking.png"))
+        paths.append(plot_te(lp, label, out / f"{name}_te.png"))
+        if lp.estimates_theta or lp.estimates_friction:
+            paths.append(plot_params(lp, p["theta"], p["vv"], p["vc"], label, out / f"{name}_params.png"))
+        if np.any(np.nan_to_num(lp.arrays["est_nis"]) > 0):
+            paths.append(plot_nis(lp, label, out / f"{name}_nis.png"))
+    if any(lp.samples >= 2 for lp in result.loops.values()):
+        paths.append(plot_te_compare(result, out / "te_compare.png"))
+    return paths

@@ -1,0 +1,431 @@
+"""Offline runner of single-arm scenarios: one closed loop per estimator, same noise for all.
+
+Causal order of one sample k (DESIGN; :mod:`eaob_teleop.estimation.base`)::
+
+    y_k     = encoder(q(t_k))                          quantization + noise (seeded)
+    est_k   = estimator.step(y_k, tau_{k-1}, dt)       propagate over [k-1, k] with tau_{k-1}, correct
+    tau_k   = controller(est_k, q_d(t_k), qd_d, qdd_d) computed torque (3.39)/(3.46)/(5.12)
+    plant   integrates [t_k, t_k + dt] with tau_k held (RK4 substeps, T_e per stage)
+
+The first ``step`` initializes (tau_{-1} = 0). Each estimator of a scenario drives its own
+loop (its estimate feeds the controller), with its own plant started from the same state and an
+encoder seeded with the scenario's seed, so every observer sees the same noise realization. An
+estimator with ``loop: OTHER`` instead observes OTHER's loop passively (same y and tau).
+
+A loop whose state becomes non-finite, whose |q| exceeds ``runner.divergence_bound``, or whose
+estimator reports itself unhealthy or raises a numerical error, stops there: it is marked
+``stable: false`` with the reason and time, its arrays are cut at the last good sample, and the
+run goes on with the next loop (a divergence is a result, not a crash).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..config import Scenario
+from ..control.computed_torque import ComputedTorque
+from ..estimation import build_estimator
+from .. import metrics as _metrics
+from .environment import build_environment
+from .plant import Plant
+from .sensors import Encoder
+from .trajectory import build_trajectory
+
+__all__ = ["LoopResult", "Result", "run_scenario", "write_outputs", "ProgressBar"]
+
+_NUMERIC_ERRORS = (ArithmeticError, np.linalg.LinAlgError, ValueError)
+
+
+@dataclass
+class LoopResult:
+    """One estimator's recorded run.
+
+    Attributes:
+        name, kind: estimator key and kind.
+        loop: "own" (it drove the controller) or the name of the loop it rode along.
+        arrays: recorded series, cut at ``samples`` rows (see :data:`TRUTH_FIELDS`, :data:`EST_FIELDS`).
+        stable: False if the loop stopped early.
+        failure: why it stopped ("" if it ran to the end).
+        t_end_s: time of the last recorded sample.
+        wall_time_s: wall time of the loop (host and riders share it).
+        estimates_theta, estimates_friction: whether theta / vv, vc are estimator states.
+    """
+
+    name: str
+    kind: str
+    loop: str
+    arrays: dict
+    stable: bool = True
+    failure: str = ""
+    t_end_s: float = 0.0
+    wall_time_s: float = 0.0
+    estimates_theta: bool = False
+    estimates_friction: bool = False
+
+    @property
+    def samples(self) -> int:
+        return int(self.arrays["t"].shape[0])
+
+
+@dataclass
+class Result:
+    """A scenario run: the loops, the desired trajectory and the metrics dict (metrics.json)."""
+
+    scenario: Scenario
+    t: np.ndarray
+    q_d: np.ndarray
+    qd_d: np.ndarray
+    qdd_d: np.ndarray
+    loops: dict = field(default_factory=dict)
+    metrics: dict = field(default_factory=dict)
+    wall_time_s: float = 0.0
+
+    @property
+    def stable(self) -> bool:
+        return all(lp.stable for lp in self.loops.values())
+
+
+#: truth series of a loop, per sample (T rows)
+TRUTH_FIELDS = ("q", "qd", "te", "tf", "contact", "y", "tau")
+#: estimate series of a loop, per sample
+EST_FIELDS = ("est_q", "est_qd", "est_qdd", "est_te", "est_tf", "est_theta", "est_vv", "est_vc",
+              "est_p_diag", "est_nis", "est_contact", "est_te_derivs")
+
+
+class ProgressBar:
+    """A one-line textual progress bar on a stream (stderr), no dependency.
+
+    Args:
+        total: total units of work (samples over all loops).
+        enabled: True (draw when the stream is a TTY), "force" (always), False (never).
+        stream: where to draw.
+        delay_s: draw only once the run has taken this long (short runs stay silent).
+    """
+
+    def __init__(self, total: int, enabled=True, stream=None, delay_s: float = 1.5, width: int = 30) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        if enabled == "force" or enabled == "always":
+            self.enabled = True
+        elif enabled:
+            isatty = getattr(self.stream, "isatty", None)
+            self.enabled = bool(isatty and isatty())
+        else:
+            self.enabled = False
+        self.total = max(int(total), 1)
+        self.done = 0
+        self.delay_s = float(delay_s)
+        self.width = width
+        self.t0 = time.perf_counter()
+        self._last_draw = 0.0
+        self._drawn = False
+
+    def update(self, done: int, label: str = "") -> None:
+        self.done = done
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        elapsed = now - self.t0
+        if elapsed < self.delay_s or now - self._last_draw < 0.1:
+            return
+        self._last_draw = now
+        frac = min(self.done / self.total, 1.0)
+        fill = int(round(frac * self.width))
+        eta = elapsed * (1.0 - frac) / frac if frac > 0 else float("nan")
+        eta_txt = f"{eta:5.0f} s" if math.isfinite(eta) else "    ? s"
+        self.stream.write(f"\r[{'#' * fill}{'-' * (self.width - fill)}] {100 * frac:5.1f}%  "
+                          f"eta {eta_txt}  {label:<24.24s}")
+        self.stream.flush()
+        self._drawn = True
+
+    def close(self) -> None:
+        if self._drawn:
+            self.stream.write("\r" + " " * (self.width + 60) + "\r")
+            self.stream.flush()
+
+
+class _Recorder:
+    """Preallocated arrays for one loop's series."""
+
+    def __init__(self, T: int, n: int, n_theta: int, truth: bool) -> None:
+        self.T, self.n = T, n
+        self.a: dict[str, np.ndarray] = {}
+        if truth:
+            for f in ("q", "qd", "te", "tf", "y", "tau"):
+                self.a[f] = np.full((T, n), np.nan)
+            self.a["contact"] = np.zeros((T, n), dtype=bool)
+        for f in ("est_q", "est_qd", "est_qdd", "est_te", "est_tf", "est_vv", "est_vc"):
+            self.a[f] = np.full((T, n), np.nan)
+        self.a["est_theta"] = np.full((T, n_theta), np.nan)
+        self.a["est_nis"] = np.full(T, np.nan)
+        self.a["est_contact"] = np.zeros(T, dtype=bool)
+        self._pd = None
+        self._td = None
+
+    def estimate(self, k: int, est) -> None:
+        a = self.a
+        a["est_q"][k] = est.q
+        a["est_qd"][k] = est.qd
+        a["est_qdd"][k] = est.qdd
+        a["est_te"][k] = est.te
+        a["est_tf"][k] = est.tf
+        a["est_theta"][k] = est.theta
+        a["est_vv"][k] = est.vv
+        a["est_vc"][k] = est.vc
+        a["est_nis"][k] = est.nis
+        a["est_contact"][k] = est.contact
+        pd = est.p_diag
+        if self._pd is None:
+            self._pd = a["est_p_diag"] = np.full((self.T, len(pd)), np.nan)
+        if len(pd):
+            self._pd[k] = pd
+        td = est.te_derivs
+        if td is not None and td.size:
+            if self._td is None:
+                self._td = a["est_te_derivs"] = np.full((self.T,) + td.shape, np.nan)
+            self._td[k] = td
+
+    def cut(self, samples: int) -> dict:
+        return {k: v[:samples] for k, v in self.a.items()}
+
+
+def _estimator_flags(kind: str, params: dict, est) -> tuple[bool, bool]:
+    layout = getattr(est, "layout", None)
+    if layout is not None and hasattr(layout, "estimate_theta"):
+        return bool(layout.estimate_theta), bool(layout.estimate_friction)
+    if kind == "ieaob":
+        return bool(params.get("estimate_theta", True)), bool(params.get("estimate_friction", True))
+    return False, False
+
+
+def _finite(*arrays) -> bool:
+    # a NaN or inf anywhere makes the sum non-finite (an overflowing sum is a divergence too)
+    total = 0.0
+    for a in arrays:
+        total += sum(a.tolist()) if a.ndim == 1 else float(np.sum(a))
+    return math.isfinite(total)
+
+
+def run_scenario(cfg: Scenario, progress=True, seed: int | None = None) -> Result:
+    """Run every closed loop of a single-arm scenario and compute its metrics.
+
+    Args:
+        cfg: a validated :class:`~eaob_teleop.config.Scenario`.
+        progress: True (bar on stderr if it is a TTY, for runs over ~1.5 s), "force", or False.
+        seed: overrides the scenario's noise seed.
+
+    Returns:
+        :class:`Result` with ``metrics`` filled (the metrics.json dict).
+    """
+    d = cfg.data
+    if d.get("type", "single_arm") != "single_arm":
+        raise ValueError(f"run_scenario: runs single_arm scenarios, got type {d.get('type')!r}")
+    wall0 = time.perf_counter()
+    model = cfg.build_model()
+    n = model.n
+    dt = float(d["dt"])
+    N = int(round(d["duration_s"] / dt)) + 1            # samples t_0 = 0 ... t_N-1 = duration
+    t = np.arange(N) * dt
+    traj = build_trajectory(d["desired"])
+    q_d, qd_d, qdd_d = traj.evaluate(t)
+    seed = int(d["seed"] if seed is None else seed)
+    result = Result(scenario=cfg, t=t, q_d=q_d, qd_d=qd_d, qdd_d=qdd_d)
+
+    ests = d["estimators"]
+    hosts = [k for k, v in ests.items() if v.get("loop", "own") == "own"]
+    riders = {h: [k for k, v in ests.items() if v.get("loop", "own") == h] for h in hosts}
+    bar = ProgressBar(N * len(hosts), enabled=progress)
+    for i, host in enumerate(hosts):
+        loops = _run_loop(d, model, host, riders[host], t, q_d, qd_d, qdd_d, seed, bar, i * N)
+        result.loops.update(loops)
+    bar.close()
+    # keep the file's order
+    result.loops = {k: result.loops[k] for k in ests}
+    result.wall_time_s = time.perf_counter() - wall0
+    result.metrics = scenario_metrics(result)
+    return result
+
+
+def _run_loop(d, model, host, rider_names, t, q_d, qd_d, qdd_d, seed, bar, done0) -> dict:
+    n, n_theta = model.n, model.n_theta
+    N = t.shape[0]
+    dt = float(d["dt"])
+    p = d["plant"]
+    env = build_environment(d["environment"], n)
+    plant = Plant(model, p["theta"], p["vv"], p["vc"], p["q0"], p["qd0"], substeps=p["substeps"],
+                  environment=env)
+    enc = Encoder(n, d["sensor"]["resolution"], d["sensor"]["noise_var"], rng=np.random.default_rng(seed))
+    c = d["controller"]
+    ctrl = ComputedTorque(model, c["Kp"], c["Kd"], tau_max=c.get("tau_max"),
+                          compensate_friction=c.get("compensate_friction", True))
+    bound = float(d["runner"]["divergence_bound"])
+
+    names = [host] + list(rider_names)
+    entries = {nm: d["estimators"][nm] for nm in names}
+    params = {nm: {k: v for k, v in e.items() if k not in ("kind", "loop")} for nm, e in entries.items()}
+    est_objs = {nm: build_estimator(entries[nm]["kind"], model, **params[nm]) for nm in names}
+    recs = {nm: _Recorder(N, n, n_theta, truth=(nm == host)) for nm in names}
+    alive = {nm: True for nm in names}
+    failure = {nm: "" for nm in names}
+    last = {nm: -1 for nm in names}
+    truth = recs[host].a
+    tau_prev = np.zeros(n)
+    estimator = est_objs[host]
+    host_failure = ""
+    wall0 = time.perf_counter()
+    k = 0
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        for k in range(N):
+            tk = float(t[k])
+            q, qd = plant.q, plant.qd
+            y = enc.measure(q)
+            # --- the host estimator: its estimate feeds the controller
+            try:
+                est = estimator.step(y, tau_prev, dt)
+            except _NUMERIC_ERRORS as exc:
+                host_failure = f"estimator raised {type(exc).__name__}: {exc}"
+                break
+            if not (est.healthy and _finite(est.q, est.qd, est.te, est.theta)):
+                host_failure = f"estimate non-finite or unhealthy at t = {tk:.4f} s"
+                break
+            tau = ctrl.torque(est, q_d[k], qd_d[k], qdd_d[k])
+            if not _finite(tau):
+                host_failure = "control torque non-finite"
+                break
+            _truth(truth, k, env, tk, q, qd, plant, y, tau)
+            recs[host].estimate(k, est)
+            last[host] = k
+            # --- passive riders see the same y and tau
+            for nm in rider_names:
+                if not alive[nm]:
+                    continue
+                try:
+                    r = est_objs[nm].step(y, tau_prev, dt)
+                    ok = r.healthy and _finite(r.q, r.qd, r.te, r.theta)
+                except _NUMERIC_ERRORS as exc:
+                    r, ok = None, False
+                    failure[nm] = f"estimator raised {type(exc).__name__}: {exc}"
+                if r is not None:
+                    recs[nm].estimate(k, r)
+                    last[nm] = k
+                if not ok:
+                    alive[nm] = False
+                    failure[nm] = failure[nm] or "estimate non-finite or unhealthy"
+            # --- the plant over [t_k, t_k+1] with tau_k held
+            if k < N - 1:
+                q1, _ = plant.step(tau, dt, tk)
+                if not _finite(plant.q, plant.qd):
+                    host_failure = f"plant state non-finite after t = {tk:.4f} s"
+                    break
+                if float(np.max(np.abs(q1))) > bound:
+                    host_failure = f"|q| exceeded runner.divergence_bound = {bound:g} rad after t = {tk:.4f} s"
+                    break
+            tau_prev = tau
+            if (k & 255) == 0:
+                bar.update(done0 + k, f"{host} {tk:6.2f} s")
+    wall = time.perf_counter() - wall0
+    bar.update(done0 + N, host)
+    out = {}
+    failure[host] = host_failure
+    for nm in names:
+        samples = last[nm] + 1
+        if nm != host:
+            if host_failure and alive[nm]:
+                failure[nm] = failure[nm] or f"host loop {host!r} stopped: {host_failure}"
+        arrays = recs[nm].cut(samples)
+        if nm != host:
+            for f in TRUTH_FIELDS:
+                arrays[f] = truth[f][:samples]
+        arrays["t"] = t[:samples]
+        arrays["q_d"] = q_d[:samples]
+        flags = _estimator_flags(entries[nm]["kind"], params[nm], est_objs[nm])
+        out[nm] = LoopResult(
+            name=nm, kind=entries[nm]["kind"], loop="own" if nm == host else host, arrays=arrays,
+            stable=(failure[nm] == "" and samples == N), failure=failure[nm] or ("" if samples == N else "stopped early"),
+            t_end_s=float(t[samples - 1]) if samples else 0.0, wall_time_s=wall,
+            estimates_theta=flags[0], estimates_friction=flags[1],
+        )
+    return out
+
+
+def _truth(a, k, env, tk, q, qd, plant, y, tau) -> None:
+    a["q"][k] = q
+    a["qd"][k] = qd
+    a["te"][k] = env.torque(tk, q, qd)
+    a["tf"][k] = plant.friction(qd)
+    a["contact"][k] = env.in_contact(tk, q, qd)
+    a["y"][k] = y
+    a["tau"][k] = tau
+
+
+def scenario_metrics(result: Result) -> dict:
+    """The metrics.json dict of a run (see :mod:`eaob_teleop.metrics` for the definitions)."""
+    d = result.scenario.data
+    gap = float(d["runner"]["merge_gap_s"])
+    p = d["plant"]
+    per = {}
+    for name, lp in result.loops.items():
+        m = _metrics.estimator_metrics(
+            lp.arrays, theta_true=p["theta"], vv_true=p["vv"], vc_true=p["vc"],
+            estimates_theta=lp.estimates_theta, estimates_friction=lp.estimates_friction,
+            merge_gap_s=gap, side="arm")
+        m.update({"kind": lp.kind, "loop": lp.loop, "stable": lp.stable, "failure": lp.failure or None,
+                  "t_end_s": lp.t_end_s, "wall_time_s": lp.wall_time_s,
+                  "us_per_step": 1e6 * lp.wall_time_s / max(lp.samples, 1)})
+        per[name] = m
+    own = [nm for nm, lp in result.loops.items() if lp.loop == "own"]
+    primary = own[0]
+    good = [nm for nm in own if result.loops[nm].stable] or own
+    union = _metrics.merge_intervals([iv for nm in good for iv in per[nm]["contact_intervals"]], gap)
+    return _metrics.json_safe({
+        "scenario": result.scenario.name,
+        "description": result.scenario.description,
+        "duration_s": float(d["duration_s"]),
+        "dt": float(d["dt"]),
+        "seed": int(d["seed"]),
+        "model": d["model"],
+        "estimators": per,
+        "tracking": dict(per[primary]["tracking"], estimator=primary),
+        "intervals": {"contact": union},
+        "stable": result.stable,
+        "wall_time_s": result.wall_time_s,
+        "overrides": list(result.scenario.overrides),
+    })
+
+
+def write_outputs(result: Result, out_dir, plots: bool = True) -> dict:
+    """Write DIR/metrics.json, DIR/timeseries.npz, DIR/scenario.yaml and (unless ``plots`` is
+    False) DIR/*.png. Returns {"metrics": path, "timeseries": path, "scenario": path, "plots": [...]}."""
+    import yaml
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths: dict = {}
+    mpath = out / "metrics.json"
+    mpath.write_text(json.dumps(result.metrics, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    paths["metrics"] = mpath
+    flat = {"t": result.t, "q_d": result.q_d, "qd_d": result.qd_d, "qdd_d": result.qdd_d}
+    for name, lp in result.loops.items():
+        for key, arr in lp.arrays.items():
+            if key in ("t", "q_d"):
+                continue
+            flat[f"{name}.{key}"] = arr
+    npz = out / "timeseries.npz"
+    np.savez_compressed(npz, **flat)
+    paths["timeseries"] = npz
+    spath = out / "scenario.yaml"
+    spath.write_text(f"# resolved scenario {result.scenario.name!r} (defaults filled, overrides applied)\n"
+                     + yaml.safe_dump(result.scenario.data, sort_keys=False), encoding="utf-8")
+    paths["scenario"] = spath
+    paths["plots"] = []
+    if plots:
+        from .. import plots as _plots
+
+        paths["plots"] = _plots.plot_result(result, out)
+    return paths
