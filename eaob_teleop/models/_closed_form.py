@@ -28,7 +28,7 @@ def pack_linearization(vals: list[float], n: int, n_theta: int) -> Linearization
     column d tau/d theta_j after the other). One array is built, shape (1 + 3 n + n_theta, n);
     the fields are views into it (``Y`` is a transposed, Fortran-ordered view).
     """
-    buf = np.array(vals).reshape(1 + 3 * n + n_theta, n)
+    buf = np.fromiter(vals, np.float64, len(vals)).reshape(1 + 3 * n + n_theta, n)
     i = n + 1
     j = i + n
     k = j + n

@@ -290,7 +290,8 @@ class PhantomOmni3Dof(RobotModel):
         r1, r2, r3 = floats(tau)
         m11, m12, m22, m23, m33, a, b, e, f, g2, g3 = _terms(_trig(q2, q3), floats(theta), q2)
         w11 = w1 * w1
-        # r = tau - C qd - g
+        # r = tau - C qd - g, with the Christoffel C qd =
+        # [a qd1 qd2 + b qd1 qd3 + e qd2^2, -a qd1^2 / 2 + f qd3^2, -b qd1^2 / 2 - f qd2^2]
         r1 -= (a * w2 + b * w3) * w1 + e * w2 * w2
         r2 -= -0.5 * a * w11 + f * w3 * w3 + g2
         r3 -= -0.5 * b * w11 - f * w2 * w2 + g3
