@@ -15,7 +15,8 @@ jacobian is its 3 x 2 derivative with respect to (q1, q3).
 
 Joint ranges: q1 in [-1, 1], q3 in [-0.8, 1.2] rad. M11 over that q3 range is at least
 4.51e-3 kg m^2 with THETA_IDENTIFIED and 3.51e-3 with THETA_SLAVE_INITIAL, so M > 0 with smallest
-eigenvalue M22 = t6 (2.1e-3, 1.6e-3) (test/models/test_phantom_omni_2dof.py). M11 does turn negative near q3 = -2.55 rad with both sets.
+eigenvalue M22 = t6 (2.1e-3, 1.6e-3) (test/models/test_phantom_omni_2dof.py). M11 does turn
+negative near q3 = -2.55 rad with both sets.
 """
 
 from __future__ import annotations

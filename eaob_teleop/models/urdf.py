@@ -42,7 +42,9 @@ __all__ = ["UrdfModel", "DYNAMIC_PARAMETER_NAMES", "PLANAR_2DOF_URDF"]
 #: pinocchio's order of the 10 dynamic parameters of one body
 DYNAMIC_PARAMETER_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
 #: the shipped URDF of the planar arm of (3.28) (see urdf/planar_2dof.urdf)
-PLANAR_2DOF_URDF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "urdf", "planar_2dof.urdf")
+PLANAR_2DOF_URDF = os.path.join(
+    os.path.dirname(os.path.abspath(__file__)), "urdf", "planar_2dof.urdf"
+)
 
 
 def _build(urdf: str) -> pin.Model:
@@ -117,7 +119,9 @@ class UrdfModel(RobotModel):
         cols = [10 * (j - 1) + k for j in joints for k in range(10)]
         est = set(cols)
         self._est_cols = np.array(cols, dtype=int)
-        self._fixed_cols = np.array([c for c in range(10 * self._n_bodies) if c not in est], dtype=int)
+        self._fixed_cols = np.array(
+            [c for c in range(10 * self._n_bodies) if c not in est], dtype=int
+        )
         self._theta_fixed = self._theta_all[self._fixed_cols]
         self.n_theta = len(cols)
 
@@ -126,7 +130,8 @@ class UrdfModel(RobotModel):
         else:
             if not model.existFrame(tool_frame):
                 raise ValueError(
-                    f"urdf: unknown tool_frame {tool_frame!r}; frames: {[f.name for f in model.frames]}"
+                    f"urdf: unknown tool_frame {tool_frame!r};"
+                    f" frames: {[f.name for f in model.frames]}"
                 )
             self._tool = model.getFrameId(tool_frame)
         self.tool_frame = model.frames[self._tool].name
@@ -150,7 +155,9 @@ class UrdfModel(RobotModel):
             raise ValueError(f"urdf: unknown link {link!r} in estimated_links; links: {bodies}")
         joint = m.frames[m.getBodyId(link)].parentJoint
         if joint == 0:
-            raise ValueError(f"urdf: link {link!r} is fixed to the base: it has no dynamics to estimate")
+            raise ValueError(
+                f"urdf: link {link!r} is fixed to the base: it has no dynamics to estimate"
+            )
         return joint
 
     def default_theta(self) -> np.ndarray:
@@ -168,7 +175,13 @@ class UrdfModel(RobotModel):
         """The URDF's position limits; -pi / pi where a limit is missing or not finite."""
         lo = np.array(self._model.lowerPositionLimit, dtype=float)
         hi = np.array(self._model.upperPositionLimit, dtype=float)
-        bad = ~np.isfinite(lo) | ~np.isfinite(hi) | (np.abs(lo) > 1e10) | (np.abs(hi) > 1e10) | (lo >= hi)
+        bad = (
+            ~np.isfinite(lo)
+            | ~np.isfinite(hi)
+            | (np.abs(lo) > 1e10)
+            | (np.abs(hi) > 1e10)
+            | (lo >= hi)
+        )
         lo[bad] = -math.pi
         hi[bad] = math.pi
         return lo, hi
@@ -203,7 +216,9 @@ class UrdfModel(RobotModel):
 
     def coriolis(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> np.ndarray:
         self._use(theta)
-        return pin.computeCoriolisMatrix(self._model, self._data, self._vec(q), self._vec(qd)).copy()
+        return pin.computeCoriolisMatrix(
+            self._model, self._data, self._vec(q), self._vec(qd)
+        ).copy()
 
     def inertia_dot(self, q: np.ndarray, qd: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """M_dot = C + C^T (pinocchio's C makes M_dot - 2C skew-symmetric)."""

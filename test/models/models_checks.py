@@ -24,7 +24,7 @@ def rel_err(a, b, floor: float = 1e-300) -> float:
 
 
 def sample_states(model, rng: np.random.Generator, count: int, theta_spread: float = 0.2):
-    """(q, qd, qdd, tau, theta) tuples: q uniform in joint_limits, theta = nominal * U(1 +- spread)."""
+    """(q, qd, qdd, tau, theta) tuples: q uniform in the limits, theta = nominal * U(1 +- spread)"""
     lo, hi = model.joint_limits()
     scale = np.abs(model.theta_nominal)
     states = []
@@ -32,7 +32,9 @@ def sample_states(model, rng: np.random.Generator, count: int, theta_spread: flo
         q = rng.uniform(lo, hi)
         qd = rng.normal(size=model.n)
         qdd = rng.normal(size=model.n)
-        theta = model.theta_nominal * rng.uniform(1.0 - theta_spread, 1.0 + theta_spread, model.n_theta)
+        theta = model.theta_nominal * rng.uniform(
+            1.0 - theta_spread, 1.0 + theta_spread, model.n_theta
+        )
         # a torque of the size of the model's own rigid-body torques
         tau_scale = float(np.max(np.abs(model.rnea(q, qd, qdd, theta)))) + float(np.max(scale))
         tau = rng.normal(size=model.n) * tau_scale
@@ -47,7 +49,9 @@ def central_diff(f, x: np.ndarray, h: float = H) -> np.ndarray:
     for i in range(x.size):
         e = np.zeros_like(x)
         e[i] = h
-        cols.append((np.asarray(f(x + e), dtype=float) - np.asarray(f(x - e), dtype=float)) / (2 * h))
+        cols.append(
+            (np.asarray(f(x + e), dtype=float) - np.asarray(f(x - e), dtype=float)) / (2 * h)
+        )
     return np.stack(cols, axis=-1)
 
 
@@ -65,21 +69,30 @@ def min_inertia_eigenvalue(model, thetas, qs) -> float:
 def grid(model, points_per_joint: int) -> list[np.ndarray]:
     """A full grid over the joint_limits box."""
     lo, hi = model.joint_limits()
-    axes = [np.linspace(a, b, points_per_joint) for a, b in zip(lo, hi)]
-    return [np.array(p) for p in np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, model.n)]
+    axes = [np.linspace(a, b, points_per_joint) for a, b in zip(lo, hi, strict=True)]
+    return [
+        np.array(p) for p in np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, model.n)
+    ]
 
 
 def skew_error(model, q, qd, theta) -> float:
     """max |S + S^T| / max |M_dot| for S = M_dot - 2 C (0 when skew-symmetric)."""
     S = model.inertia_dot(q, qd, theta) - 2.0 * model.coriolis(q, qd, theta)
-    scale = max(float(np.max(np.abs(model.inertia_dot(q, qd, theta)))), float(np.max(np.abs(model.inertia(q, theta)))))
+    scale = max(
+        float(np.max(np.abs(model.inertia_dot(q, qd, theta)))),
+        float(np.max(np.abs(model.inertia(q, theta)))),
+    )
     return float(np.max(np.abs(S + S.T))) / scale
 
 
 def inertia_dot_error(model, q, qd, theta) -> float:
     """M_dot against the central difference of M along qd: (M(q + h qd) - M(q - h qd)) / 2h."""
     fd = (model.inertia(q + H * qd, theta) - model.inertia(q - H * qd, theta)) / (2 * H)
-    return rel_err(model.inertia_dot(q, qd, theta), fd, floor=float(np.max(np.abs(model.inertia(q, theta)))) * 1e-3)
+    return rel_err(
+        model.inertia_dot(q, qd, theta),
+        fd,
+        floor=float(np.max(np.abs(model.inertia(q, theta)))) * 1e-3,
+    )
 
 
 def christoffel_cqd(model, q, qd, theta) -> np.ndarray:
@@ -103,13 +116,17 @@ def coriolis_error(model, q, qd, theta) -> float:
 
 def rnea_reference(model, q, qd, qdd, theta) -> np.ndarray:
     """M qdd + C qd + g from the separate matrices (the base class' composition)."""
-    return model.inertia(q, theta) @ qdd + model.coriolis(q, qd, theta) @ qd + model.gravity(q, theta)
+    return (
+        model.inertia(q, theta) @ qdd + model.coriolis(q, qd, theta) @ qd + model.gravity(q, theta)
+    )
 
 
 def regressor_error(model, q, qd, qdd, theta) -> float:
     """Y theta against M qdd + C qd + g."""
     ref = rnea_reference(model, q, qd, qdd, theta)
-    return rel_err(model.regressor(q, qd, qdd) @ theta, ref, floor=1e-300 + float(np.max(np.abs(ref))))
+    return rel_err(
+        model.regressor(q, qd, qdd) @ theta, ref, floor=1e-300 + float(np.max(np.abs(ref)))
+    )
 
 
 def rnea_derivative_errors(model, q, qd, qdd, theta) -> tuple[float, float]:
@@ -134,10 +151,14 @@ def linearization_errors(model, q, qd, tau, theta) -> dict[str, float]:
         "Minv": float(np.max(np.abs(lin.Minv @ M - np.eye(model.n)))),
         "Minv_sym": float(np.max(np.abs(lin.Minv - lin.Minv.T))),
         "dtau_dq": rel_err(
-            lin.dtau_dq, central_diff(lambda x: rnea_reference(model, x, qd, qdd_ref, theta), q), floor
+            lin.dtau_dq,
+            central_diff(lambda x: rnea_reference(model, x, qd, qdd_ref, theta), q),
+            floor,
         ),
         "dtau_dqd": rel_err(
-            lin.dtau_dqd, central_diff(lambda x: rnea_reference(model, q, x, qdd_ref, theta), qd), floor
+            lin.dtau_dqd,
+            central_diff(lambda x: rnea_reference(model, q, x, qdd_ref, theta), qd),
+            floor,
         ),
         "Y_fd": rel_err(
             lin.Y, central_diff(lambda th: rnea_reference(model, q, qd, qdd_ref, th), theta), floor

@@ -20,7 +20,13 @@ from eaob_teleop.models.urdf import PLANAR_2DOF_URDF
 
 
 def test_names():
-    assert MODEL_NAMES == ("rotary_1dof", "planar_2dof", "phantom_omni_3dof", "phantom_omni_2dof", "urdf")
+    assert MODEL_NAMES == (
+        "rotary_1dof",
+        "planar_2dof",
+        "phantom_omni_3dof",
+        "phantom_omni_2dof",
+        "urdf",
+    )
 
 
 @pytest.mark.parametrize(

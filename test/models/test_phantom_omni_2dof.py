@@ -6,13 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
-from eaob_teleop.models.phantom_omni_2dof import (
-    THETA_IDENTIFIED,
-    THETA_SLAVE_INITIAL,
-    PhantomOmni2Dof,
-)
-from eaob_teleop.models.phantom_omni_3dof import PhantomOmni3Dof
 from models_checks import (
     coriolis_error,
     gravity_error,
@@ -27,6 +20,13 @@ from models_checks import (
     sample_states,
     skew_error,
 )
+
+from eaob_teleop.models.phantom_omni_2dof import (
+    THETA_IDENTIFIED,
+    THETA_SLAVE_INITIAL,
+    PhantomOmni2Dof,
+)
+from eaob_teleop.models.phantom_omni_3dof import PhantomOmni3Dof
 
 MODEL = PhantomOmni2Dof()
 
@@ -46,11 +46,15 @@ def test_defaults_and_formula_5_13():
     M = MODEL.inertia(np.array([0.2, q3]), t)
     m11 = 1 + 2 * math.cos(1.4) + 3 * math.sin(1.4) + 4 * math.sin(q3) + 5 * math.cos(q3)
     np.testing.assert_allclose(M, [[m11, 0.0], [0.0, 6.0]], rtol=1e-15)
-    np.testing.assert_allclose(MODEL.gravity(np.array([0.2, q3]), t), [0.0, 7 * math.sin(q3) + 8 * math.cos(q3)])
+    np.testing.assert_allclose(
+        MODEL.gravity(np.array([0.2, q3]), t), [0.0, 7 * math.sin(q3) + 8 * math.cos(q3)]
+    )
 
 
 @pytest.mark.parametrize(
-    "theta, m11_bound", [(THETA_IDENTIFIED, 4.5e-3), (THETA_SLAVE_INITIAL, 3.5e-3)], ids=["identified", "slave_initial"]
+    "theta, m11_bound",
+    [(THETA_IDENTIFIED, 4.5e-3), (THETA_SLAVE_INITIAL, 3.5e-3)],
+    ids=["identified", "slave_initial"],
 )
 def test_inertia_positive_definite_over_joint_limits(theta, m11_bound):
     """q1 in [-1, 1], q3 in [-0.8, 1.2], 41 x 401 grid: M11 > m11_bound (measured 4.513e-3
@@ -60,7 +64,11 @@ def test_inertia_positive_definite_over_joint_limits(theta, m11_bound):
     np.testing.assert_array_equal(lo, [-1.0, -0.8])
     np.testing.assert_array_equal(hi, [1.0, 1.2])
     theta = np.array(theta)
-    qs = [np.array([a, b]) for a in np.linspace(lo[0], hi[0], 41) for b in np.linspace(lo[1], hi[1], 401)]
+    qs = [
+        np.array([a, b])
+        for a in np.linspace(lo[0], hi[0], 41)
+        for b in np.linspace(lo[1], hi[1], 401)
+    ]
     assert min(MODEL.inertia(q, theta)[0, 0] for q in qs) > m11_bound
     assert min_inertia_eigenvalue(MODEL, [theta], qs) == theta[5]
 
@@ -71,7 +79,12 @@ def test_printed_V_5_13_is_christoffel(states):
         t = th
         q3 = q[1]
         w1, w3 = qd
-        k = -t[1] * math.sin(2 * q3) + t[2] * math.cos(2 * q3) + 0.5 * t[3] * math.cos(q3) - 0.5 * t[4] * math.sin(q3)
+        k = (
+            -t[1] * math.sin(2 * q3)
+            + t[2] * math.cos(2 * q3)
+            + 0.5 * t[3] * math.cos(q3)
+            - 0.5 * t[4] * math.sin(q3)
+        )
         V = np.array([[k * w3, k * w1], [-k * w1, 0.0]])
         np.testing.assert_allclose(MODEL.coriolis(q, qd, th), V, rtol=1e-13, atol=1e-18)
 
@@ -105,7 +118,9 @@ def test_kinematics_are_3dof_at_q2_zero():
     for q in grid(MODEL, 7):
         q3d = np.array([q[0], 0.0, q[1]])
         np.testing.assert_allclose(MODEL.fk(q), full.fk(q3d), rtol=0, atol=1e-16)
-        np.testing.assert_allclose(MODEL.jacobian(q), full.jacobian(q3d)[:, [0, 2]], rtol=0, atol=1e-16)
+        np.testing.assert_allclose(
+            MODEL.jacobian(q), full.jacobian(q3d)[:, [0, 2]], rtol=0, atol=1e-16
+        )
         err, shape = kinematics_errors(MODEL, q)
         assert shape == (3, 2) and err < 1e-9
 

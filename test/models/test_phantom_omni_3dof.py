@@ -6,18 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
-from eaob_teleop.models.phantom_omni_3dof import (
-    FRICTION_CONVERGED,
-    FRICTION_TABLE_5_1,
-    L1,
-    L2,
-    L3,
-    L4,
-    THETA_CONVERGED,
-    THETA_TABLE_5_1,
-    PhantomOmni3Dof,
-)
 from models_checks import (
     christoffel_cqd,
     coriolis_error,
@@ -33,6 +21,18 @@ from models_checks import (
     rnea_derivative_errors,
     sample_states,
     skew_error,
+)
+
+from eaob_teleop.models.phantom_omni_3dof import (
+    FRICTION_CONVERGED,
+    FRICTION_TABLE_5_1,
+    L1,
+    L2,
+    L3,
+    L4,
+    THETA_CONVERGED,
+    THETA_TABLE_5_1,
+    PhantomOmni3Dof,
 )
 
 MODEL = PhantomOmni3Dof()
@@ -62,10 +62,14 @@ def test_inertia_formula_3_40():
     ref = [[m11, 5 * math.sin(0.2), 0], [5 * math.sin(0.2), 6, m23], [0, m23, 7]]
     np.testing.assert_allclose(M, ref, rtol=1e-15, atol=1e-15)
     g = MODEL.gravity(q, t)
-    np.testing.assert_allclose(g, [0, 8 * math.cos(0.2) + 10 * (0.2 - math.pi / 2), 9 * math.sin(-0.4)])
+    np.testing.assert_allclose(
+        g, [0, 8 * math.cos(0.2) + 10 * (0.2 - math.pi / 2), 9 * math.sin(-0.4)]
+    )
 
 
-@pytest.mark.parametrize("theta", [THETA_CONVERGED, THETA_TABLE_5_1], ids=["converged", "table_5_1"])
+@pytest.mark.parametrize(
+    "theta", [THETA_CONVERGED, THETA_TABLE_5_1], ids=["converged", "table_5_1"]
+)
 def test_inertia_positive_definite_over_joint_limits(theta):
     """Smallest eigenvalue of M over a 41 x 41 (q2, q3) grid of the box (M is q1-free) > 6e-5.
 
@@ -74,7 +78,11 @@ def test_inertia_positive_definite_over_joint_limits(theta):
     lo, hi = MODEL.joint_limits()
     np.testing.assert_array_equal(lo, [-1.0, -0.5, -0.5])
     np.testing.assert_array_equal(hi, [1.0, 0.5, 0.5])
-    qs = [np.array([0.0, a, b]) for a in np.linspace(lo[1], hi[1], 41) for b in np.linspace(lo[2], hi[2], 41)]
+    qs = [
+        np.array([0.0, a, b])
+        for a in np.linspace(lo[1], hi[1], 41)
+        for b in np.linspace(lo[2], hi[2], 41)
+    ]
     worst = min_inertia_eigenvalue(MODEL, [np.array(theta)], qs)
     assert worst > 6e-5
 
@@ -134,7 +142,9 @@ def test_linearization_fields(states):
 
 
 def test_linearization_accepts_lists():
-    lin = MODEL.linearization([0.1, 0.2, 0.3], [0.0, 1.0, 0.0], [0.01, 0.0, 0.0], list(THETA_CONVERGED))
+    lin = MODEL.linearization(
+        [0.1, 0.2, 0.3], [0.0, 1.0, 0.0], [0.01, 0.0, 0.0], list(THETA_CONVERGED)
+    )
     ref = MODEL.linearization(np.array([0.1, 0.2, 0.3]), np.array([0.0, 1.0, 0.0]),
                               np.array([0.01, 0.0, 0.0]), np.array(THETA_CONVERGED))  # fmt: skip
     np.testing.assert_array_equal(lin.Y, ref.Y)
@@ -247,7 +257,7 @@ def test_energy_conserved_by_rk4():
     lo, hi = MODEL.joint_limits()
     assert np.all(qs[:, 1:] >= lo[1:]) and np.all(qs[:, 1:] <= hi[1:])
     potentials = np.array([MODEL.potential(q, th) for q in qs[::50]])
-    scale = (energies.max() - potentials.min())
+    scale = energies.max() - potentials.min()
     drift = np.max(np.abs(energies - energies[0])) / scale
     assert scale > 1e-3  # the motion is not trivial
     print(f"phantom_omni_3dof RK4 energy drift {drift:.3e} of scale {scale:.3e} J")

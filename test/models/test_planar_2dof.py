@@ -6,9 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
-from eaob_teleop.models.planar_2dof import Planar2Dof
-from eaob_teleop.models.urdf import PLANAR_2DOF_URDF, UrdfModel
 from models_checks import (
     coriolis_error,
     gravity_error,
@@ -24,6 +21,9 @@ from models_checks import (
     sample_states,
     skew_error,
 )
+
+from eaob_teleop.models.planar_2dof import Planar2Dof
+from eaob_teleop.models.urdf import PLANAR_2DOF_URDF, UrdfModel
 
 MODEL = Planar2Dof()
 UNEQUAL = Planar2Dof(theta=[0.7, 1.3], link_lengths=(0.8, 0.5))
@@ -116,7 +116,8 @@ def test_kinematics(model):
     l1, l2 = model.link_lengths
     q = np.array([0.3, 0.9])
     np.testing.assert_allclose(
-        model.fk(q), [l1 * math.cos(0.3) + l2 * math.cos(1.2), l1 * math.sin(0.3) + l2 * math.sin(1.2)]
+        model.fk(q),
+        [l1 * math.cos(0.3) + l2 * math.cos(1.2), l1 * math.sin(0.3) + l2 * math.sin(1.2)],
     )
     for q in grid(model, 7):
         err, shape = kinematics_errors(model, q)
@@ -133,7 +134,9 @@ def test_against_pinocchio_urdf():
         qdd = rng.normal(size=2)
         ta, tu = MODEL.theta_nominal, urdf.theta_nominal
         assert np.max(np.abs(MODEL.inertia(q, ta) - urdf.inertia(q, tu))) < 1e-10
-        assert np.max(np.abs(MODEL.coriolis(q, qd, ta) @ qd - urdf.coriolis(q, qd, tu) @ qd)) < 1e-10
+        assert (
+            np.max(np.abs(MODEL.coriolis(q, qd, ta) @ qd - urdf.coriolis(q, qd, tu) @ qd)) < 1e-10
+        )
         # for this arm pinocchio's C is the Christoffel matrix itself
         assert np.max(np.abs(MODEL.coriolis(q, qd, ta) - urdf.coriolis(q, qd, tu))) < 1e-10
         assert np.max(np.abs(urdf.gravity(q, tu))) < 1e-10
@@ -142,15 +145,18 @@ def test_against_pinocchio_urdf():
         # theta1 = m1 l1^2 and theta2 = m2 l2^2 are the URDF's Izz of link1 and link2
         i_zz = [urdf.theta_names.index("link1.Izz"), urdf.theta_names.index("link2.Izz")]
         np.testing.assert_array_equal(tu[i_zz], ta)
-        assert rel_err(
-            MODEL.forward_dynamics(q, qd, qdd, ta), urdf.forward_dynamics(q, qd, qdd, tu)
-        ) < 1e-10
+        assert (
+            rel_err(MODEL.forward_dynamics(q, qd, qdd, ta), urdf.forward_dynamics(q, qd, qdd, tu))
+            < 1e-10
+        )
 
 
 def test_energy_conserved_by_rk4():
     """Unforced frictionless arm, RK4 dt = 1e-3 over 10 s: |E(t) - E(0)| / E(0) < 1e-9
     (E = kinetic only, g = 0; measured 5.5e-13)."""
-    energies, _ = rk4(MODEL, np.array([0.2, 0.5]), np.array([1.0, -1.5]), MODEL.theta_nominal, 1e-3, 10_000)
+    energies, _ = rk4(
+        MODEL, np.array([0.2, 0.5]), np.array([1.0, -1.5]), MODEL.theta_nominal, 1e-3, 10_000
+    )
     drift = np.max(np.abs(energies - energies[0])) / energies[0]
     print(f"planar_2dof RK4 energy drift {drift:.3e} of E0 {energies[0]:.3e} J")
     assert energies[0] > 0.5

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from eaob_teleop.models.rotary_1dof import PHANTOM_JOINT1, SIM_4_4_3, Rotary1Dof
 from models_checks import (
     coriolis_error,
     gravity_error,
@@ -16,6 +14,8 @@ from models_checks import (
     sample_states,
     skew_error,
 )
+
+from eaob_teleop.models.rotary_1dof import PHANTOM_JOINT1, SIM_4_4_3, Rotary1Dof
 
 MODEL = Rotary1Dof()
 

@@ -5,8 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-
-from eaob_teleop.models.urdf import DYNAMIC_PARAMETER_NAMES, PLANAR_2DOF_URDF, UrdfModel
 from models_checks import (
     central_diff,
     coriolis_error,
@@ -20,6 +18,8 @@ from models_checks import (
     sample_states,
     skew_error,
 )
+
+from eaob_teleop.models.urdf import DYNAMIC_PARAMETER_NAMES, PLANAR_2DOF_URDF, UrdfModel
 
 # a spatial 3-joint arm (yaw, pitch, pitch) with full inertia tensors and a welded tool mass
 ARM3_XML = """<?xml version="1.0"?>
@@ -41,7 +41,8 @@ ARM3_XML = """<?xml version="1.0"?>
   </joint>
   <link name="link2">
     <inertial><origin xyz="0.15 0.01 0" rpy="0 0.2 0"/><mass value="0.8"/>
-      <inertia ixx="0.0005" ixy="0.00002" ixz="0.0" iyy="0.006" iyz="0.00001" izz="0.006"/></inertial>
+      <inertia ixx="0.0005" ixy="0.00002" ixz="0.0" iyy="0.006" iyz="0.00001" izz="0.006"/>
+    </inertial>
   </link>
   <joint name="pitch2" type="revolute">
     <parent link="link2"/><child link="link3"/>
@@ -65,7 +66,9 @@ ARM3_XML = """<?xml version="1.0"?>
 
 def battery(model, seed: int, count: int = 25) -> None:
     """Identity checks shared with the analytic models (theta +-5%: physically plausible)."""
-    for q, qd, qdd, tau, th in sample_states(model, np.random.default_rng(seed), count, theta_spread=0.05):
+    for q, qd, qdd, tau, th in sample_states(
+        model, np.random.default_rng(seed), count, theta_spread=0.05
+    ):
         M = model.inertia(q, th)
         np.testing.assert_array_equal(M, M.T)
         assert np.linalg.eigvalsh(M)[0] > 0
@@ -75,7 +78,9 @@ def battery(model, seed: int, count: int = 25) -> None:
         # rnea = Y theta + tau_fixed (1e-12 relative)
         ref = rnea_reference(model, q, qd, qdd, th)
         assert rel_err(model.rnea(q, qd, qdd, th), ref) < 1e-12
-        assert rel_err(model.regressor(q, qd, qdd) @ th + model.fixed_torque(q, qd, qdd), ref) < 1e-12
+        assert (
+            rel_err(model.regressor(q, qd, qdd) @ th + model.fixed_torque(q, qd, qdd), ref) < 1e-12
+        )
         eq, eqd = rnea_derivative_errors(model, q, qd, qdd, th)
         assert eq < 1e-6 and eqd < 1e-6
         assert gravity_error(model, q, th) < 1e-6
@@ -93,7 +98,9 @@ def test_planar_urdf_structure():
     assert (model.n, model.n_theta) == (2, 20)
     assert model.estimated_links == ["link1", "link2"] and model.tool_frame == "tip"
     assert model.joint_names == ["joint1", "joint2"]
-    assert model.theta_names[:2] == ["link1.m", "link1.mcx"] and model.theta_names[-1] == "link2.Izz"
+    assert (
+        model.theta_names[:2] == ["link1.m", "link1.mcx"] and model.theta_names[-1] == "link2.Izz"
+    )
     # point masses at the tips: [m, m l, 0, 0, 0, 0, m l^2, 0, 0, m l^2] per link, l = 1 m
     np.testing.assert_array_equal(
         model.theta_nominal, [1, 1, 0, 0, 0, 0, 1, 0, 0, 1, 2, 2, 0, 0, 0, 0, 2, 0, 0, 2]
@@ -102,7 +109,9 @@ def test_planar_urdf_structure():
     np.testing.assert_allclose(hi, [np.pi, np.pi])
     np.testing.assert_allclose(lo, -hi)
     np.testing.assert_allclose(model.fk(np.zeros(2)), [2.0, 0.0, 0.0], atol=1e-15)
-    np.testing.assert_allclose(model.gravity(np.array([0.3, 0.4]), model.theta_nominal), [0, 0], atol=1e-15)
+    np.testing.assert_allclose(
+        model.gravity(np.array([0.3, 0.4]), model.theta_nominal), [0, 0], atol=1e-15
+    )
 
 
 @pytest.mark.parametrize("links", [None, ["link2"]], ids=["all", "link2"])
@@ -111,7 +120,9 @@ def test_planar_urdf_battery_with_in_plane_gravity(links):
     battery(UrdfModel(PLANAR_2DOF_URDF, estimated_links=links, gravity=(0.0, -9.81, 0.0)), seed=11)
 
 
-@pytest.mark.parametrize("links", [None, ["link2"], ["link3", "link1"]], ids=["all", "link2", "link3_link1"])
+@pytest.mark.parametrize(
+    "links", [None, ["link2"], ["link3", "link1"]], ids=["all", "link2", "link3_link1"]
+)
 def test_spatial_arm_battery(links):
     battery(UrdfModel(ARM3_XML, estimated_links=links), seed=12)
 
@@ -126,7 +137,9 @@ def test_subset_regressor_and_fixed_part():
     rng = np.random.default_rng(5)
     for _ in range(10):
         q, qd, qdd = rng.uniform(-1, 1, 3), rng.normal(size=3), rng.normal(size=3)
-        Y_all = pin.computeJointTorqueRegressor(full.pin_model, full.pin_model.createData(), q, qd, qdd)
+        Y_all = pin.computeJointTorqueRegressor(
+            full.pin_model, full.pin_model.createData(), q, qd, qdd
+        )
         np.testing.assert_array_equal(sub.regressor(q, qd, qdd), Y_all[:, 10:20])
         fixed = Y_all[:, :10] @ full.theta_nominal[:10] + Y_all[:, 20:] @ full.theta_nominal[20:]
         np.testing.assert_allclose(sub.fixed_torque(q, qd, qdd), fixed, rtol=1e-12, atol=1e-14)
