@@ -4,18 +4,23 @@ Why (see README "Identifiability"): with the thesis' fixed Q (0.5 on a random-wa
 T_e state absorbs every model error in free motion, so theta and the friction coefficients
 never become identifiable. The thesis itself (3.8.2.1) suggests "a low value of Q ... increase
 it momentarily when an object is contacted". This module decides *when*, from the observer's
-own signals only (never the simulator's truth):
+own signals only (never the simulator's truth), once for the whole arm:
 
 - the per-joint normalized innovation e_i^2 / S_ii, smoothed by an exponential moving average
   (time constant ``nis_tau_s``); a sustained value above ``nis_threshold`` means the model in
   free motion no longer explains the measurements: something is pushing;
-- the T_e estimate itself: once in contact, the joint stays in contact while |T_e_i| exceeds
-  ``te_threshold_i``; it returns to free motion after |T_e_i| stayed below it for ``hold_s``.
+- the T_e estimate itself: a contact is *confirmed* once |T_e_i| exceeded ``te_threshold_i``
+  (T_e alone never starts a contact: before theta and friction converge, model error shows up
+  in T_e in free motion, and freezing the parameters then would keep them wrong); a confirmed
+  contact ends after |T_e_i| stayed below it for ``hold_s``; an unconfirmed one (a false alarm
+  of the innovation test) ends after ``confirm_timeout_s``. Every contact lasts at least
+  ``min_contact_s``.
 
-While a joint is in contact its T_e chain uses ``q_te_contact`` and the parameter states'
-process noise is multiplied by ``param_q_scale_contact`` (0 freezes learning of theta and
-friction while the contact force would otherwise be mistaken for model error). In free motion
-its T_e chain uses ``q_te_free``.
+While the arm is in contact every T_e chain uses ``q_te_contact`` and the parameter states'
+process noise is multiplied by ``param_q_scale_contact``; with ``freeze_params`` the parameter
+states (theta, vv, vc) also receive no correction while in contact (a Schmidt "consider" update:
+their gain rows are zero and their covariance is propagated, not reduced), so the contact force
+cannot be mistaken for model error. In free motion the T_e chain uses ``q_te_free``.
 """
 
 from __future__ import annotations
@@ -31,13 +36,17 @@ __all__ = ["ContactAwareQ"]
 
 _KEYS = {
     "enabled", "q_te_free", "q_te_contact", "param_q_scale_contact", "nis_threshold",
-    "nis_tau_s", "te_threshold", "hold_s", "min_contact_s",
+    "nis_tau_s", "te_threshold", "hold_s", "min_contact_s", "freeze_params", "confirm_timeout_s",
 }
 
 
 @dataclass
 class ContactAwareQ:
-    """Switch the T_e process noise between free motion and contact, per joint.
+    """Switch the T_e process noise between free motion and contact, for the whole arm.
+
+    The decision is per arm, not per joint: a contact anywhere loads every joint (through J^T
+    in task space, and through the inertia coupling in the estimator), and a per-joint switch
+    lets a joint in free-motion mode keep a wrong T_e that the other joints' T_e compensates.
 
     Attributes:
         n: joints; order: IEAOB order N (length of each joint's T_e chain).
@@ -49,6 +58,8 @@ class ContactAwareQ:
         te_threshold: |T_e_i| above which a joint in contact stays in contact, (n,).
         hold_s: time |T_e_i| must stay below threshold before leaving contact (s).
         min_contact_s: a contact, once declared, lasts at least this long (s).
+        freeze_params: no correction of theta / friction while any joint is in contact.
+        confirm_timeout_s: an innovation alarm that T_e never confirms ends after this (s).
     """
 
     n: int
@@ -61,6 +72,8 @@ class ContactAwareQ:
     te_threshold: np.ndarray = field(default_factory=lambda: np.zeros(0))
     hold_s: float = 0.05
     min_contact_s: float = 0.05
+    freeze_params: bool = True
+    confirm_timeout_s: float = 0.3
 
     def __post_init__(self) -> None:
         size = self.n * self.order
@@ -70,7 +83,8 @@ class ContactAwareQ:
         for key in ("q_te_free", "q_te_contact", "te_threshold"):
             if np.any(getattr(self, key) < 0):
                 raise ValueError(f"contact.{key}: negative entry in {getattr(self, key).tolist()}")
-        for key in ("param_q_scale_contact", "nis_threshold", "nis_tau_s", "hold_s", "min_contact_s"):
+        for key in ("param_q_scale_contact", "nis_threshold", "nis_tau_s", "hold_s", "min_contact_s",
+                    "confirm_timeout_s"):
             v = float(getattr(self, key))
             if not math.isfinite(v) or v < 0:
                 raise ValueError(f"contact.{key}: must be finite and >= 0, got {v!r}")
@@ -94,33 +108,46 @@ class ContactAwareQ:
         return cls(n=n, order=order, **cfg)
 
     def reset(self) -> None:
-        self.in_contact = np.zeros(self.n, dtype=bool)
+        self.in_contact = False
+        self._confirmed = False
         self._nis_avg = np.zeros(self.n)
-        self._below_s = np.zeros(self.n)
-        self._since_s = np.zeros(self.n)
+        self._below_s = 0.0
+        self._since_s = 0.0
 
     def update(self, innovation: np.ndarray, S_diag: np.ndarray, te: np.ndarray, dt: float) -> None:
         """Feed one step's innovation, its predicted variance and the T_e estimate."""
         alpha = 1.0 - math.exp(-dt / self.nis_tau_s) if self.nis_tau_s > 0 else 1.0
         nis = innovation * innovation / S_diag
         self._nis_avg += alpha * (nis - self._nis_avg)
-        above = np.abs(te) > self.te_threshold
-        for i in range(self.n):
-            if not self.in_contact[i]:
-                if self._nis_avg[i] > self.nis_threshold:
-                    self.in_contact[i] = True
-                    self._below_s[i] = 0.0
-                    self._since_s[i] = 0.0
-            else:
-                self._since_s[i] += dt
-                self._below_s[i] = 0.0 if above[i] else self._below_s[i] + dt
-                if self._below_s[i] >= self.hold_s and self._since_s[i] >= self.min_contact_s:
-                    self.in_contact[i] = False
+        above = bool(np.any(np.abs(te) > self.te_threshold))
+        if not self.in_contact:
+            if bool(np.any(self._nis_avg > self.nis_threshold)):
+                self.in_contact = True
+                self._confirmed = above
+                self._below_s = 0.0
+                self._since_s = 0.0
+            return
+        self._since_s += dt
+        if above:
+            self._confirmed = True
+            self._below_s = 0.0
+        else:
+            self._below_s += dt
+        if self._since_s < self.min_contact_s:
+            return
+        if self._confirmed:
+            if self._below_s >= self.hold_s:
+                self.in_contact = False
+        elif self._since_s >= self.confirm_timeout_s:
+            self.in_contact = False
 
     def te_q(self) -> np.ndarray:
         """Current process noise of the T_e chain (N*n,), in state order."""
-        mask = np.tile(self.in_contact, self.order)
-        return np.where(mask, self.q_te_contact, self.q_te_free)
+        return self.q_te_contact if self.in_contact else self.q_te_free
+
+    def frozen(self) -> bool:
+        """True while the parameter states must not be corrected."""
+        return bool(self.freeze_params and self.in_contact)
 
     def param_scale(self) -> float:
-        return self.param_q_scale_contact if self.in_contact.any() else 1.0
+        return self.param_q_scale_contact if self.in_contact else 1.0

@@ -55,10 +55,10 @@ def as_covariance(name: str, value, size: int, *, positive: bool = False) -> np.
             raise ValueError(f"{name}: non-finite entry in {_short(value)}")
         if np.any(arr < 0.0):
             bad = int(np.flatnonzero(arr < 0.0)[0])
-            raise ValueError(f"{name}: negative variance {arr[bad]!r} at index {bad}")
+            raise ValueError(f"{name}: negative variance {float(arr[bad])!r} at index {bad}")
         if positive and np.any(arr <= 0.0):
             bad = int(np.flatnonzero(arr <= 0.0)[0])
-            raise ValueError(f"{name}: variance must be > 0, got {arr[bad]!r} at index {bad}")
+            raise ValueError(f"{name}: variance must be > 0, got {float(arr[bad])!r} at index {bad}")
         return np.diag(arr)
     if arr.shape != (size, size):
         raise ValueError(f"{name}: expected shape ({size}, {size}), got {arr.shape}")

@@ -201,6 +201,8 @@ class IEAOB(Estimator):
         self.set_noise(Q=Q, R=R if R is not None else np.full(n, 1e-4))
         self.init_from_measurement = bool(init_from_measurement)
         self.contact = ContactAwareQ.from_config(n, self.order, contact) if contact is not None else None
+        if self.contact is not None and self.contact.freeze_params and form == "ud":
+            raise ValueError("contact.freeze_params: not available in the UD form; set it false")
 
         # constant parts of F, Phi, Gamma: only the qd rows (n:2n) change per step
         self._F_const = np.zeros((nx, nx))
@@ -214,6 +216,10 @@ class IEAOB(Estimator):
         self._Gamma = np.empty((nx, nx))
         self._dt_cached = None
         self._diag_n = np.arange(n)
+        # slices cached once (StateLayout's properties build new slice objects per access)
+        self._s_q, self._s_qd, self._s_theta = L.q, L.qd, L.theta
+        self._s_vv, self._s_vc, self._s_te = L.vv, L.vc, L.te(0)
+        self._s_derivs = slice(L.te(0).stop, L.te_chain.stop)
         # persistent state buffers (the compiled kernel updates them in place)
         self.x = np.zeros(nx)
         self.P = np.zeros((nx, nx))
@@ -305,10 +311,12 @@ class IEAOB(Estimator):
     # --- model pieces -------------------------------------------------------------------
     def _parts(self, x: np.ndarray):
         L = self.layout
-        theta = x[L.theta] if L.estimate_theta else self.theta_fixed
-        vv = x[L.vv] if L.estimate_friction else self.vv_fixed
-        vc = x[L.vc] if L.estimate_friction else self.vc_fixed
-        return x[L.q], x[L.qd], theta, vv, vc, x[L.te(0)]
+        theta = x[self._s_theta] if L.estimate_theta else self.theta_fixed
+        if L.estimate_friction:
+            vv, vc = x[self._s_vv], x[self._s_vc]
+        else:
+            vv, vc = self.vv_fixed, self.vc_fixed
+        return x[self._s_q], x[self._s_qd], theta, vv, vc, x[self._s_te]
 
     def _linearize(self, x: np.ndarray, tau_c: np.ndarray):
         """The model's linearization at x with the net torque T_c - T_f - T_e of (3.9)."""
@@ -392,33 +400,39 @@ class IEAOB(Estimator):
 
     # --- the step -----------------------------------------------------------------------
     def step(self, y: np.ndarray, tau_applied: np.ndarray, dt: float) -> Estimate:
-        L = self.layout
         y = np.asarray(y, dtype=float)
         tau = np.asarray(tau_applied, dtype=float)
         if not self._initialized:
             if self.init_from_measurement:
-                self.x[L.q] = y
+                self.x[self._s_q] = y
             self._initialized = True
             self._last_qdd = self._linearize(self.x, np.zeros(self.n)).qdd
             return self._estimate()
         x = self.x
         lin = self._linearize(x, tau)
         qvec = self._noise_diag()
-        if self.kernel == "c" and qvec is not None and (self.form == "standard" or self._R_diagonal):
+        frozen = self.contact is not None and self.contact.frozen()
+        if (self.kernel == "c" and qvec is not None and not frozen
+                and (self.form == "standard" or self._R_diagonal)):
             S_diag, e = self._step_kernel(lin, qvec, y, dt)
         else:
-            S_diag, e = self._step_numpy(lin, y, dt)
+            S_diag, e = self._step_numpy(lin, y, dt, frozen)
         self.k += 1
         self._last_qdd = lin.qdd
         self._last_innov = e
         if self.contact is not None:
-            self.contact.update(e, S_diag, self.x[L.te(0)], dt)
+            self.contact.update(e, S_diag, self.x[self._s_te], dt)
         if not (math.isfinite(float(self.x.sum())) and S_diag.min() > 0):
             self.healthy = False
         return self._estimate()
 
-    def _step_numpy(self, lin, y: np.ndarray, dt: float):
-        """The reference implementation of (3.26)-(3.27) in numpy."""
+    def _step_numpy(self, lin, y: np.ndarray, dt: float, frozen: bool = False):
+        """The reference implementation of (3.26)-(3.27) in numpy.
+
+        ``frozen``: Schmidt (consider) update of the parameter states: K_c = K with the rows of
+        theta, vv, vc zeroed, and P+ = P~ - K_c H P~ - (K_c H P~)^T + K_c S K_c^T, which equals
+        (3.27g) in every block except that the parameters' own covariance is not reduced.
+        """
         L = self.layout
         x = self.x
         Fqd = self._fqd(lin, x)
@@ -432,11 +446,19 @@ class IEAOB(Estimator):
             S = P_pred[L.q, L.q] + self.R                        # H P H^T + R
             PHt = P_pred[:, L.q]
             K = np.linalg.solve(S, PHt.T).T                      # (3.27e)
-            self.x[:] = x_pred + K @ e                           # (3.27b), (3.27c)
-            self.P[:] = P_pred - K @ PHt.T                       # (3.27g)
+            if frozen:
+                K[L.params] = 0.0
+                KHP = K @ PHt.T
+                self.x[:] = x_pred + K @ e
+                self.P[:] = P_pred - KHP - KHP.T + K @ S @ K.T
+            else:
+                self.x[:] = x_pred + K @ e                       # (3.27b), (3.27c)
+                self.P[:] = P_pred - K @ PHt.T                   # (3.27g)
             S_diag = np.diag(S).copy()
             self._last_nis = float(e @ np.linalg.solve(S, e))
         else:
+            if frozen:
+                raise NotImplementedError("contact.freeze_params is not implemented in the UD form")
             xs, S_diag, self._last_nis = self._ud.step(x_pred, Phi, Gamma, Q, self.R, y)  # (5.2)-(5.11)
             self.x[:] = xs
         return S_diag, e
@@ -475,7 +497,6 @@ class IEAOB(Estimator):
         return self.P
 
     def _estimate(self) -> Estimate:
-        L = self.layout
         x = self.x.copy()
         q, qd, theta, vv, vc, te = self._parts(x)
         if self.form == "ud":
@@ -487,8 +508,8 @@ class IEAOB(Estimator):
             q=q, qd=qd, qdd=self._last_qdd, te=te,
             tf=vc * np.sign(qd) + vv * qd,                        # (3.18)
             theta=theta, vv=vv, vc=vc,
-            te_derivs=x[L.te(1).start:L.te_chain.stop].reshape(self.order - 1, self.n),
+            te_derivs=x[self._s_derivs].reshape(self.order - 1, self.n),
             p_diag=p_diag, innovation=self._last_innov, nis=self._last_nis,
-            contact=bool(self.contact is not None and self.contact.in_contact.any()),
+            contact=bool(self.contact is not None and self.contact.in_contact),
             healthy=self.healthy,
         )

@@ -147,9 +147,14 @@ def test_set_noise_takes_effect_next_step_and_rejects_bad_values():
     Q_new = np.diag(Q_before).copy()
     Q_new[-2:] = 50.0
     b.set_noise(Q=Q_new)
-    ya = a.step(np.array([0.0, 0.1]), np.zeros(2), 1e-3).te
-    yb = b.step(np.array([0.0, 0.1]), np.zeros(2), 1e-3).te
-    assert not np.allclose(ya, yb)                   # the very next step differs
+    ya = a.step(np.array([0.0, 0.1]), np.zeros(2), 1e-3)
+    yb = b.step(np.array([0.0, 0.1]), np.zeros(2), 1e-3)
+    # the very next step uses it: P~ of T_e grew by Ts^2 (50 - 0.5) (its gain, which needs the
+    # T_e-q cross-covariance that Q builds, moves T_e from the step after)
+    assert yb.p_diag[-1] - ya.p_diag[-1] > 1e-5
+    # and over the following steps the faster T_e random walk follows the data much closer
+    ta, tb = _drive(a, 200, seed=2), _drive(b, 200, seed=2)
+    assert np.max(np.abs(ta - tb)) > 1e-2
 
 
 def test_reset_restores_initial_behaviour_and_set_initial_waits_for_reset():
@@ -161,7 +166,7 @@ def test_reset_restores_initial_behaviour_and_set_initial_waits_for_reset():
     obs.reset()
     third = _drive(obs)
     assert not np.allclose(first, third)              # the new x0 is in use after reset
-    obs.set_initial(x0=obs.x0 * 0 + IEAOB(model).x0)
+    obs.set_initial(x0=IEAOB(model).x0)
     obs.reset()
     np.testing.assert_array_equal(_drive(obs), first)
     assert second.shape == first.shape

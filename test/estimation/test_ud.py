@@ -4,6 +4,7 @@ kernel against the numpy reference, and the UD-IEAOB against the standard IEAOB.
 import numpy as np
 import pytest
 
+from eaob_teleop.bench import observer_data
 from eaob_teleop.estimation import ud
 from eaob_teleop.estimation.ieaob import IEAOB
 from eaob_teleop.models import make_model
@@ -101,16 +102,16 @@ def test_ud_ieaob_equals_standard_on_phantom(kernel):
     """UD-IEAOB and IEAOB on the same data: equal to 1e-9 relative (short run; the whole
     thesis_5_3 scenario comparison is in test/sim)."""
     model = make_model("phantom_omni_3dof")
+    theta0 = 0.8 * model.theta_nominal
+    P0 = np.r_[[1e-4] * 6, (0.3 * theta0) ** 2, [1e-6] * 6, [1e-4] * 3]
     kw = dict(R=[1e-4] * 3, Q=[1e-7] * 3 + [1e-4] * 3 + [1e-7] * 10 + [1e-8] * 6 + [5e-7] * 3,
-              P0=[1e-4] * 25)
-    a = IEAOB(model, **kw)
+              P0=P0, theta=theta0)
+    a = IEAOB(model, kernel="numpy", **kw)
     b = IEAOB(model, form="ud", kernel=kernel, **kw)
-    rng = np.random.default_rng(5)
-    for k in range(400 if kernel == "numpy" else 3000):
-        t = k * 1e-3
-        y = 0.5 * np.sin(t) * np.ones(3) + rng.normal(0, 1e-2, 3)
-        tau = 0.02 * np.array([np.sin(t), np.cos(t), 1.0])
-        ea, eb = a.step(y, tau, 1e-3), b.step(y, tau, 1e-3)
+    steps = 400 if kernel == "numpy" else 3000
+    Y, TAU = observer_data(steps, noise_std=1e-2)
+    for k in range(steps):
+        ea, eb = a.step(Y[k], TAU[k], 1e-3), b.step(Y[k], TAU[k], 1e-3)
     scale = np.abs(a.x) + 1e-12
     assert np.max(np.abs(a.x - b.x) / scale) < 1e-9
     np.testing.assert_allclose(b.covariance, a.P, rtol=1e-7, atol=1e-9 * np.abs(a.P).max())
