@@ -296,15 +296,9 @@ class BaselineObserver(Estimator):
         tf = self._friction(qd)
         innov = np.zeros(self.n) if innovation is None else innovation.copy()
         pd = np.zeros(0) if p_diag is None else p_diag
-        ok = bool(
-            healthy
-            and np.all(np.isfinite(q))
-            and np.all(np.isfinite(qd))
-            and np.all(np.isfinite(qdd))
-            and np.all(np.isfinite(te))
-            and np.all(np.isfinite(innov))
-            and np.all(np.isfinite(pd))
-            and math.isfinite(nis)
+        # one finiteness check over everything reported (a NaN/inf anywhere -> unhealthy)
+        ok = bool(healthy) and math.isfinite(nis) and bool(
+            np.isfinite(np.concatenate((q, qd, qdd, te, innov, pd))).all()
         )
         return Estimate(
             q=q.copy(),

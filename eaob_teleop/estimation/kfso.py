@@ -82,15 +82,14 @@ class KFSO(BaselineObserver):
         self.P0 = per_joint("P0", P0, n, 3, minimum=0.0)
         self.dob_cutoff = None if dob_cutoff is None else gain_matrix("dob_cutoff", dob_cutoff, n)
         self._dob = None if self.dob_cutoff is None else Decay(self.dob_cutoff)
-        self._Qm = np.zeros((n, 3, 3))
-        self._Qm[:, [0, 1, 2], [0, 1, 2]] = self.Q
         self.reset()
 
     def reset(self) -> None:
         n = self.n
-        self._x = None  # (n, 3): columns q, qd, tau_ext
-        self._P = np.zeros((n, 3, 3))
-        self._P[:, [0, 1, 2], [0, 1, 2]] = self.P0
+        self._x = None  # (3, n): rows q, qd, tau_ext (the lumped l)
+        # covariance per joint as its 6 distinct entries, rows P00 P01 P02 P11 P12 P22, (6, n)
+        self._P = np.zeros((6, n))
+        self._P[0], self._P[3], self._P[5] = self.P0[:, 0], self.P0[:, 1], self.P0[:, 2]
         self._d = np.zeros(n)
 
     @property
@@ -98,11 +97,20 @@ class KFSO(BaselineObserver):
         """The DOB's motor-model error estimate d_hat = LPF[(M - diag M) qdd] (zeros if off)."""
         return self._d.copy()
 
+    @property
+    def covariance(self) -> np.ndarray:
+        """Per-joint covariance of [q, qd, tau_ext], (n, 3, 3)."""
+        p00, p01, p02, p11, p12, p22 = self._P
+        return np.stack(
+            [np.stack([p00, p01, p02], -1), np.stack([p01, p11, p12], -1), np.stack([p02, p12, p22], -1)],
+            axis=1,
+        )
+
     def _out(self, qdd, e, nis) -> Estimate:
         x, P = self._x, self._P
-        p_diag = np.concatenate([P[:, 0, 0], P[:, 1, 1], P[:, 2, 2]])
+        p_diag = np.concatenate((P[0], P[3], P[5]))
         return self._estimate(
-            x[:, 0], x[:, 1], qdd, x[:, 2] - self._d, innovation=e, p_diag=p_diag, nis=nis,
+            x[0], x[1], qdd, x[2] - self._d, innovation=e, p_diag=p_diag, nis=nis,
             healthy=bool(np.all(p_diag >= 0.0)),
         )
 
@@ -110,43 +118,66 @@ class KFSO(BaselineObserver):
         y, tau, dt = self._inputs(y, tau_applied, dt)
         n = self.n
         if self._x is None:  # first call: q = y, qd = 0, tau_ext = 0, P = diag(P0)
-            self._x = np.zeros((n, 3))
-            self._x[:, 0] = y
+            self._x = np.zeros((3, n))
+            self._x[0] = y
             return self._out(np.zeros(n), np.zeros(n), 0.0)
         m, th = self.model, self.theta
-        x, P = self._x, self._P
-        q, qd = x[:, 0], x[:, 1]
+        q, qd, l = self._x
         M = m.inertia(q, th)
-        J = np.diag(M).copy()
+        J = M.diagonal().copy()
         u = tau - m.coriolis(q, qd, th) @ qd - m.gravity(q, th) - self._friction(qd)
-        # prediction (8.4)-(8.8), exact ZOH of the double integrator
-        h2 = 0.5 * dt * dt / J
-        h1 = dt / J
-        b = u - x[:, 2]
-        xp = np.empty_like(x)
-        xp[:, 0] = x[:, 0] + dt * x[:, 1] + h2 * b
-        xp[:, 1] = x[:, 1] + h1 * b
-        xp[:, 2] = x[:, 2]
-        A = np.zeros((n, 3, 3))
-        A[:, 0, 0] = A[:, 1, 1] = A[:, 2, 2] = 1.0
-        A[:, 0, 1] = dt
-        A[:, 0, 2] = -h2
-        A[:, 1, 2] = -h1
-        Pp = A @ P @ A.transpose(0, 2, 1) + self._Qm
-        # correction with y_k
-        e = y - xp[:, 0]
-        S = Pp[:, 0, 0] + self.R
-        K = Pp[:, :, 0] / S[:, None]  # (n, 3)
-        self._x = xp + K * e[:, None]
-        IKH = np.zeros((n, 3, 3))
-        IKH[:, [0, 1, 2], [0, 1, 2]] = 1.0
-        IKH[:, :, 0] -= K
-        # Joseph form: (I - K H) P^- (I - K H)^T + K R K^T
-        P = IKH @ Pp @ IKH.transpose(0, 2, 1) + self.R[:, None, None] * (K[:, :, None] * K[:, None, :])
-        self._P = 0.5 * (P + P.transpose(0, 2, 1))
-        qdd = (u - self._x[:, 2]) / J  # posterior acceleration estimate (motor model)
+        # One 3-state filter per joint (the seed's structure), in scalar arithmetic: for n <= 3
+        # this is several times faster than numpy on arrays of n entries.
+        x_new = np.empty((3, n))
+        P_new = np.empty((6, n))
+        e = np.empty(n)
+        S = np.empty(n)
+        Pk = self._P
+        for i in range(n):
+            qi, qdi, li = float(q[i]), float(qd[i]), float(l[i])
+            Ji = float(J[i])
+            Q0, Q1, Q2 = (float(v) for v in self.Q[i])
+            # prediction (8.4)-(8.8), exact ZOH of the double integrator:
+            # A = [[1, dt, -a], [0, 1, -b], [0, 0, 1]], B = [a, b, 0], a = dt^2 / (2 J), b = dt / J
+            a = 0.5 * dt * dt / Ji
+            b = dt / Ji
+            acc = float(u[i]) - li
+            qp = qi + dt * qdi + a * acc
+            qdp = qdi + b * acc
+            # P^- = A P A^T + Q on the 6 distinct entries
+            p00, p01, p02, p11, p12, p22 = (float(v) for v in Pk[:, i])
+            r00 = p00 + dt * p01 - a * p02  # (A P) row 0
+            r01 = p01 + dt * p11 - a * p12
+            r02 = p02 + dt * p12 - a * p22
+            r11 = p11 - b * p12  # (A P) row 1
+            r12 = p12 - b * p22
+            P00 = r00 + dt * r01 - a * r02 + Q0
+            P01 = r01 - b * r02
+            P02 = r02
+            P11 = r11 - b * r12 + Q1
+            P12 = r12
+            P22 = p22 + Q2
+            # correction with y_k: H = [1, 0, 0], S = P00^- + R, K = P^- H^T / S
+            ei = float(y[i]) - qp
+            Si = P00 + float(self.R[i])
+            k0, k1, k2 = P00 / Si, P01 / Si, P02 / Si
+            x_new[0, i] = qp + k0 * ei
+            x_new[1, i] = qdp + k1 * ei
+            x_new[2, i] = li + k2 * ei
+            # Joseph form (I - K H) P^- (I - K H)^T + K R K^T = P^- - K p^T - p K^T + S K K^T,
+            # p = P^- H^T: keeps P symmetric PSD under round-off (the reason filterpy uses it)
+            P_new[0, i] = P00 - 2.0 * k0 * P00 + Si * k0 * k0
+            P_new[1, i] = P01 - k0 * P01 - P00 * k1 + Si * k0 * k1
+            P_new[2, i] = P02 - k0 * P02 - P00 * k2 + Si * k0 * k2
+            P_new[3, i] = P11 - 2.0 * k1 * P01 + Si * k1 * k1
+            P_new[4, i] = P12 - k1 * P02 - P01 * k2 + Si * k1 * k2
+            P_new[5, i] = P22 - 2.0 * k2 * P02 + Si * k2 * k2
+            e[i] = ei
+            S[i] = Si
+        self._x, self._P = x_new, P_new
+        qdd = (u - self._x[2]) / J  # posterior acceleration estimate (motor model)
         if self._dob is not None:  # DOB on the inertia mismatch (M - diag M) qdd, exact ZOH
-            w = (M - np.diag(J)) @ ((self._x[:, 1] - qd) / dt)  # qdd: posterior qd difference
+            w = (M - np.diag(J)) @ ((self._x[1] - qd) / dt)  # qdd: posterior qd difference
             Ad = self._dob(dt)
             self._d = Ad @ self._d + w - Ad @ w
         nis = float(np.sum(e * e / S))
