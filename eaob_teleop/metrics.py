@@ -22,6 +22,9 @@ Definitions (single arm; every error is estimate minus simulator truth):
   over that joint's contact samples (the command plays the part of T_h of (5.15)).
 - ``intervals.contact``: closed [t_first, t_last] sample times of truth contact (any joint),
   adjacent samples merged, and runs separated by at most ``merge_gap_s`` merged too.
+  In a scenario with several closed loops every loop has its own truth: each estimator entry has
+  its loop's ``contact_intervals``; the top-level ``tracking`` and ``intervals`` are those of the
+  primary loop (the file's first estimator, named by the top-level ``primary``).
 
 Non-finite numbers are written as ``null`` (strict JSON).
 """
@@ -73,8 +76,9 @@ def masked_rmse(err: np.ndarray, mask: np.ndarray) -> np.ndarray:
 def contact_intervals(t: np.ndarray, mask: np.ndarray, merge_gap_s: float = 0.0) -> list[list[float]]:
     """Intervals [t_first, t_last] where ``mask`` holds (any column of a 2-D mask).
 
-    Adjacent samples form one interval; two intervals whose gap (t0_next - t1_prev) is at most
-    ``merge_gap_s`` plus one sample are merged (so 0 merges only adjacent samples).
+    Adjacent samples form one interval; two intervals separated by free samples lasting at most
+    ``merge_gap_s`` (i.e. t0_next - t1_prev <= merge_gap_s + one sample period) are merged, so
+    0 merges only adjacent samples.
     """
     t = np.asarray(t, dtype=float)
     m = np.asarray(mask, dtype=bool)
@@ -91,7 +95,7 @@ def contact_intervals(t: np.ndarray, mask: np.ndarray, merge_gap_s: float = 0.0)
         stops.append(m.size - 1)
     raw = [[float(t[a]), float(t[b])] for a, b in zip(starts, stops)]
     step = float(np.median(np.diff(t))) if t.size > 1 else 0.0
-    return merge_intervals(raw, merge_gap_s + step * (1.0 + 1e-9))
+    return merge_intervals(raw, merge_gap_s + step * (1.0 + 1e-6))
 
 
 def merge_intervals(intervals: Sequence[Sequence[float]], gap: float = 0.0) -> list[list[float]]:

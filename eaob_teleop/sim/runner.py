@@ -294,6 +294,9 @@ def _run_loop(d, model, host, rider_names, t, q_d, qd_d, qdd_d, seed, bar, done0
             if not (est.healthy and _finite(est.q, est.qd, est.te, est.theta)):
                 host_failure = f"estimate non-finite or unhealthy at t = {tk:.4f} s"
                 break
+            if float(np.max(np.abs(est.q))) > bound:
+                host_failure = f"estimate |q_hat| exceeded runner.divergence_bound = {bound:g} rad at t = {tk:.4f} s"
+                break
             tau = ctrl.torque(est, q_d[k], qd_d[k], qdd_d[k])
             if not _finite(tau):
                 host_failure = "control torque non-finite"
@@ -379,10 +382,10 @@ def scenario_metrics(result: Result) -> dict:
                   "t_end_s": lp.t_end_s, "wall_time_s": lp.wall_time_s,
                   "us_per_step": 1e6 * lp.wall_time_s / max(lp.samples, 1)})
         per[name] = m
-    own = [nm for nm, lp in result.loops.items() if lp.loop == "own"]
-    primary = own[0]
-    good = [nm for nm in own if result.loops[nm].stable] or own
-    union = _metrics.merge_intervals([iv for nm in good for iv in per[nm]["contact_intervals"]], gap)
+    # the primary loop is the file's first estimator that drives its own loop: top-level
+    # tracking and contact intervals are its (each loop has its own truth; every estimator's
+    # own intervals are in estimators.NAME.contact_intervals)
+    primary = next(nm for nm, lp in result.loops.items() if lp.loop == "own")
     return _metrics.json_safe({
         "scenario": result.scenario.name,
         "description": result.scenario.description,
@@ -391,8 +394,9 @@ def scenario_metrics(result: Result) -> dict:
         "seed": int(d["seed"]),
         "model": d["model"],
         "estimators": per,
+        "primary": primary,
         "tracking": dict(per[primary]["tracking"], estimator=primary),
-        "intervals": {"contact": union},
+        "intervals": {"contact": per[primary]["contact_intervals"]},
         "stable": result.stable,
         "wall_time_s": result.wall_time_s,
         "overrides": list(result.scenario.overrides),
