@@ -16,9 +16,10 @@ __all__ = ["floats", "pack_linearization"]
 
 def floats(x) -> list[float]:
     """The entries of a 1-D array or sequence as Python floats (ints pass through unchanged)."""
-    if type(x) is np.ndarray:
-        return x.tolist()
-    return [float(v) for v in x]
+    try:
+        return x.tolist()  # numpy array: one C call
+    except AttributeError:
+        return [float(v) for v in x]
 
 
 def pack_linearization(vals: list[float], n: int, n_theta: int) -> Linearization:
