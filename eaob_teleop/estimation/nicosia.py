@@ -31,7 +31,10 @@ then the injection is applied with the new measurement y_k, e_k = y_k - X1^- (th
     X1_hat = X1^- + dt K1 e_k,      X2_hat = X2^- + dt M^-1 K2 e_k,       T_e_hat = -K2 e_k.
 
 For a constant T_e the discrete fixed point satisfies K2 e_k = -T_e exactly (velocity equation),
-so the steady state has no discretization bias. The error dynamics of the 1-DOF case have the
+so the discretization adds no steady-state bias. The law itself has one: at equilibrium the
+velocity estimate is off by K1 e and the position estimate by e, so T_e_hat is biased by the
+model's velocity and position sensitivities times those errors, e.g. vv K1 K2^-1 T_e for viscous
+friction (3.2e-3 N m for T_e = 1, K1 = 20, K2 = 500, vv = 0.08) and dg/dq K2^-1 T_e for gravity. The error dynamics of the 1-DOF case have the
 characteristic polynomial z^2 - (2 - K1 dt - k2 dt^2) z + (1 - K1 dt), k2 = K2 / M: stable for
 K1 dt < 2 and k2 dt^2 < 4 - 2 K1 dt (e.g. thesis 3.8.2: K1 = 10, K2 = 50, M = 5e-3, dt = 1 ms
 gives k2 dt^2 = 0.01).
