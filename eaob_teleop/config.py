@@ -337,8 +337,9 @@ def _check_min(key, arr, v, minimum, strict):
     bad = arr <= minimum if strict else arr < minimum
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0])
-        word = "negative" if minimum == 0 and not strict else f"{'<=' if strict else '<'} {minimum:g}"
-        raise ConfigError(key, f"{word} entry {arr[i]:g} at index {i}", v)
+        if minimum == 0 and not strict:
+            raise ConfigError(key, f"negative entry {arr[i]:g} at index {i}", v)
+        raise ConfigError(key, f"entry {arr[i]:g} at index {i} must be {'>' if strict else '>='} {minimum:g}", v)
 
 
 def _mapping(key: str, v, allowed: Iterable[str], required: Iterable[str] = ()) -> dict:

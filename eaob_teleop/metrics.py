@@ -153,7 +153,9 @@ def estimator_metrics(
     """
     t = np.asarray(rec["t"], dtype=float)
     T = t.shape[0]
-    contact = np.asarray(rec["contact"], dtype=bool).reshape(T, -1)
+    contact = np.asarray(rec["contact"], dtype=bool)
+    if contact.ndim == 1:
+        contact = contact[:, None]
     free = ~contact.any(axis=1)
     te_err = np.asarray(rec["est_te"]) - np.asarray(rec["te"])
     out: dict = {"side": side, "samples": int(T)}
