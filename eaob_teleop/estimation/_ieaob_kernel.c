@@ -82,16 +82,43 @@ static double bierman(int nx, double *U, double *D, double *x, const double *h, 
     return alpha;
 }
 
+/* Agee-Turner rank-one update: U D U^T + c a a^T (c > 0) -> U D U^T, in place; a is destroyed.
+ * Used for the Schmidt ("consider") correction of the frozen parameter states. */
+static void agee_turner(int nx, double *U, double *D, double c, double *a)
+{
+    for (int j = nx - 1; j >= 1; --j) {
+        const double s = a[j];
+        if (s == 0.0) continue;
+        const double dj = D[j] + c * s * s;
+        const double b = c * s / dj;
+        c = c * D[j] / dj;
+        D[j] = dj;
+        for (int i = 0; i < j; ++i) {
+            a[i] -= s * U[(size_t)i * nx + j];
+            U[(size_t)i * nx + j] += b * a[i];
+        }
+    }
+    D[0] += c * a[0] * a[0];
+}
+
+/* Small dense Cholesky / solve, defined below. */
+static int cholesky(int n, double *S);
+static void chol_solve(int n, const double *L, double *b);
+
 /*
  * Full UD step. Inputs: Phi (nx x nx), G (nx x ng) with process noise diag qd (ng) (the caller
  * factors a full Q into G Uq, Dq), measurement rows Hm (nz x nx) with independent variances r (nz)
  * (the caller decorrelates a full R), measurements z (nz). x (nx) holds the prediction on entry
  * and the posterior on exit. work: at least nx*(nx+ng) + 2*(nx+ng) + 3*nx doubles.
  * out: [0..nz) = prior innovation variances (H P~ H^T + r)_ii, [nz] = NIS of the innovation.
+ * States [p0, p1) are frozen when p1 > p0 (Schmidt consider update): the optimal update by
+ * Bierman, then x[p] restored and P += K_p S K_p^T added by Agee-Turner rank-one updates
+ * (P_schmidt = P_opt + (K - K_c) S (K - K_c)^T, K_c = K with the rows p zeroed).
+ * work: at least nx*(nx+ng) + 2*(nx+ng) + 3*nx + nz*(nx + 2*nz + (p1-p0) + 1) + nx doubles.
  */
 void ud_step(int nx, int ng, int nz, double *U, double *D, double *x, const double *Phi,
              const double *G, const double *qd, const double *Hm, const double *r, const double *z,
-             double *work, double *out)
+             double *work, double *out, int p0, int p1)
 {
     const int m = nx + ng;
     double *W = work;
@@ -127,6 +154,42 @@ void ud_step(int nx, int ng, int nz, double *U, double *D, double *x, const doub
         }
         out[l] = s2 + r[l];
     }
+    /* frozen states: K_p = P~[p, :] H^T S^-1 from the prior factors, before the updates */
+    const int np_ = p1 - p0;
+    double *Kp = b + nx;                       /* np x nz */
+    double *Sm = Kp + (size_t)(np_ > 0 ? np_ : 0) * nz;  /* nz x nz */
+    double *PH = Sm + (size_t)nz * nz;         /* nz x nx: rows P~ h_l */
+    double *xfrz = PH + (size_t)nz * nx;       /* np: the prior x[p] */
+    double *av = xfrz + (np_ > 0 ? np_ : 0);   /* nx */
+    if (np_ > 0) {
+        for (int l = 0; l < nz; ++l) {
+            const double *h = Hm + (size_t)l * nx;
+            for (int j = 0; j < nx; ++j) {     /* f = U^T h, then D f */
+                double s = 0.0;
+                for (int i = 0; i <= j; ++i) s += U[(size_t)i * nx + j] * h[i];
+                f[j] = D[j] * s;
+            }
+            double *ph = PH + (size_t)l * nx;
+            for (int i = 0; i < nx; ++i) {     /* P~ h = U (D U^T h) */
+                double s = 0.0;
+                for (int j = i; j < nx; ++j) s += U[(size_t)i * nx + j] * f[j];
+                ph[i] = s;
+            }
+        }
+        for (int l = 0; l < nz; ++l)
+            for (int m2 = 0; m2 < nz; ++m2) {
+                double s = (l == m2) ? r[l] : 0.0;
+                for (int i = 0; i < nx; ++i) s += Hm[(size_t)m2 * nx + i] * PH[(size_t)l * nx + i];
+                Sm[l * nz + m2] = s;
+            }
+        cholesky(nz, Sm);
+        for (int k = 0; k < np_; ++k) {        /* row k of K_p solves S k = (P~ H^T)[p0+k, :] */
+            double *kr = Kp + (size_t)k * nz;
+            for (int l = 0; l < nz; ++l) kr[l] = PH[(size_t)l * nx + p0 + k];
+            chol_solve(nz, Sm, kr);
+        }
+        for (int k = 0; k < np_; ++k) xfrz[k] = x[p0 + k];
+    }
     /* sequential scalar updates; residual against the current (partially updated) x */
     for (int l = 0; l < nz; ++l) {
         const double *h = Hm + (size_t)l * nx;
@@ -137,6 +200,19 @@ void ud_step(int nx, int ng, int nz, double *U, double *D, double *x, const doub
         nis += resid * resid / alpha;         /* sum of sequential NIS = e^T S^-1 e */
     }
     out[nz] = nis;
+    if (np_ > 0) {
+        for (int k = 0; k < np_; ++k) x[p0 + k] = xfrz[k];
+        /* K_p S K_p^T = sum_l (K_p L e_l)(K_p L e_l)^T with S = L L^T (Sm holds L) */
+        for (int l = 0; l < nz; ++l) {
+            memset(av, 0, sizeof(double) * (size_t)nx);
+            for (int k = 0; k < np_; ++k) {
+                double s = 0.0;
+                for (int m2 = l; m2 < nz; ++m2) s += Kp[(size_t)k * nz + m2] * Sm[m2 * nz + l];
+                av[p0 + k] = s;
+            }
+            agee_turner(nx, U, D, 1.0, av);
+        }
+    }
 }
 
 /* ----------------------------------------------------------------------------------------- */
@@ -230,7 +306,7 @@ static void chol_solve(int n, const double *L, double *b)
  */
 int ieaob_std_step(const int *lay, int m, double dt, double *x, double *P, const double *qdiag,
                    const double *R, const double *y, const double *lin, const double *fixed,
-                   double *out, double *e, double *work, int *unit)
+                   double *out, double *e, double *work, int *unit, int p0, int p1)
 {
     const int n = lay[L_N], nx = lay[L_NX];
     double *Fqd = work;                        /* n x nx */
@@ -345,7 +421,7 @@ int ieaob_std_step(const int *lay, int m, double dt, double *x, double *P, const
     for (int r = 0; r < nx; ++r) {
         double acc = 0.0;
         for (int i = 0; i < n; ++i) acc += K[(size_t)r * n + i] * e[i];
-        x[r] = xp[r] + acc;                    /* (3.27b), (3.27c) */
+        x[r] = xp[r] + ((r >= p0 && r < p1) ? 0.0 : acc);   /* (3.27b), (3.27c); frozen: no correction */
     }
     /* P = P~ - K P~[q, :]  (3.27g); T holds a copy of the first n rows */
     memcpy(T, P, sizeof(double) * (size_t)n * nx);
@@ -354,6 +430,20 @@ int ieaob_std_step(const int *lay, int m, double dt, double *x, double *P, const
             double acc = 0.0;
             for (int i = 0; i < n; ++i) acc += K[(size_t)r * n + i] * T[(size_t)i * nx + c];
             P[(size_t)r * nx + c] -= acc;
+        }
+    /* frozen states [p0, p1): Schmidt update P = P_opt + K_p S K_p^T, with S = L L^T (S holds L) */
+    for (int a = p0; a < p1; ++a)
+        for (int b2 = p0; b2 < p1; ++b2) {
+            double acc = 0.0;
+            for (int l = 0; l < n; ++l) {
+                double ka = 0.0, kb = 0.0;
+                for (int m2 = l; m2 < n; ++m2) {
+                    ka += K[(size_t)a * n + m2] * S[m2 * n + l];
+                    kb += K[(size_t)b2 * n + m2] * S[m2 * n + l];
+                }
+                acc += ka * kb;
+            }
+            P[(size_t)a * nx + b2] += acc;
         }
     return 1;
 }
@@ -365,7 +455,7 @@ int ieaob_std_step(const int *lay, int m, double dt, double *x, double *P, const
  */
 void ieaob_ud_step(const int *lay, int m, double dt, double *x, double *U, double *D,
                    const double *qdiag, const double *r, const double *y, const double *lin,
-                   const double *fixed, double *out, double *work, int *unit)
+                   const double *fixed, double *out, double *work, int *unit, int p0, int p1)
 {
     const int n = lay[L_N], nx = lay[L_NX];
     double *Fqd = work;
@@ -394,5 +484,5 @@ void ieaob_ud_step(const int *lay, int m, double dt, double *x, double *U, doubl
     memset(Hm, 0, sizeof(double) * (size_t)n * nx);
     for (int i = 0; i < n; ++i) Hm[(size_t)i * nx + i] = 1.0;
     memcpy(x, xp, sizeof(double) * (size_t)nx);
-    ud_step(nx, nx, n, U, D, x, Phi, G, qdiag, Hm, r, y, udw, out);
+    ud_step(nx, nx, n, U, D, x, Phi, G, qdiag, Hm, r, y, udw, out, p0, p1);
 }

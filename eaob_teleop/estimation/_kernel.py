@@ -29,11 +29,11 @@ def load(path: Path | str | None = None):
     except OSError:
         return None
     lib.ud_step.restype = None
-    lib.ud_step.argtypes = [_I, _I, _I] + [_P] * 11
+    lib.ud_step.argtypes = [_I, _I, _I] + [_P] * 11 + [_I, _I]
     lib.ieaob_std_step.restype = _I
-    lib.ieaob_std_step.argtypes = [_P, _I, _D] + [_P] * 11
+    lib.ieaob_std_step.argtypes = [_P, _I, _D] + [_P] * 11 + [_I, _I]
     lib.ieaob_ud_step.restype = None
-    lib.ieaob_ud_step.argtypes = [_P, _I, _D] + [_P] * 11
+    lib.ieaob_ud_step.argtypes = [_P, _I, _D] + [_P] * 11 + [_I, _I]
     return lib
 
 

@@ -201,8 +201,6 @@ class IEAOB(Estimator):
         self.set_noise(Q=Q, R=R if R is not None else np.full(n, 1e-4))
         self.init_from_measurement = bool(init_from_measurement)
         self.contact = ContactAwareQ.from_config(n, self.order, contact) if contact is not None else None
-        if self.contact is not None and self.contact.freeze_params and form == "ud":
-            raise ValueError("contact.freeze_params: not available in the UD form; set it false")
 
         # constant parts of F, Phi, Gamma: only the qd rows (n:2n) change per step
         self._F_const = np.zeros((nx, nx))
@@ -253,7 +251,7 @@ class IEAOB(Estimator):
         self._ebuf = np.zeros(n)
         self._rdiag = np.zeros(n)
         self._Rbuf = np.zeros((n, n))
-        ud_work = nx * 2 * nx + 4 * nx + 3 * nx
+        ud_work = nx * 2 * nx + 4 * nx + 3 * nx + n * (nx + 2 * n + nx + 1) + 2 * nx
         self._work = np.zeros(4 * n * nx + 2 * nx * nx + 3 * nx + n * n + ud_work)
         self._unit = np.zeros(nx, dtype=np.int32)
         addr = lambda a: a.ctypes.data  # noqa: E731
@@ -412,9 +410,8 @@ class IEAOB(Estimator):
         lin = self._linearize(x, tau)
         qvec = self._noise_diag()
         frozen = self.contact is not None and self.contact.frozen()
-        if (self.kernel == "c" and qvec is not None and not frozen
-                and (self.form == "standard" or self._R_diagonal)):
-            S_diag, e = self._step_kernel(lin, qvec, y, dt)
+        if self.kernel == "c" and qvec is not None and (self.form == "standard" or self._R_diagonal):
+            S_diag, e = self._step_kernel(lin, qvec, y, dt, frozen)
         else:
             S_diag, e = self._step_numpy(lin, y, dt, frozen)
         self.k += 1
@@ -457,13 +454,12 @@ class IEAOB(Estimator):
             S_diag = np.diag(S).copy()
             self._last_nis = float(e @ np.linalg.solve(S, e))
         else:
-            if frozen:
-                raise NotImplementedError("contact.freeze_params is not implemented in the UD form")
-            xs, S_diag, self._last_nis = self._ud.step(x_pred, Phi, Gamma, Q, self.R, y)  # (5.2)-(5.11)
+            xs, S_diag, self._last_nis = self._ud.step(                          # (5.2)-(5.11)
+                x_pred, Phi, Gamma, Q, self.R, y, frozen=L.params if frozen else None)
             self.x[:] = xs
         return S_diag, e
 
-    def _step_kernel(self, lin, qvec: np.ndarray, y: np.ndarray, dt: float):
+    def _step_kernel(self, lin, qvec: np.ndarray, y: np.ndarray, dt: float, frozen: bool = False):
         """The same step through the compiled kernel (_ieaob_kernel.c), in place on x and P/UD."""
         n = self.n
         lp = self._lin_parts
@@ -475,16 +471,18 @@ class IEAOB(Estimator):
             lp[4][:] = lin.Y.ravel()
         self._qbuf[:] = qvec
         self._ybuf[:] = y
+        p = self.layout.params
+        p0, p1 = (p.start, p.stop) if frozen else (0, 0)
         if self.form == "standard":
             a = self._addr_std
             a[2] = dt
-            _kernel.LIB.ieaob_std_step(*a)
+            _kernel.LIB.ieaob_std_step(*a, p0, p1)
             e = self._ebuf.copy()
         else:
             e = y - (self.x[:n] + self.x[n:2 * n] * dt)          # (3.27d) against the prediction
             a = self._addr_ud
             a[2] = dt
-            _kernel.LIB.ieaob_ud_step(*a)
+            _kernel.LIB.ieaob_ud_step(*a, p0, p1)
         self._last_nis = float(self._out[n])
         return self._out[:n].copy(), e
 

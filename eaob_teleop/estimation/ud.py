@@ -22,7 +22,7 @@ import numpy as np
 
 from ._kernel import LIB
 
-__all__ = ["udu", "mwgs", "bierman", "UDStep", "KERNEL"]
+__all__ = ["udu", "mwgs", "bierman", "agee_turner", "UDStep", "KERNEL"]
 
 _KERNEL_FN = LIB.ud_step if LIB is not None else None
 #: which implementation is available by default: "c" (compiled kernel) or "numpy"
@@ -85,6 +85,23 @@ def bierman(U: np.ndarray, D: np.ndarray, x: np.ndarray, h: np.ndarray, r: float
     return alpha
 
 
+def agee_turner(U: np.ndarray, D: np.ndarray, c: float, a: np.ndarray) -> None:
+    """Rank-one update U D U^T + c a a^T (c > 0) -> U D U^T in place (Agee-Turner; Bierman
+    1977, "Factorization Methods for Discrete Sequential Estimation", V.3)."""
+    a = np.array(a, dtype=float)
+    for j in range(U.shape[0] - 1, 0, -1):
+        s = a[j]
+        if s == 0.0:
+            continue
+        dj = D[j] + c * s * s
+        b = c * s / dj
+        c = c * D[j] / dj
+        D[j] = dj
+        a[:j] -= s * U[:j, j]
+        U[:j, j] += b * a[:j]
+    D[0] += c * a[0] * a[0]
+
+
 class UDStep:
     """One UD-IEAOB covariance step on persistent U, D buffers (C kernel or numpy).
 
@@ -113,7 +130,8 @@ class UDStep:
         self._r = np.zeros(nz)
         self._z = np.zeros(nz)
         self._out = np.zeros(nz + 1)
-        self._work = np.zeros(nx * 2 * nx + 4 * nx + 3 * nx)  # ud_step's work layout
+        # ud_step's work layout (see _ieaob_kernel.c), with room for the frozen-state terms
+        self._work = np.zeros(nx * 2 * nx + 4 * nx + 3 * nx + nz * (nx + 2 * nz + nx + 1) + 2 * nx)
         self._R_cached: np.ndarray | None = None
         self._Q_cached: np.ndarray | None = None
         self._addr = [a.ctypes.data for a in (self.U, self.D, self._x, self._Phi, self._G, self._q,
@@ -158,8 +176,14 @@ class UDStep:
             self._R_cached = R.copy()
 
     def step(self, x_pred: np.ndarray, Phi: np.ndarray, Gamma: np.ndarray, Q: np.ndarray,
-             R: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+             R: np.ndarray, y: np.ndarray, frozen: slice | None = None
+             ) -> tuple[np.ndarray, np.ndarray, float]:
         """Time update with Phi, Gamma, Q, then the measurement update with y.
+
+        ``frozen``: states that receive no correction (Schmidt consider update): the optimal
+        update by Bierman, then x[frozen] restored and P += K_p S K_p^T added by Agee-Turner
+        rank-one updates, since P_schmidt = P_opt + (K - K_c) S (K - K_c)^T with K_c = K whose
+        frozen rows are zero.
 
         Returns:
             (posterior x, prior innovation variances (H P~ H^T + R)_ii, NIS).
@@ -171,9 +195,10 @@ class UDStep:
             S_full = np.diag((HPhi @ self.P @ HPhi.T) + (HG @ Q @ HG.T)) + np.diag(R)
         self._x[:] = x_pred
         self._z[:] = y if self._Linv is None else self._Linv @ y
+        p0, p1 = (frozen.start, frozen.stop) if frozen is not None else (0, 0)
         if self.kernel == "c":
             self._Phi[:] = Phi
-            _KERNEL_FN(self.nx, self.nx, self.nz, *self._addr)
+            _KERNEL_FN(self.nx, self.nx, self.nz, *self._addr, p0, p1)
             out = self._out
             S_diag = out[: self.nz].copy()
             nis = float(out[self.nz])
@@ -183,12 +208,25 @@ class UDStep:
             self.U[:] = U
             self.D[:] = D
             S_diag = np.einsum("lj,j,lj->l", self._Hm @ U, D, self._Hm @ U) + self._r
+            if p1 > p0:
+                PH = ((U * D) @ U.T) @ self._Hm.T                     # P~ H^T
+                S = self._Hm @ PH + np.diag(self._r)
+                Ls = np.linalg.cholesky(S)
+                Kp = np.linalg.solve(S, PH[p0:p1].T).T
+                x_frozen = self._x[p0:p1].copy()
             nis = 0.0
             for l in range(self.nz):
                 h = self._Hm[l]
                 resid = self._z[l] - h @ self._x
                 alpha = bierman(self.U, self.D, self._x, h, self._r[l], resid)
                 nis += resid * resid / alpha
+            if p1 > p0:
+                self._x[p0:p1] = x_frozen
+                M = Kp @ Ls
+                for l in range(self.nz):
+                    a = np.zeros(self.nx)
+                    a[p0:p1] = M[:, l]
+                    agee_turner(self.U, self.D, 1.0, a)
         if self._Linv is not None:
             S_diag = S_full
         return self._x.copy(), S_diag, nis

@@ -116,3 +116,39 @@ def test_ud_ieaob_equals_standard_on_phantom(kernel):
     assert np.max(np.abs(a.x - b.x) / scale) < 1e-9
     np.testing.assert_allclose(b.covariance, a.P, rtol=1e-7, atol=1e-9 * np.abs(a.P).max())
     assert ea.nis == pytest.approx(eb.nis, rel=1e-8)
+
+
+def test_agee_turner_rank_one_update():
+    rng = np.random.default_rng(9)
+    P = _spd(8, rng)
+    U, D = ud.udu(P)
+    a = rng.normal(size=8)
+    ud.agee_turner(U, D, 0.7, a)
+    np.testing.assert_allclose((U * D) @ U.T, P + 0.7 * np.outer(a, a), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("kernel", ["numpy", pytest.param("c", marks=needs_kernel)])
+def test_frozen_parameters_schmidt_update_all_paths_agree(kernel):
+    """Contact-aware IEAOB in permanent contact (nis_threshold 0): the parameter states are never
+    corrected, and the standard and UD forms, numpy and C, give the same Schmidt update."""
+    model = make_model("planar_2dof")
+    contact = {"q_te_free": 1e-6, "q_te_contact": 50.0, "nis_threshold": 0.0,
+               "te_threshold": [1e9, 1e9], "confirm_timeout_s": 1e9}
+    kw = dict(R=[1e-4] * 2, theta=[1.1, 2.2], vv=[0.07] * 2, vc=[0.014] * 2, contact=contact)
+    obs = {(f, k): IEAOB(model, form=f, kernel=k, **kw) for f in ("standard", "ud") for k in ("numpy", kernel)}
+    rng = np.random.default_rng(4)
+    for k in range(300):
+        t = k * 1e-3
+        y = np.array([0.3 * np.sin(t), 0.2 * np.cos(t)]) + rng.normal(0, 1e-2, 2)
+        tau = np.array([np.sin(3 * t), 0.5])
+        for o in obs.values():
+            o.step(y, tau, 1e-3)
+    ref = obs[("standard", "numpy")]
+    assert ref.contact.in_contact
+    L = ref.layout
+    np.testing.assert_array_equal(ref.x[L.params], ref.x0[L.params])   # never corrected
+    for o in obs.values():
+        np.testing.assert_allclose(o.x, ref.x, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(o.covariance, ref.P, rtol=1e-8, atol=1e-12)
+    # the parameters' own covariance only grows by their Q (not reduced by the updates)
+    assert np.all(np.diag(ref.P)[L.params] >= np.diag(ref.P0)[L.params])
