@@ -382,7 +382,10 @@ def _check_finite_tree(key: str, v) -> None:
 _GAIN_KEYS = {"K1", "K2", "L", "K0", "cutoff", "velocity_cutoff", "dob_cutoff"}
 #: contact-aware Q keys, if eaob_teleop.estimation.contact cannot be imported
 _CONTACT_KEYS_FALLBACK = {"enabled", "q_te_free", "q_te_contact", "param_q_scale_contact",
-                          "nis_threshold", "nis_tau_s", "te_threshold", "hold_s", "min_contact_s"}
+                          "nis_threshold", "nis_tau_s", "te_threshold", "hold_s", "min_contact_s",
+                          "freeze_params", "confirm_timeout_s"}
+#: contact-aware Q switches (all other contact keys are numbers >= 0 or the vectors)
+_CONTACT_BOOL_KEYS = {"enabled", "freeze_params"}
 #: keys of an estimator entry that are not constructor keywords
 _ENTRY_KEYS = {"kind", "loop"}
 
@@ -509,18 +512,16 @@ def _validate_ieaob(key: str, model, p: dict) -> None:
         except ImportError:  # pragma: no cover
             contact_keys = _CONTACT_KEYS_FALLBACK
         _mapping(ck, contact, contact_keys)
-        if contact.get("enabled", True) is not True:
-            _bool(_join(ck, "enabled"), contact.get("enabled"))
-        for k in ("q_te_free", "q_te_contact"):
-            if k in contact:
-                _vector(_join(ck, k), contact[k], n * order, minimum=0.0,
-                        what=" (the T_e chain: n * order)")
-        if "te_threshold" in contact:
-            _vector(_join(ck, "te_threshold"), contact["te_threshold"], n, minimum=0.0,
-                    what=" (one per joint)")
-        for k in ("param_q_scale_contact", "nis_threshold", "nis_tau_s", "hold_s", "min_contact_s"):
-            if k in contact:
-                _number(_join(ck, k), contact[k], minimum=0.0)
+        for k, v in contact.items():
+            kk = _join(ck, k)
+            if k in ("q_te_free", "q_te_contact"):
+                _vector(kk, v, n * order, minimum=0.0, what=" (the T_e chain: n * order)")
+            elif k == "te_threshold":
+                _vector(kk, v, n, minimum=0.0, what=" (one per joint)")
+            elif k in _CONTACT_BOOL_KEYS:
+                _bool(kk, v)
+            else:                      # thresholds, time constants, scale factors
+                _number(kk, v, minimum=0.0)
         if contact.get("enabled", True):
             for k in ("q_te_free", "q_te_contact", "te_threshold"):
                 if k not in contact:

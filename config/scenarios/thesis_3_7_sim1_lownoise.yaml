@@ -12,9 +12,11 @@
 # - two IEAOB-1 in their OWN closed loops (each feeds the controller), same noise realization:
 #     ieaob1        : contact-aware Q ON (eaob_teleop.estimation.contact): T_e process noise
 #                     q_te_free = 1e-4 in free motion, q_te_contact = 0.5 (Table 3.1's value) in
-#                     contact; theta/friction Q scaled by 0 while in contact (frozen); contact is
-#                     declared when the smoothed per-joint NIS exceeds 9 (chi-square 1 dof, 99.7%),
-#                     held while |T_e_hat| > 0.05 N m, released 0.05 s after it drops below.
+#                     contact; theta/friction Q scaled by 0 and their correction frozen while in
+#                     contact (freeze_params); a contact is raised when the smoothed per-joint NIS
+#                     exceeds 9 (chi-square 1 dof, 99.7 %), confirmed once |T_e_hat| > 0.05 N m
+#                     (dropped after 0.3 s if never confirmed), released 0.05 s after |T_e_hat|
+#                     falls below 0.05 N m.
 #                     These are starting values, tune with --set estimators.ieaob1.contact.KEY=...
 #     ieaob1_fixedq : the same observer with contact-aware Q OFF (Table 3.1's fixed Q, 0.5 on T_e).
 #   Otherwise both use Table 3.1's Q and P0.
@@ -63,6 +65,8 @@ estimators:
       te_threshold: [0.05, 0.05]
       hold_s: 0.05
       min_contact_s: 0.05
+      confirm_timeout_s: 0.3
+      freeze_params: true
   ieaob1_fixedq:
     kind: ieaob
     order: 1
