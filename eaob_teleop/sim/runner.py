@@ -260,7 +260,7 @@ def _run_loop(d, model, host, rider_names, t, q_d, qd_d, qdd_d, seed, bar, done0
     env = build_environment(d["environment"], n)
     plant = Plant(model, p["theta"], p["vv"], p["vc"], p["q0"], p["qd0"], substeps=p["substeps"],
                   environment=env)
-    enc = Encoder(n, d["sensor"]["resolution"], d["sensor"]["noise_var"], rng=np.random.default_rng(seed))
+    enc = Encoder(d["sensor"]["resolution"], d["sensor"]["noise_var"], rng=np.random.default_rng(seed), n=n)
     c = d["controller"]
     ctrl = ComputedTorque(model, c["Kp"], c["Kd"], tau_max=c.get("tau_max"),
                           compensate_friction=c.get("compensate_friction", True))

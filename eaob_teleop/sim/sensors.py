@@ -16,36 +16,54 @@ class Encoder:
     """Joint encoder: quantization, then additive white Gaussian noise.
 
     Args:
-        n: number of joints.
         resolution: count size in rad, scalar or (n,); ``None`` (or 0) is an ideal encoder.
         noise_var: variance of the additive noise, rad^2, scalar or (n,); 0 disables it.
-        rng: ``numpy.random.Generator`` (or an int seed); the noise draws come only from it.
+        rng: ``numpy.random.Generator`` (or an int seed); the noise draws come only from it,
+            one ``standard_normal(n)`` per reading.
+        n: number of joints; if omitted it is taken from a vector argument or from the first
+            reading.
 
     Raises:
-        ValueError: negative or non-finite resolution / variance, wrong length.
+        ValueError: negative or non-finite resolution / variance, inconsistent lengths.
     """
 
-    def __init__(self, n: int, resolution=None, noise_var=0.0, rng=None) -> None:
-        self.n = int(n)
-        res = np.zeros(self.n) if resolution is None else _vec("resolution", resolution, self.n)
-        var = _vec("noise_var", noise_var, self.n)
-        self.resolution = res
-        self.noise_var = var
-        self._quantize = bool(np.any(res > 0))
-        self._res_safe = np.where(res > 0, res, 1.0)
-        self._std = np.sqrt(var)
-        self._noisy = bool(np.any(var > 0))
+    def __init__(self, resolution=None, noise_var=0.0, rng=None, n: int | None = None) -> None:
+        self._resolution_arg = 0.0 if resolution is None else resolution
+        self._noise_var_arg = noise_var
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-        self._buf = np.empty(self.n)
+        self.n = None
+        sizes = {np.size(a) for a in (self._resolution_arg, noise_var) if np.ndim(a) > 0}
+        if n is not None:
+            self._setup(int(n))
+        elif sizes:
+            self._setup(sizes.pop() if len(sizes) == 1 else -1)
+        else:
+            # scalars only: validate now, size on the first reading
+            _vec("resolution", self._resolution_arg, 1)
+            _vec("noise_var", noise_var, 1)
 
-    def quantize(self, q: np.ndarray) -> np.ndarray:
+    def _setup(self, n: int) -> None:
+        if n < 1:
+            raise ValueError(f"resolution / noise_var: inconsistent lengths "
+                             f"{np.asarray(self._resolution_arg).tolist()!r}, {np.asarray(self._noise_var_arg).tolist()!r}")
+        self.n = n
+        self.resolution = _vec("resolution", self._resolution_arg, n)
+        self.noise_var = _vec("noise_var", self._noise_var_arg, n)
+        self._quantize = bool(np.any(self.resolution > 0))
+        self._res_safe = np.where(self.resolution > 0, self.resolution, 1.0)
+        self._std = np.sqrt(self.noise_var)
+        self._noisy = bool(np.any(self.noise_var > 0))
+
+    def quantize(self, q) -> np.ndarray:
         """Round ``q`` to the nearest count (joints with resolution 0 pass unchanged)."""
         q = np.asarray(q, dtype=float)
+        if self.n is None:
+            self._setup(q.shape[0])
         if not self._quantize:
             return q.copy()
         return np.where(self.resolution > 0, np.round(q / self._res_safe) * self._res_safe, q)
 
-    def measure(self, q: np.ndarray) -> np.ndarray:
+    def measure(self, q) -> np.ndarray:
         """One reading y_k of the true position ``q`` (a new array)."""
         y = self.quantize(q)
         if self._noisy:
