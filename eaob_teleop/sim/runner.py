@@ -231,7 +231,7 @@ def run_scenario(cfg: Scenario, progress=True, seed: int | None = None) -> Resul
     n = model.n
     dt = float(d["dt"])
     N = int(round(d["duration_s"] / dt)) + 1            # samples t_0 = 0 ... t_N-1 = duration
-    t = np.arange(N) * dt
+    t = np.round(np.arange(N) * dt, 12)                  # k dt without the float noise of k * dt
     traj = build_trajectory(d["desired"])
     q_d, qd_d, qdd_d = traj.evaluate(t)
     seed = int(d["seed"] if seed is None else seed)
