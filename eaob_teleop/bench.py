@@ -16,7 +16,7 @@ import numpy as np
 __all__ = ["bench_observer", "observer_data"]
 
 
-def observer_data(steps: int, seed: int = 0, noise_std: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+def observer_data(steps: int, seed: int = 0, noise_std: float = 1e-2) -> tuple[np.ndarray, np.ndarray]:
     """Encoder samples and applied torques of the simulated Phantom (thesis 5.3 setting).
 
     The true phantom_omni_3dof (converged parameters, 5.3) tracks 0.5 sin t on all joints
@@ -56,12 +56,17 @@ def observer_data(steps: int, seed: int = 0, noise_std: float = 1e-3) -> tuple[n
 
 
 def _thesis_5_3_ieaob(form: str, kernel: str | None = None):
+    """IEAOB-1 of thesis_5_3: Table 5.1 x0, Q, R; P0 relative to the parameter magnitudes."""
     from .estimation.ieaob import IEAOB
     from .models import make_model
+    from .models.phantom_omni_3dof import FRICTION_TABLE_5_1, THETA_TABLE_5_1
 
     model = make_model("phantom_omni_3dof")
+    theta0 = np.asarray(THETA_TABLE_5_1, dtype=float)
     Q = [1e-7] * 3 + [1e-4] * 3 + [1e-7] * 10 + [1e-8] * 6 + [5e-7] * 3   # Table 5.1
-    return IEAOB(model, form=form, R=[1e-4] * 3, Q=Q, P0=[1e-4] * 25, kernel=kernel)
+    P0 = np.r_[[1e-4] * 6, (0.25 * theta0) ** 2, [4e-6] * 6, [1e-4] * 3]
+    return IEAOB(model, form=form, R=[1e-4] * 3, Q=Q, P0=P0, theta=theta0,
+                 vv=FRICTION_TABLE_5_1["vv"], vc=FRICTION_TABLE_5_1["vc"], kernel=kernel)
 
 
 class _FilterpyIEAOB:

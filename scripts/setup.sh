@@ -10,7 +10,7 @@
 #   3 cmake-paths point the ROS wheels' hard-coded builder paths (/opt/python/cp311-cp311/...) at
 #                 this interpreter's include dir and numpy's include dir
 #   4 msg         cmake-build msg/ (eaob_teleop_msgs) into build/msg, install into the venv prefix
-#   5 c-kernel    gcc each eaob_teleop/**/_*_kernel.c (e.g. estimation/_ud_kernel.c) -> .so beside it
+#   5 c-kernel    gcc each eaob_teleop/**/_*_kernel.c (e.g. estimation/_ieaob_kernel.c) -> .so beside it
 #   6 package     pip install -e . --no-deps (console_scripts into .venv/bin, share/eaob_teleop/...)
 #   7 verify      import rclpy and the generated messages in a fresh interpreter
 #
@@ -29,7 +29,13 @@ STAMP="$VENV/.eaob_setup_stamp"
 BUILD_MSG="$ROOT/build/msg"
 LOG_DIR="$ROOT/build/setup-logs"
 PY_FOR_VENV="${PYTHON:-python3.11}"
-KERNEL_FLAGS=(-O3 -march=x86-64-v2 -fPIC -shared)
+# -march=native: the kernel is built on the machine that runs it (gitignored, rebuilt per checkout);
+# AVX2/FMA halve the UD step. Falls back to a portable baseline if gcc rejects native.
+if command -v gcc > /dev/null && echo 'int main(void){return 0;}' | gcc -march=native -x c -o /dev/null - 2> /dev/null; then
+    KERNEL_FLAGS=(-O3 -march=native -fPIC -shared)
+else
+    KERNEL_FLAGS=(-O3 -march=x86-64-v2 -fPIC -shared)
+fi
 BUILDER_PYINC="/opt/python/cp311-cp311/include/python3.11"
 BUILDER_NPINC="/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include"
 TOTAL=7
@@ -197,7 +203,7 @@ else
 fi
 
 # --- 5. optional C kernels ----------------------------------------------------------------------
-# Every eaob_teleop/**/_*_kernel.c (e.g. estimation/_ud_kernel.c) becomes the .so beside it, which
+# Every eaob_teleop/**/_*_kernel.c (e.g. estimation/_ieaob_kernel.c) becomes the .so beside it, which
 # the Python code loads through ctypes when present (and falls back to numpy when not).
 step 5 c-kernel "C kernels eaob_teleop/**/_*_kernel.c (optional)"
 mapfile -t KERNEL_SRCS < <(find eaob_teleop -name '_*_kernel.c' -type f 2>/dev/null | LC_ALL=C sort)

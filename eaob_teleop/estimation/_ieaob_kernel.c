@@ -20,31 +20,50 @@
 #include <math.h>
 #include <string.h>
 
-/* P~ = W diag(dw) W^T with W = [Phi U, G] (nx x m); returns its U-D factors in U, D. (5.6)-(5.7)
- * W is overwritten (its rows are orthogonalized in place). */
-static void mwgs(int nx, int m, double *W, const double *dw, double *U, double *D, double *tmp)
+/* P~ = W diag(dw) W^T with W = [Phi U, G] (nx x m, the first nA = nx columns being Phi U);
+ * returns its U-D factors in U, D. (5.6)-(5.7). W is overwritten (rows orthogonalized in place).
+ * Structure: each row of W is non-zero only from some column on in each of its two blocks
+ * (Phi U: unit-sparse rows of Phi times the upper-triangular U; G: unit-sparse rows), and
+ * w_i -= u w_j only extends row i's support by row j's. The supports are tracked (lo_a, lo_b:
+ * first non-zero column per block), so the dot products and updates skip entries that are
+ * exactly zero; the result is the same as the dense loop. iw: 2*nx ints. */
+static void mwgs(int nx, int m, double *restrict W, const double *restrict dw, double *restrict U,
+                 double *restrict D, double *restrict tmp, int *restrict iw)
 {
+    int *lo_a = iw, *lo_b = iw + nx;
+    for (int i = 0; i < nx; ++i) {
+        const double *wi = W + (size_t)i * m;
+        int a = nx, b = m;
+        for (int k = 0; k < nx; ++k) if (wi[k] != 0.0) { a = k; break; }
+        for (int k = nx; k < m; ++k) if (wi[k] != 0.0) { b = k; break; }
+        lo_a[i] = a;
+        lo_b[i] = b;
+    }
     memset(U, 0, sizeof(double) * (size_t)nx * nx);
     for (int j = nx - 1; j >= 0; --j) {
-        double *wj = W + (size_t)j * m;
+        const double *restrict wj = W + (size_t)j * m;
+        const int a0 = lo_a[j], b0 = lo_b[j];
         double dj = 0.0;
-        for (int k = 0; k < m; ++k) {
-            tmp[k] = dw[k] * wj[k];           /* D~ w_j */
-            dj += wj[k] * tmp[k];             /* (5.6): d_j = <w_j, w_j>_D~ */
-        }
-        D[j] = dj;
+        for (int k = a0; k < nx; ++k) { tmp[k] = dw[k] * wj[k]; dj += wj[k] * tmp[k]; }
+        for (int k = b0; k < m; ++k) { tmp[k] = dw[k] * wj[k]; dj += wj[k] * tmp[k]; }
+        D[j] = dj;                            /* (5.6): d_j = <w_j, w_j>_D~ */
         U[(size_t)j * nx + j] = 1.0;
         if (dj <= 0.0) {                      /* rank deficient: leave the column at e_j */
             continue;
         }
         const double inv = 1.0 / dj;
         for (int i = 0; i < j; ++i) {
-            double *wi = W + (size_t)i * m;
+            double *restrict wi = W + (size_t)i * m;
             double s = 0.0;
-            for (int k = 0; k < m; ++k) s += wi[k] * tmp[k];
+            for (int k = a0; k < nx; ++k) s += wi[k] * tmp[k];
+            for (int k = b0; k < m; ++k) s += wi[k] * tmp[k];
             const double u = s * inv;         /* (5.7): u_ij = <w_i, w_j>_D~ / d_j */
             U[(size_t)i * nx + j] = u;
-            for (int k = 0; k < m; ++k) wi[k] -= u * wj[k];  /* w_i := w_i - u_ij w_j */
+            if (u == 0.0) continue;
+            for (int k = a0; k < nx; ++k) wi[k] -= u * wj[k];   /* w_i := w_i - u_ij w_j */
+            for (int k = b0; k < m; ++k) wi[k] -= u * wj[k];
+            if (a0 < lo_a[i]) lo_a[i] = a0;
+            if (b0 < lo_b[i]) lo_b[i] = b0;
         }
     }
 }
@@ -114,7 +133,8 @@ static void chol_solve(int n, const double *L, double *b);
  * States [p0, p1) are frozen when p1 > p0 (Schmidt consider update): the optimal update by
  * Bierman, then x[p] restored and P += K_p S K_p^T added by Agee-Turner rank-one updates
  * (P_schmidt = P_opt + (K - K_c) S (K - K_c)^T, K_c = K with the rows p zeroed).
- * work: at least nx*(nx+ng) + 2*(nx+ng) + 3*nx + nz*(nx + 2*nz + (p1-p0) + 1) + nx doubles.
+ * work: at least 2*nx*nx + 12*nx + nz*(2*nx + 2*nz + 1) doubles for ng = nx (mwgs keeps
+ * 2*nx int support bounds in nx of them).
  */
 void ud_step(int nx, int ng, int nz, double *U, double *D, double *x, const double *Phi,
              const double *G, const double *qd, const double *Hm, const double *r, const double *z,
@@ -128,19 +148,21 @@ void ud_step(int nx, int ng, int nz, double *U, double *D, double *x, const doub
     double *v = f + nx;
     double *b = v + nx;
     /* W = [Phi U, G] (5.3), dw = [D, q] (5.4) */
-    for (int i = 0; i < nx; ++i) {
-        const double *phi = Phi + (size_t)i * nx;
-        double *wi = W + (size_t)i * m;
-        for (int j = 0; j < nx; ++j) {
-            double s = 0.0;
-            for (int k = 0; k <= j; ++k) s += phi[k] * U[(size_t)k * nx + j];
-            wi[j] = s;
+    for (int i = 0; i < nx; ++i) {            /* row i of Phi U = sum_k Phi_ik U_k (skip zeros: */
+        const double *phi = Phi + (size_t)i * nx;  /* most rows of Phi have one or two entries) */
+        double *restrict wi = W + (size_t)i * m;
+        memset(wi, 0, sizeof(double) * (size_t)nx);
+        for (int k = 0; k < nx; ++k) {
+            const double p = phi[k];
+            if (p == 0.0) continue;
+            const double *restrict uk = U + (size_t)k * nx;
+            for (int j = k; j < nx; ++j) wi[j] += p * uk[j];   /* U unit upper triangular */
         }
         memcpy(wi + nx, G + (size_t)i * ng, sizeof(double) * (size_t)ng);
     }
     memcpy(dw, D, sizeof(double) * (size_t)nx);
     memcpy(dw + nx, qd, sizeof(double) * (size_t)ng);
-    mwgs(nx, m, W, dw, U, D, tmp);            /* (5.5)-(5.7) */
+    mwgs(nx, m, W, dw, U, D, tmp, (int *)(b + nx));    /* (5.5)-(5.7); 2*nx ints after b */
     /* prior innovation variances and residuals of the batch (for NIS and the contact detector) */
     double nis = 0.0;
     for (int l = 0; l < nz; ++l) {
@@ -156,7 +178,7 @@ void ud_step(int nx, int ng, int nz, double *U, double *D, double *x, const doub
     }
     /* frozen states: K_p = P~[p, :] H^T S^-1 from the prior factors, before the updates */
     const int np_ = p1 - p0;
-    double *Kp = b + nx;                       /* np x nz */
+    double *Kp = b + 2 * nx;                   /* np x nz (after mwgs' int scratch) */
     double *Sm = Kp + (size_t)(np_ > 0 ? np_ : 0) * nz;  /* nz x nz */
     double *PH = Sm + (size_t)nz * nz;         /* nz x nx: rows P~ h_l */
     double *xfrz = PH + (size_t)nz * nx;       /* np: the prior x[p] */
@@ -221,15 +243,15 @@ void ud_step(int nx, int ng, int nz, double *U, double *D, double *x, const doub
 enum { L_N, L_M, L_NX, L_ORDER, L_OTHETA, L_ETHETA, L_EFRIC, L_OVV, L_OVC, L_OTE };
 
 /* Build the n dense rows of F (the qd rows) and the sparse map of the other rows, and the
- * Euler prediction. lin = [qdd (n), Minv (n*n), dtau_dq (n*n), dtau_dqd (n*n), Y (n*m)], with m
- * the model's n_theta. fixed = [vv (n), vc (n)] used when friction is not estimated.
+ * Euler prediction. lin = [qdd (n), Minv (n*n), dtau_dq (n*n), dtau_dqd (n*n), Y^T (m*n)]
+ * (Linearization.flat: Y column by column), with m the model's n_theta. fixed = [vv (n), vc (n)] used when friction is not estimated.
  * Fqd: out (n x nx). unit: out (nx): for a row r outside the qd block, the column of its single
  * 1 in F, or -1 if the row of F is zero. xp: out, the prediction (3.27a). */
 static void build_F(const int *lay, double dt, const double *x, const double *lin, int m,
                     const double *fixed, double *Fqd, int *unit, double *xp, double *A)
 {
     const int n = lay[L_N], nx = lay[L_NX], order = lay[L_ORDER];
-    const double *qdd = lin, *Minv = lin + n, *dq = Minv + n * n, *dqd = dq + n * n, *Y = dqd + n * n;
+    const double *qdd = lin, *Minv = lin + n, *dq = Minv + n * n, *dqd = dq + n * n, *Yt = dqd + n * n;
     const double *qd = x + n;
     const double *vv = lay[L_EFRIC] ? x + lay[L_OVV] : fixed;
     memset(A, 0, sizeof(double) * (size_t)n * nx);
@@ -242,7 +264,7 @@ static void build_F(const int *lay, double dt, const double *x, const double *li
         }
         a[n + i] += vv[i];                                      /* ... + dT_f/dqd */
         if (lay[L_ETHETA])
-            for (int j = 0; j < m; ++j) a[lay[L_OTHETA] + j] = Y[i * m + j];  /* F3 */
+            for (int j = 0; j < m; ++j) a[lay[L_OTHETA] + j] = Yt[j * n + i];  /* F3 */
         if (lay[L_EFRIC]) {
             a[lay[L_OVV] + i] = qd[i];                          /* F4 */
             a[lay[L_OVC] + i] = s;                              /* F5 */
@@ -301,8 +323,10 @@ static void chol_solve(int n, const double *L, double *b)
 /*
  * One standard-form IEAOB step. x (nx): posterior in, posterior out. P (nx x nx) in place.
  * qdiag (nx): diagonal Q. R (n x n). y (n). out: [S_ii (n), NIS, x_pred (nx)... not stored],
- * e (n): out, the innovation. work: >= n*nx*2 + nx*nx + 2*nx + n*n + n*nx doubles, iwork: nx ints.
- * Returns 1, or 0 if S was not positive definite (x, P then hold the prediction).
+ * e (n): out, the innovation. work: >= n*nx*2 + nx*nx + 2*nx + 2*n*n + n*nx doubles;
+ * unit (iwork): 2*nx ints.
+ * Returns 1, 0 if S was not positive definite (x, P then hold the prediction), or -1 if the
+ * posterior x is not finite.
  */
 int ieaob_std_step(const int *lay, int m, double dt, double *x, double *P, const double *qdiag,
                    const double *R, const double *y, const double *lin, const double *fixed,
@@ -320,83 +344,69 @@ int ieaob_std_step(const int *lay, int m, double dt, double *x, double *P, const
 
     /* T = Phi P, Phi = I + dt F: unit rows add dt P[unit], dense rows add dt Fqd P (3.26a) */
     for (int r = 0; r < nx; ++r) {
-        double *t = T + (size_t)r * nx;
-        const double *p = P + (size_t)r * nx;
+        double *restrict t = T + (size_t)r * nx;
+        memcpy(t, P + (size_t)r * nx, sizeof(double) * (size_t)nx);
         if (r >= n && r < 2 * n) {
             const double *f = Fqd + (size_t)(r - n) * nx;
-            for (int c = 0; c < nx; ++c) {
-                double acc = 0.0;
-                for (int k = 0; k < nx; ++k) acc += f[k] * P[(size_t)k * nx + c];
-                t[c] = p[c] + dt * acc;
+            for (int k = 0; k < nx; ++k) {
+                const double fk = dt * f[k];
+                if (fk == 0.0) continue;
+                const double *restrict pk = P + (size_t)k * nx;
+                for (int c = 0; c < nx; ++c) t[c] += fk * pk[c];
             }
         } else if (unit[r] >= 0) {
             const double *pu = P + (size_t)unit[r] * nx;
-            for (int c = 0; c < nx; ++c) t[c] = p[c] + dt * pu[c];
-        } else {
-            memcpy(t, p, sizeof(double) * (size_t)nx);
+            for (int c = 0; c < nx; ++c) t[c] += dt * pu[c];
         }
     }
-    /* P~ = T Phi^T + Gamma Q Gamma^T (3.27f); column c of T Phi^T is T Phi_c^T. Write into P. */
-    for (int c = 0; c < nx; ++c) {
-        if (c >= n && c < 2 * n) {
-            const double *f = Fqd + (size_t)(c - n) * nx;
-            for (int r = 0; r < nx; ++r) {
-                const double *t = T + (size_t)r * nx;
+    /* P~ = T Phi^T, upper triangle only (P~ is symmetric): P~[r, c] = T[r, c] + dt T[r, :] . F[c, :]
+     * for c >= r; the dense (qd) columns need a dot product only for the rows r < 2n. */
+    for (int r = 0; r < nx; ++r) {
+        const double *restrict t = T + (size_t)r * nx;
+        double *restrict pr = P + (size_t)r * nx;
+        for (int c = r; c < nx; ++c) {
+            double v = t[c];
+            if (c >= n && c < 2 * n) {
+                const double *restrict f = Fqd + (size_t)(c - n) * nx;
                 double acc = 0.0;
                 for (int k = 0; k < nx; ++k) acc += t[k] * f[k];
-                col[r] = t[c] + dt * acc;
+                v += dt * acc;
+            } else if (unit[c] >= 0) {
+                v += dt * t[unit[c]];
             }
-        } else if (unit[c] >= 0) {
-            for (int r = 0; r < nx; ++r) col[r] = T[(size_t)r * nx + c] + dt * T[(size_t)r * nx + unit[c]];
-        } else {
-            for (int r = 0; r < nx; ++r) col[r] = T[(size_t)r * nx + c];
+            pr[c] = v;
         }
-        for (int r = 0; r < nx; ++r) P[(size_t)r * nx + c] = col[r];
     }
-    /* Gamma = dt I + dt^2/2 F: entry (a, b) of Gamma Q Gamma^T = sum_k G_ak q_k G_bk */
+    /* ... + Gamma Q Gamma^T = sum_k q_k g_k g_k^T over the columns g_k of Gamma = dt I + h F:
+     * g_k is non-zero at k, at the row whose unit entry is k, and at the n dense (qd) rows. */
     const double h = 0.5 * dt * dt;
-    for (int a = 0; a < nx; ++a) {
-        const int da = (a >= n && a < 2 * n);
-        const double *fa = Fqd + (size_t)(a - n) * nx;
-        for (int b = 0; b <= a; ++b) {
-            const int db = (b >= n && b < 2 * n);
-            const double *fb = Fqd + (size_t)(b - n) * nx;
-            double acc = 0.0;
-            if (da && db) {
-                for (int k = 0; k < nx; ++k) {
-                    const double ga = h * fa[k] + (k == a ? dt : 0.0);
-                    const double gb = h * fb[k] + (k == b ? dt : 0.0);
-                    acc += ga * qdiag[k] * gb;
-                }
-            } else if (da || db) {
-                /* one dense row (d) and one sparse row (s): G_s = dt e_s + h e_unit(s) */
-                const int s_ = da ? b : a;
-                const double *fd = da ? fa : fb;
-                const int d_ = da ? a : b;
-                const double gs1 = fd[s_] * h + (s_ == d_ ? dt : 0.0);
-                acc = dt * qdiag[s_] * gs1;
-                if (unit[s_] >= 0) {
-                    const int u = unit[s_];
-                    acc += h * qdiag[u] * (fd[u] * h + (u == d_ ? dt : 0.0));
-                }
-            } else {
-                /* both sparse: G_a = dt e_a + h e_ua */
-                if (a == b) acc += dt * dt * qdiag[a];
-                if (unit[a] >= 0 && unit[a] == b) acc += h * dt * qdiag[b];
-                if (unit[b] >= 0 && unit[b] == a) acc += dt * h * qdiag[a];
-                if (unit[a] >= 0 && unit[a] == unit[b]) acc += h * h * qdiag[unit[a]];
-            }
-            P[(size_t)a * nx + b] += acc;
-            if (b != a) P[(size_t)b * nx + a] += acc;
+    int idx[64];
+    double val[64];
+    int *owner = unit + nx;                    /* owner[k]: the sparse row whose unit entry is k */
+    for (int k = 0; k < nx; ++k) owner[k] = -1;
+    for (int a = 0; a < nx; ++a)
+        if (unit[a] >= 0 && !(a >= n && a < 2 * n)) owner[unit[a]] = a;
+    for (int k = 0; k < nx; ++k) {
+        const double qk = qdiag[k];
+        if (qk == 0.0) continue;
+        int cnt = 0;
+        for (int d = 0; d < n; ++d) {          /* dense rows n..2n-1 */
+            const int row = n + d;
+            double g = h * Fqd[(size_t)d * nx + k] + (row == k ? dt : 0.0);
+            if (g != 0.0) { idx[cnt] = row; val[cnt++] = g; }
+        }
+        if (k < n || k >= 2 * n) { idx[cnt] = k; val[cnt++] = dt; }
+        if (owner[k] >= 0) { idx[cnt] = owner[k]; val[cnt++] = h; }
+        for (int i = 0; i < cnt; ++i) {
+            const double gi = qk * val[i];
+            double *pr = P + (size_t)idx[i] * nx;
+            for (int j = 0; j < cnt; ++j)
+                if (idx[j] >= idx[i]) pr[idx[j]] += gi * val[j];
         }
     }
-    /* symmetrize as the numpy reference does: P~ = (P~ + P~^T) / 2 */
-    for (int a = 0; a < nx; ++a)
-        for (int b = 0; b < a; ++b) {
-            const double v = 0.5 * (P[(size_t)a * nx + b] + P[(size_t)b * nx + a]);
-            P[(size_t)a * nx + b] = v;
-            P[(size_t)b * nx + a] = v;
-        }
+    /* mirror the upper triangle: P~ exactly symmetric (the numpy reference symmetrizes too) */
+    for (int a = 1; a < nx; ++a)
+        for (int b = 0; b < a; ++b) P[(size_t)a * nx + b] = P[(size_t)b * nx + a];
     /* update (3.27d)-(3.27g): S = P~[q, q] + R, K = P~[:, q] S^-1 */
     for (int i = 0; i < n; ++i) {
         e[i] = y[i] - xp[i];
@@ -408,10 +418,18 @@ int ieaob_std_step(const int *lay, int m, double dt, double *x, double *P, const
         out[n] = 0.0;
         return 0;
     }
-    for (int r = 0; r < nx; ++r) {             /* row r of K solves S k = P~[q, r] */
+    double *Si = K + (size_t)nx * n;           /* S^-1 (n x n), after K */
+    for (int j = 0; j < n; ++j) {              /* columns of S^-1 */
+        for (int i = 0; i < n; ++i) Si[j * n + i] = (i == j) ? 1.0 : 0.0;
+        chol_solve(n, S, Si + j * n);
+    }
+    for (int r = 0; r < nx; ++r) {             /* K[r, :] = S^-1 P~[q, r] (S^-1 symmetric) */
         double *k = K + (size_t)r * n;
-        for (int i = 0; i < n; ++i) k[i] = P[(size_t)i * nx + r];
-        chol_solve(n, S, k);
+        for (int i = 0; i < n; ++i) {
+            double acc = 0.0;
+            for (int j = 0; j < n; ++j) acc += Si[i * n + j] * P[(size_t)j * nx + r];
+            k[i] = acc;
+        }
     }
     for (int i = 0; i < n; ++i) col[i] = e[i];
     chol_solve(n, S, col);
@@ -425,12 +443,19 @@ int ieaob_std_step(const int *lay, int m, double dt, double *x, double *P, const
     }
     /* P = P~ - K P~[q, :]  (3.27g); T holds a copy of the first n rows */
     memcpy(T, P, sizeof(double) * (size_t)n * nx);
-    for (int r = 0; r < nx; ++r)
-        for (int c = 0; c < nx; ++c) {
-            double acc = 0.0;
-            for (int i = 0; i < n; ++i) acc += K[(size_t)r * n + i] * T[(size_t)i * nx + c];
-            P[(size_t)r * nx + c] -= acc;
+    for (int r = 0; r < nx; ++r) {            /* upper triangle, then mirrored */
+        double *restrict pr = P + (size_t)r * nx;
+        for (int i = 0; i < n; ++i) {
+            const double kri = K[(size_t)r * n + i];
+            const double *restrict ti = T + (size_t)i * nx;
+            for (int c = r; c < nx; ++c) pr[c] -= kri * ti[c];
         }
+    }
+    for (int a = 1; a < nx; ++a)
+        for (int b = 0; b < a; ++b) P[(size_t)a * nx + b] = P[(size_t)b * nx + a];
+    int ok = 1;
+    for (int r = 0; r < nx; ++r)
+        if (!isfinite(x[r])) ok = -1;
     /* frozen states [p0, p1): Schmidt update P = P_opt + K_p S K_p^T, with S = L L^T (S holds L) */
     for (int a = p0; a < p1; ++a)
         for (int b2 = p0; b2 < p1; ++b2) {
@@ -445,7 +470,7 @@ int ieaob_std_step(const int *lay, int m, double dt, double *x, double *P, const
             }
             P[(size_t)a * nx + b2] += acc;
         }
-    return 1;
+    return ok;
 }
 
 /*

@@ -251,9 +251,9 @@ class IEAOB(Estimator):
         self._ebuf = np.zeros(n)
         self._rdiag = np.zeros(n)
         self._Rbuf = np.zeros((n, n))
-        ud_work = nx * 2 * nx + 4 * nx + 3 * nx + n * (nx + 2 * n + nx + 1) + 2 * nx
+        ud_work = 2 * nx * nx + 12 * nx + n * (2 * nx + 2 * n + 1)
         self._work = np.zeros(4 * n * nx + 2 * nx * nx + 3 * nx + n * n + ud_work)
-        self._unit = np.zeros(nx, dtype=np.int32)
+        self._unit = np.zeros(2 * nx, dtype=np.int32)
         addr = lambda a: a.ctypes.data  # noqa: E731
         self._addr_std = [addr(self._lay), m, None, addr(self.x), addr(self.P), addr(self._qbuf),
                           addr(self._Rbuf), addr(self._ybuf), addr(self._lin), addr(self._fixed),
@@ -411,15 +411,16 @@ class IEAOB(Estimator):
         qvec = self._noise_diag()
         frozen = self.contact is not None and self.contact.frozen()
         if self.kernel == "c" and qvec is not None and (self.form == "standard" or self._R_diagonal):
-            S_diag, e = self._step_kernel(lin, qvec, y, dt, frozen)
+            S_diag, e, ok = self._step_kernel(lin, qvec, y, dt, frozen)
         else:
             S_diag, e = self._step_numpy(lin, y, dt, frozen)
+            ok = math.isfinite(float(self.x.sum())) and S_diag.min() > 0
         self.k += 1
         self._last_qdd = lin.qdd
         self._last_innov = e
         if self.contact is not None:
             self.contact.update(e, S_diag, self.x[self._s_te], dt)
-        if not (math.isfinite(float(self.x.sum())) and S_diag.min() > 0):
+        if not ok:
             self.healthy = False
         return self._estimate()
 
@@ -462,13 +463,16 @@ class IEAOB(Estimator):
     def _step_kernel(self, lin, qvec: np.ndarray, y: np.ndarray, dt: float, frozen: bool = False):
         """The same step through the compiled kernel (_ieaob_kernel.c), in place on x and P/UD."""
         n = self.n
-        lp = self._lin_parts
-        lp[0][:] = lin.qdd
-        lp[1][:] = lin.Minv.ravel()
-        lp[2][:] = lin.dtau_dq.ravel()
-        lp[3][:] = lin.dtau_dqd.ravel()
-        if self.layout.estimate_theta:
-            lp[4][:] = lin.Y.ravel()
+        flat = lin.flat
+        if flat is not None and flat.size == self._lin.size:
+            self._lin[:] = flat                                   # one copy (models' packed layout)
+        else:
+            lp = self._lin_parts
+            lp[0][:] = lin.qdd
+            lp[1][:] = lin.Minv.ravel()
+            lp[2][:] = lin.dtau_dq.ravel()
+            lp[3][:] = lin.dtau_dqd.ravel()
+            lp[4][:] = lin.Y.T.ravel()                            # Y column by column
         self._qbuf[:] = qvec
         self._ybuf[:] = y
         p = self.layout.params
@@ -476,15 +480,18 @@ class IEAOB(Estimator):
         if self.form == "standard":
             a = self._addr_std
             a[2] = dt
-            _kernel.LIB.ieaob_std_step(*a, p0, p1)
+            ok = _kernel.LIB.ieaob_std_step(*a, p0, p1) == 1
             e = self._ebuf.copy()
+            S_diag = self._out[:n].copy()
         else:
             e = y - (self.x[:n] + self.x[n:2 * n] * dt)          # (3.27d) against the prediction
             a = self._addr_ud
             a[2] = dt
             _kernel.LIB.ieaob_ud_step(*a, p0, p1)
+            S_diag = self._out[:n].copy()
+            ok = math.isfinite(float(self.x.sum())) and S_diag.min() > 0
         self._last_nis = float(self._out[n])
-        return self._out[:n].copy(), e
+        return S_diag, e, ok
 
     # --- outputs ------------------------------------------------------------------------
     @property

@@ -131,7 +131,7 @@ class UDStep:
         self._z = np.zeros(nz)
         self._out = np.zeros(nz + 1)
         # ud_step's work layout (see _ieaob_kernel.c), with room for the frozen-state terms
-        self._work = np.zeros(nx * 2 * nx + 4 * nx + 3 * nx + nz * (nx + 2 * nz + nx + 1) + 2 * nx)
+        self._work = np.zeros(2 * nx * nx + 12 * nx + nz * (2 * nx + 2 * nz + 1))
         self._R_cached: np.ndarray | None = None
         self._Q_cached: np.ndarray | None = None
         self._addr = [a.ctypes.data for a in (self.U, self.D, self._x, self._Phi, self._G, self._q,

@@ -27,10 +27,11 @@ def pack_linearization(vals: list[float], n: int, n_theta: int) -> Linearization
 
     ``Minv``, ``dtau_dq`` and ``dtau_dqd`` are row-major; ``Y`` comes column by column (one
     column d tau/d theta_j after the other). One array is built, shape (1 + 3 n + n_theta, n);
-    the fields are views into it (``Y`` is a transposed, Fortran-ordered view).
+    the fields are views into it (``Y`` is a transposed, Fortran-ordered view), and ``flat`` is
+    the whole buffer as one vector.
     """
     buf = np.fromiter(vals, np.float64, len(vals)).reshape(1 + 3 * n + n_theta, n)
     i = n + 1
     j = i + n
     k = j + n
-    return Linearization(buf[0], buf[1:i], buf[i:j], buf[j:k], buf[k:].T)
+    return Linearization(buf[0], buf[1:i], buf[i:j], buf[j:k], buf[k:].T, buf.reshape(-1))

@@ -43,6 +43,10 @@ class Linearization:
         dtau_dq: d(M a + C qd + g)/dq at a = qdd held fixed, (n, n).
         dtau_dqd: d(C qd)/dqd, (n, n).
         Y: regressor at (q, qd, qdd): d(M a + C qd + g)/dtheta, (n, n_theta).
+        flat: optional, all of the above in one contiguous float64 vector
+            ``[qdd, Minv, dtau_dq, dtau_dqd (row-major), Y^T (Y column by column)]``; models
+            that build their result that way expose it so the observer's compiled kernel can
+            take it with one copy. None otherwise.
     """
 
     qdd: np.ndarray
@@ -50,6 +54,7 @@ class Linearization:
     dtau_dq: np.ndarray
     dtau_dqd: np.ndarray
     Y: np.ndarray
+    flat: np.ndarray | None = None
 
 
 class RobotModel(abc.ABC):
