@@ -1,0 +1,56 @@
+"""Block-buffered draws from a numpy Generator (a scalar ``rng.random()`` costs ~0.3 us; a list
+index costs ~30 ns). The sequence is fully determined by the Generator's seed and the order of the
+calls, so a seeded run is repeatable."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["as_generator", "Uniform01"]
+
+_BLOCK = 1024
+
+
+def as_generator(rng) -> np.random.Generator:
+    """``rng`` as a Generator: a Generator passes through, anything else goes to ``default_rng``."""
+    return rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+
+
+class Uniform01:
+    """Uniform [0, 1) floats drawn ``block`` at a time from ``rng``."""
+
+    __slots__ = ("rng", "_buf", "_i", "_block")
+
+    def __init__(self, rng: np.random.Generator, block: int = _BLOCK) -> None:
+        self.rng = rng
+        self._block = int(block)
+        self._buf: list[float] = []
+        self._i = 0
+
+    def __call__(self) -> float:
+        i = self._i
+        if i >= len(self._buf):
+            self._buf = self.rng.random(self._block).tolist()
+            i = 0
+        self._i = i + 1
+        return self._buf[i]
+
+
+class StandardNormal:
+    """Standard normal floats drawn ``block`` at a time from ``rng``."""
+
+    __slots__ = ("rng", "_buf", "_i", "_block")
+
+    def __init__(self, rng: np.random.Generator, block: int = _BLOCK) -> None:
+        self.rng = rng
+        self._block = int(block)
+        self._buf: list[float] = []
+        self._i = 0
+
+    def __call__(self) -> float:
+        i = self._i
+        if i >= len(self._buf):
+            self._buf = self.rng.standard_normal(self._block).tolist()
+            i = 0
+        self._i = i + 1
+        return self._buf[i]
