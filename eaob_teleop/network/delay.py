@@ -16,7 +16,8 @@ the ``rng`` argument of the constructors is for using a model on its own.
   repeated periodically).
 
 ``hold_s > 0`` (uniform, normal) keeps one draw for every send time in the window
-``[k hold_s, (k+1) hold_s)``: a delay that is piecewise constant in time rather than independent
+``[k hold_s, (k+1) hold_s)`` (boundaries with a 1e-9 relative tolerance, so that ``t = 0.3``
+opens the fourth 0.1 s window despite float rounding): a delay that is piecewise constant in time rather than independent
 per packet (a correlated network; also the "variable transport delay" reading of a delay T(t)).
 """
 
@@ -114,7 +115,7 @@ class _Held(DelayModel):
     def sample(self, t: float) -> float:
         if self.hold_s <= 0.0:
             return self._draw()
-        w = math.floor(t / self.hold_s)
+        w = math.floor(t / self.hold_s + 1e-9)  # 1e-9 window: 0.3 / 0.1 = 2.9999999999999996
         if w != self._window:
             self._window = w
             self._held = self._draw()
