@@ -10,14 +10,20 @@
 # - encoder noise: Gaussian, variance 1e-8 rad^2 per joint (std 1e-4 rad), no quantization;
 #   IEAOB R = diag(1e-8, 1e-8) to match; seed 0; duration 20 s.
 # - two IEAOB-1 in their OWN closed loops (each feeds the controller), same noise realization:
-#     ieaob1        : contact-aware Q ON (eaob_teleop.estimation.contact): T_e process noise
-#                     q_te_free = 1e-4 in free motion, q_te_contact = 0.5 (Table 3.1's value) in
-#                     contact; theta/friction Q scaled by 0 and their correction frozen while in
-#                     contact (freeze_params); a contact is raised when the smoothed per-joint NIS
-#                     exceeds 9 (chi-square 1 dof, 99.7 %), confirmed once |T_e_hat| > 0.05 N m
-#                     (dropped after 0.3 s if never confirmed), released 0.05 s after |T_e_hat|
-#                     falls below 0.05 N m.
-#                     These are starting values, tune with --set estimators.ieaob1.contact.KEY=...
+#     ieaob1        : contact-aware Q ON (eaob_teleop.estimation.contact), one decision for the
+#                     arm: T_e process noise q_te_free = 1e-6 in free motion (so theta and
+#                     friction, not T_e, explain the free-motion dynamics) and q_te_contact = 50
+#                     in contact (Table 3.1's 0.5 gives a T_e random walk of ~0.7 N m/s through
+#                     Gamma Q Gamma^T = Q Ts^2, too slow for the 5-10 N m/rad walls: the NIS
+#                     stays at 20-70 in contact); theta/friction Q scaled by 0 and their
+#                     correction frozen while in contact (freeze_params, a Schmidt update); a
+#                     contact is raised when the smoothed per-joint normalized innovation
+#                     exceeds 4 (its free-motion mean is 1; tau 0.02 s), confirmed once
+#                     |T_e_hat| > 0.05 N m (dropped after 0.3 s if never confirmed), released
+#                     0.05 s after every |T_e_hat| fell below 0.05 N m.
+#                     Chosen by a small sweep (q_te_free 1e-8..1e-4, threshold 4/6/9; README):
+#                     threshold 4 identified Coulomb friction best; tune with
+#                     --set estimators.ieaob1.contact.KEY=VALUE.
 #     ieaob1_fixedq : the same observer with contact-aware Q OFF (Table 3.1's fixed Q, 0.5 on T_e).
 #   Otherwise both use Table 3.1's Q and P0.
 # - RK4 with 2 substeps per period, T_c held (ZOH); plant starts at rest at q = 0.
@@ -57,10 +63,10 @@ estimators:
     Q: [1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 0.0025, 0.0025, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 0.5, 0.5]
     P0: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 0.5, 0.5]
     contact:
-      q_te_free: [1.0e-4, 1.0e-4]
-      q_te_contact: [0.5, 0.5]
+      q_te_free: [1.0e-6, 1.0e-6]
+      q_te_contact: [50.0, 50.0]
       param_q_scale_contact: 0.0
-      nis_threshold: 9.0
+      nis_threshold: 4.0
       nis_tau_s: 0.02
       te_threshold: [0.05, 0.05]
       hold_s: 0.05
