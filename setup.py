@@ -28,6 +28,9 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
+    # non-Python files the core reads at run time (a non-editable install needs them listed);
+    # the observer's C kernel source ships too, so an installed tree can be rebuilt by setup.sh
+    package_data={"eaob_teleop.models": ["urdf/*.urdf"], "eaob_teleop.estimation": ["_ieaob_kernel.c"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
