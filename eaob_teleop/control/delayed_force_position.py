@@ -1,0 +1,172 @@
+"""IEAOB teleoperation under time-varying delay, thesis 4.5.2, (4.27), and the reading that runs.
+
+Thesis dynamics (4.24): master ``M qdd + V qd + g + T_f = T_m + T_h``, slave
+``M qdd + V qd + g + T_f = T_s - T_e``. The printed law, all signals estimates::
+
+    T_m(t) = -K_m qd_m(t) - P_m (q_m(t) - q_s(t - t2(t))) + g_m(q_m(t))
+             - [sgn(qd_m(t)) + eps] ||T_h(t) - T_e(t - t2(t))||^2 - T_h(t)           (4.27a)
+    T_s(t) = -K_s qd_s(t) - P_s (q_s(t) - q_m(t - t1(t))) + g_s(q_s(t)) + T_e(t)       (4.27b)
+
+with ``K_m - (t1max + t2max) I`` and ``K_s - (t1max + t2max) I`` positive definite (Theorem 4.2).
+In this package's sign (see :mod:`eaob_teleop.control`) T_h_hat = -te on the master, T_e_hat =
+te on the slave, and the packet's ``torque`` is the sender's te, so T_e_hat(t - t2) is the
+master's ``remote.torque``. "Delayed" values are the latest packet's (``remote.q`` is
+q_s(t - t2(t)) with t2(t) the packet's age), never the true remote state.
+
+What the printed (4.27a) does. ``-T_h_hat(t)`` cancels the operator's torque in (4.24a), and
+``-[sgn(qd_m) + eps] ||T_h - T_e(t - t2)||^2`` is a Coulomb-like brake as large as the squared
+force mismatch, which in free motion is ||T_h||^2 (up to 5 N m in 4.5.4): whenever qd_m != 0 it
+opposes the motion. With a force-source operator the master does not move: in the test harness
+(planar_2dof, exact RK4 of the true plants, true states in the law, constant 0.2 s delay,
+T_h = (sin t + |sin t|, 0.5 (...)), walls 20 (q_s - 0.3)) |q_m| stays below 7e-4 rad for 10 s
+and the slave never leaves 0, while the thesis' Fig. 4.27 shows the slave reaching the 0.3 rad
+wall. The printed law is kept as ``variant="printed"``.
+
+Variants (the delayed P+d law of [162] is the common core)::
+
+    T_m = -K_m qd_m - P_m (q_m - q_s(t - t2)) + g_m + [T_f,m] [- T_e(t - t2)]
+    T_s = -K_s qd_s - P_s (q_s - q_m(t - t1)) + g_s + [T_f,s] [+ T_e(t)]
+
+- ``"pd"`` (default): [162]'s P+d with the thesis' estimated gravity and friction compensation
+  (4.5: "the friction ... is estimated by the IEAOB, and then used into master or slave
+  controller design"); no T_e terms. Force feedback is the P coupling itself: in a static
+  contact P_s (q_m - q_s) = T_e on the slave and P_m (q_m - q_s) = T_h on the master, so
+  T_h = T_e for P_m = P_s.
+- ``"pd_reflection"``: explicit force reflection, the master adds ``-T_e_hat(t - t2)`` from the
+  packet and the slave adds its own ``+T_e_hat(t)`` as (4.27b) does (a force-position
+  architecture: the slave becomes a position servo through the wall, the master gets the force).
+- ``"printed"``: (4.27) as printed (no friction compensation, brake term, -T_h_hat).
+
+Evidence for the default (test/control/bilateral_harness.py: planar_2dof, exact RK4 of the true
+plants with the thesis' friction, true states as the estimates, 20 s; constant delay 0.2 s with
+the small-delay gains / 0.55 s with the large-delay gains; a prototype with uniform per-packet
+delays in [0.05, 0.35] / [0.1, 1.0] s gave the same picture):
+
+===================  ====================  =========================  =========================
+                     printed               pd (default)               pd_reflection
+===================  ====================  =========================  =========================
+master moves         no: max |q_m| 7e-4    yes: q_m1 in [0, 1.18] /   yes, pushed back to
+                     / 7.7e-3 rad          [0, 0.76]                  q_m1 = -9.6 / -2.1 rad
+slave reaches 0.3    no (max 0.002)        yes, first at 5.44/5.56 s  yes, first at 5.44/5.56 s
+slave max q_s1       -                     0.46 / 0.44 (stops)        1.19 / 0.62 (through)
+slave max q_s2       -                     0.37 / 0.36                1.61 / 0.83
+RMS T_h1 - T_e1      -                     1.5 / 1.4 N m              8.2 / 3.0 N m
+over contact
+===================  ====================  =========================  =========================
+
+The thesis says that in contact the slave "is no longer able to travel in that direction",
+that T_h and T_e "follow each other", and that link 2 never reaches 0.3 rad. ``"pd"`` matches
+the first two (it stops at the 20 N m/rad wall with the penetration the operator's torque
+causes, and gives T_h = T_e statically), and link 2 ends 0.06-0.07 rad past 0.3 rad instead of
+short of it. ``"pd_reflection"`` fails both: compensating T_e turns the slave into a position
+servo that follows the master through the soft wall, and the reflected T_e then pushes the
+force-source master (which has no hand impedance to resist it) far back. A master reflection
+without the slave's compensation (not offered) gives T_h = 2 T_e statically. None of them
+reproduces the figures' time scale (the master moves ~1e-4 rad in the first 0.2 s with M_11 = 9
+and K_m = 0.9, so no visible "jump" as Fig. 4.27 describes); that is left as found.
+
+Stability checks. (a) Theorem 4.2: ``K - (t1max + t2max) I`` positive definite (as printed; the
+comparison is of N m s / rad against s, i.e. in the thesis' units). (b) A sampled-data bound
+that is not in the thesis: with the velocity estimate one sample old, the damping loop of the
+lightest inertia mode is ``qd_{k+1} = qd_k - a qd_{k-1}``, ``a = K dt / lambda_min(M)``, stable
+only for ``a < 1`` (two samples old: a < 0.618). The thesis' high-gain case (K = 200,
+lambda_min(M) = 0.185 at q_2 = 0, dt = 1 ms) has a = 1.08; in the harness it stays still with
+exact velocities but oscillates out to 0.4 rad within 0.5 s with a one-sample-old velocity
+(two samples: |q| > 0.05 rad at 0.15 s), which matches the thesis' "diverges at about 0.28 s"
+with an observer's lagging velocity; K = 150 with one sample of lag stays put.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._common import BilateralLaw, RemoteSample, _choice, _number, fmt, min_inertia_eigenvalue
+
+__all__ = ["DelayedForcePosition", "VARIANTS"]
+
+#: the variants, default first
+VARIANTS = ("pd", "pd_reflection", "printed")
+
+
+class DelayedForcePosition(BilateralLaw):
+    """(4.27) and its P+d readings for one side.
+
+    Args:
+        model: this side's assumed model.
+        side: ``"master"`` or ``"slave"``.
+        K: velocity gain K_m (master) / K_s (slave), N m s / rad.
+        P: position gain P_m / P_s, N m / rad.
+        variant: ``"pd"`` (default), ``"pd_reflection"`` or ``"printed"``.
+        eps: the printed law's small positive eps (value not given in the thesis; 1e-3).
+        compensate_friction: add T_f_hat in the P+d variants (default True; the printed law has
+            none).
+        reflection_gain: scale of the master's ``-T_e_hat(t - t2)`` in ``"pd_reflection"`` (1).
+        dt: the control period for the sampled-data check (default 1e-3 s).
+        delay_bounds: (t1max, t2max) etc., see :func:`~._common.parse_delay_bounds`.
+        max_age_s, safe_damping, tau_max, prefix: see :class:`BilateralLaw`; the safe damping
+            defaults to K.
+
+    Raises:
+        ConfigError: an invalid gain or option; keys ``Km``/``Pm`` on the master, ``Ks``/``Ps``
+            on the slave.
+    """
+
+    name = "delayed_force_position"
+
+    def __init__(self, model, side: str, K, P, *, variant: str = "pd", eps: float = 1e-3,
+                 compensate_friction: bool = True, reflection_gain: float = 1.0,
+                 dt: float = 1e-3, delay_bounds=None, max_age_s=None, safe_damping=None,
+                 tau_max=None, prefix: str = "") -> None:
+        super().__init__(model, side, delay_bounds=delay_bounds, max_age_s=max_age_s,
+                         safe_damping=safe_damping, tau_max=tau_max, prefix=prefix)
+        s = "m" if self.is_master else "s"
+        self.K = self._gain(f"K{s}", K)
+        self.P = self._gain(f"P{s}", P)
+        self.variant = _choice("variant", variant, VARIANTS, prefix=prefix)
+        self.eps = _number("eps", eps, prefix=prefix, minimum=0.0)
+        self.compensate_friction = bool(compensate_friction)
+        self.reflection_gain = _number("reflection_gain", reflection_gain, prefix=prefix)
+        self.dt = _number("dt", dt, prefix=prefix, minimum=0.0, strict=True)
+        self._finish()
+
+    def default_safe_damping(self) -> np.ndarray:
+        return self.K.copy()
+
+    def stability_conditions(self) -> list[str]:
+        out = []
+        tsum = self.t1max + self.t2max
+        name = "Km" if self.is_master else "Ks"
+        lam = float(np.linalg.eigvalsh(self.K - tsum * np.eye(self.n))[0])
+        if lam <= 0.0:
+            out.append(f"Theorem 4.2 needs {name} - (t1max + t2max) I positive definite: {name} = "
+                       f"{fmt(np.diag(self.K))}, t1max + t2max = {self.t1max:.6g} + "
+                       f"{self.t2max:.6g} = {tsum:.6g} s, smallest eigenvalue {lam:.6g}")
+        m_min, q_at = min_inertia_eigenvalue(self.model)
+        k_max = float(np.linalg.eigvalsh(self.K)[-1])
+        a = k_max * self.dt / m_min
+        if a >= 1.0:
+            out.append(f"sampled-data damping bound (not in the thesis): {name} dt / lambda_min(M) "
+                       f"= {k_max:.6g} * {self.dt:.6g} / {m_min:.6g} = {a:.4g} >= 1 (lambda_min at "
+                       f"q = {fmt(q_at)}); with a velocity estimate one sample old the damping "
+                       f"loop qd_k+1 = qd_k - a qd_k-1 is unstable")
+        return out
+
+    def _torque(self, est, remote: RemoteSample, t: float) -> np.ndarray:
+        tau = (-self.K @ est.qd - self.P @ (est.q - remote.q)                # (4.27a/b) P+d
+               + self.model.gravity(est.q, est.theta))
+        if self.variant == "printed":
+            if self.is_master:
+                Th = -est.te                                                  # T_h_hat(t)
+                F = Th - remote.torque                                        # T_h - T_e(t - t2)
+                tau = tau - (np.sign(est.qd) + self.eps) * float(F @ F) - Th   # (4.27a)
+            else:
+                tau = tau + est.te                                            # (4.27b)
+            return tau
+        if self.compensate_friction:
+            tau = tau + est.tf
+        if self.variant == "pd_reflection":
+            if self.is_master:
+                tau = tau - self.reflection_gain * remote.torque              # -T_e_hat(t - t2)
+            else:
+                tau = tau + est.te                                            # +T_e_hat(t), (4.27b)
+        return tau
