@@ -56,6 +56,7 @@ setup(
         "console_scripts": [
             "eaob-scenario = eaob_teleop.cli.scenario:main",
             "eaob-bench = eaob_teleop.cli.bench:main",
+            "observer = eaob_teleop.nodes.observer:main",
         ],
     },
 )

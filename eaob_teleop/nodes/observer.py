@@ -1,0 +1,196 @@
+"""``observer`` node: one IEAOB (or baseline) per side, ``joint_states`` in, ``estimate`` out.
+
+Thin: the estimator is :class:`eaob_teleop.estimation.ieaob.IEAOB` (built by
+``build_estimator``), input checks are :class:`eaob_teleop.safety.InputGate`; this module only
+translates messages and parameters.
+
+Topics (relative, so ``-r __ns:=/master`` places them):
+- sub ``joint_states`` (sensor_msgs/JointState): ``position`` = encoder sample y_k, ``effort`` =
+  the torque the device applied over the interval that ends at this sample (DESIGN's causal
+  order), ``header.stamp`` = sample time.
+- pub ``estimate`` (eaob_teleop_msgs/Estimate), stamped with the sample's stamp.
+- pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz.
+- srv ``~/reset`` (std_srvs/Trigger): restart from ``x0`` / ``P0``.
+
+Parameters (every one with a ParameterDescriptor): structure (``model``, ``order``,
+``estimate_theta``, ``estimate_friction``, ``form``, ``kind``) is read-only after start;
+``Q`` and ``R`` (diagonals, or full matrices as n*n) take effect on the next step; ``x0`` and
+``P0`` on ``~/reset``. A set with a wrong length, a non-finite or a negative entry is rejected
+with the reason and nothing changes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from eaob_teleop_msgs.msg import Estimate as EstimateMsg
+
+from ..estimation.covariance import as_covariance, as_vector
+from ..estimation.ieaob import IEAOB
+from ..models import make_model
+from ..safety import InputGate
+from ._common import run_node
+
+__all__ = ["ObserverNode", "main"]
+
+_READ_ONLY = {
+    "model": ("string", "robot model (eaob_teleop.models.make_model name)", "phantom_omni_3dof"),
+    "role": ("string", "master | slave | arm (goes into Estimate.role)", "arm"),
+    "order": ("integer", "IEAOB order N (T_e chain length), (3.14)", 1),
+    "estimate_theta": ("bool", "theta in the state (False: 'external force only')", True),
+    "estimate_friction": ("bool", "friction in the state (False: the EAOB of 3.3)", True),
+    "form": ("string", "standard (3.27) | ud (5.2)", "standard"),
+    "max_gap_s": ("double", "largest accepted interval between samples (s)", 0.1),
+}
+
+
+class ObserverNode(Node):
+    """The observer node; ``parameter_overrides`` / ``--params-file`` configure it."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("observer", **kwargs)
+        for name, (_, desc, default) in _READ_ONLY.items():
+            self.declare_parameter(name, default, ParameterDescriptor(description=desc, read_only=True))
+        p = {name: self.get_parameter(name).value for name in _READ_ONLY}
+        self.model = make_model(p["model"])
+        self.role = p["role"]
+        n = self.model.n
+        fixed = {
+            "theta": (self.model.theta_nominal, f"assumed / initial theta ({self.model.n_theta})"),
+            "vv": (np.zeros(n), f"assumed / initial viscous friction ({n})"),
+            "vc": (np.zeros(n), f"assumed / initial Coulomb friction ({n})"),
+        }
+        for name, (default, desc) in fixed.items():
+            self.declare_parameter(name, [float(x) for x in default],
+                                   ParameterDescriptor(description=desc, read_only=True))
+        f = {name: list(self.get_parameter(name).value) for name in fixed}
+        structure = dict(order=p["order"], estimate_theta=p["estimate_theta"],
+                         estimate_friction=p["estimate_friction"], form=p["form"], **f)
+        template = IEAOB(self.model, **structure)
+        nx = template.nx
+        names = ", ".join(template.layout.names(self.model.theta_names))
+        arrays = {
+            "x0": (template.x0, f"initial state ({nx}: {names}); applied on ~/reset"),
+            "P0": (np.diag(template.P0), f"initial covariance diagonal ({nx}) or full ({nx}x{nx}); on ~/reset"),
+            "Q": (np.diag(template.Q), f"process noise diagonal ({nx}) or full ({nx * nx}); next step"),
+            "R": (np.diag(template.R), f"measurement noise diagonal ({n}) or full ({n * n}); next step"),
+        }
+        for name, (default, desc) in arrays.items():
+            self.declare_parameter(name, [float(x) for x in default], ParameterDescriptor(description=desc))
+        self._nx, self._n = nx, n
+        v = {name: list(self.get_parameter(name).value) for name in arrays}
+        self.est = IEAOB(self.model, **structure, x0=v["x0"], P0=v["P0"], Q=v["Q"], R=v["R"])
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+        self.gate = InputGate({"position": n, "effort": n}, max_gap_s=p["max_gap_s"])
+        self._last = None
+        self.pub = self.create_publisher(EstimateMsg, "estimate", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointState, "joint_states", self._on_joint_states, 10)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    # --- parameters -------------------------------------------------------------------
+    def _check(self, param: Parameter) -> str | None:
+        """Reason the value is unacceptable, or None."""
+        try:
+            if param.name in ("Q", "P0"):
+                as_covariance(param.name, list(param.value), self._nx)
+            elif param.name == "R":
+                as_covariance("R", list(param.value), self._n, positive=True)
+            elif param.name == "x0":
+                as_vector("x0", list(param.value), self._nx)
+        except (ValueError, TypeError) as exc:
+            return str(exc)
+        return None
+
+    def _validate(self, params: list[Parameter]) -> SetParametersResult:
+        for param in params:
+            reason = self._check(param)
+            if reason is not None:
+                self.get_logger().warning(f"rejected {param.name}: {reason}")
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _apply(self, params: list[Parameter]) -> None:
+        for param in params:
+            value = list(param.value) if param.name in ("Q", "R", "x0", "P0") else None
+            if param.name == "Q":
+                self.est.set_noise(Q=value)
+            elif param.name == "R":
+                self.est.set_noise(R=value)
+            elif param.name == "x0":
+                self.est.set_initial(x0=value)
+            elif param.name == "P0":
+                self.est.set_initial(P0=value)
+
+    def _on_reset(self, request, response):
+        self.est.reset()
+        self.gate.reset()
+        response.success = True
+        response.message = "observer reset to x0, P0"
+        return response
+
+    # --- data -------------------------------------------------------------------------
+    def _on_joint_states(self, msg: JointState) -> None:
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        ok, dt = self.gate.check(stamp_ns, position=msg.position, effort=msg.effort)
+        if not ok:
+            return
+        if dt is None:                       # first sample (or after a gap): re-initialize
+            self.est.reset()
+            dt = 0.0
+        e = self.est.step(np.asarray(msg.position, dtype=float), np.asarray(msg.effort, dtype=float), dt)
+        self._last = e
+        out = EstimateMsg()
+        out.header.stamp = msg.header.stamp
+        out.header.frame_id = msg.header.frame_id
+        out.estimator = self.est.name
+        out.role = self.role
+        out.position = e.q.tolist()
+        out.velocity = e.qd.tolist()
+        out.acceleration = e.qdd.tolist()
+        out.external_torque = e.te.tolist()
+        out.external_torque_derivatives = e.te_derivs.ravel().tolist()
+        out.friction_torque = e.tf.tolist()
+        out.theta = np.asarray(e.theta).tolist()
+        out.viscous = np.asarray(e.vv).tolist()
+        out.coulomb = np.asarray(e.vc).tolist()
+        out.covariance_diagonal = e.p_diag.tolist()
+        out.innovation = np.asarray(e.innovation).tolist()
+        out.nis = float(e.nis)
+        out.contact = bool(e.contact)
+        out.healthy = bool(e.healthy)
+        self.pub.publish(out)
+
+    def _publish_diagnostics(self) -> None:
+        status = DiagnosticStatus()
+        status.name = f"{self.get_namespace().rstrip('/')}/observer"
+        status.hardware_id = self.model.name
+        healthy = self._last is None or self._last.healthy
+        status.level = DiagnosticStatus.OK if healthy else DiagnosticStatus.ERROR
+        status.message = "ok" if healthy else "estimate unhealthy (non-finite or indefinite)"
+        values = {"steps": self.est.k, "accepted": self.gate.accepted, "kernel": self.est.kernel,
+                  **self.gate.rejected.as_dict()}
+        if self._last is not None:
+            values["nis"] = round(float(self._last.nis), 6)
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [status]
+        self.diag_pub.publish(arr)
+
+
+def main(args=None) -> None:
+    run_node(ObserverNode, args)
+
+
+if __name__ == "__main__":
+    main()
