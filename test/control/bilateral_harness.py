@@ -28,12 +28,16 @@ def true_estimate(plant: Plant, theta, vv, vc, qd_lagged=None) -> Estimate:
 
 def run_bilateral(model, law_m, law_s, operator, environment, *, vv, vc, delay: float,
                   duration: float, dt: float = 1e-3, theta=None, qd_lag: int = 0,
-                  stop_abs: float = 1e3) -> dict:
-    """Run the loop; returns arrays t, qm, qs, th (true T_h), te (true T_e), tau_m, tau_s."""
+                  q0_m=None, q0_s=None, stop_abs: float = 1e3) -> dict:
+    """Run the loop; returns arrays t, qm, qs, th (true T_h), te (true T_e), tau_m, tau_s.
+
+    ``qd_lag`` > 0 gives each law a velocity that many samples old (an observer's lag).
+    """
     theta = model.theta_nominal if theta is None else np.asarray(theta, dtype=float)
     n = model.n
-    pm = Plant(model, theta, vv, vc, np.zeros(n), substeps=1, environment=operator)
-    ps = Plant(model, theta, vv, vc, np.zeros(n), substeps=1, environment=environment)
+    z = np.zeros(n)
+    pm = Plant(model, theta, vv, vc, z if q0_m is None else q0_m, substeps=1, environment=operator)
+    ps = Plant(model, theta, vv, vc, z if q0_s is None else q0_s, substeps=1, environment=environment)
     D = int(round(delay / dt))
     sent_m: list[RemoteSample] = []
     sent_s: list[RemoteSample] = []
@@ -71,3 +75,13 @@ def run_bilateral(model, law_m, law_s, operator, environment, *, vv, vc, delay: 
                 max(np.abs(pm.q).max(), np.abs(ps.q).max()) > stop_abs:
             break
     return {k: np.array(v) for k, v in rec.items()}
+
+
+def make_estimate(model, q, qd, qdd=None, te=None, tf=None, theta=None) -> Estimate:
+    """An Estimate at a chosen state (zeros where not given; theta the model's nominal)."""
+    n = model.n
+    z = np.zeros(n)
+    arr = lambda v: z.copy() if v is None else np.asarray(v, dtype=float)  # noqa: E731
+    return Estimate(q=arr(q), qd=arr(qd), qdd=arr(qdd), te=arr(te), tf=arr(tf),
+                    theta=model.theta_nominal.copy() if theta is None else np.asarray(theta, float),
+                    vv=z.copy(), vc=z.copy(), te_derivs=np.zeros((0, n)))
