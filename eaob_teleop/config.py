@@ -750,7 +750,16 @@ def _validate_environment(env, n: int) -> list[dict]:
 
 #: scenario ``type`` -> validator (fills defaults in place, raises ConfigError). Other runners
 #: (bilateral teleoperation) register theirs here.
-SCENARIO_TYPES: dict[str, Callable[[dict], dict]] = {"single_arm": _validate_single_arm}
+def _validate_bilateral(data: dict) -> dict:
+    """``type: bilateral`` (two devices, operator, environment, laws, channel): see
+    :func:`eaob_teleop.sim.bilateral.validate_bilateral`."""
+    from .sim.bilateral import validate_bilateral
+
+    return validate_bilateral(data)
+
+
+SCENARIO_TYPES: dict[str, Callable[[dict], dict]] = {"single_arm": _validate_single_arm,
+                                                     "bilateral": _validate_bilateral}
 
 
 def validate(data) -> dict:

@@ -181,6 +181,8 @@ def plot_result(result, out_dir) -> list[Path]:
     """All figures of a :class:`~eaob_teleop.sim.runner.Result` into ``out_dir``; returns the paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    if result.scenario.data.get("type") == "bilateral":
+        return plot_bilateral(result, out)
     p = result.scenario.data["plant"]
     paths: list[Path] = []
     for name, lp in result.loops.items():
@@ -195,4 +197,73 @@ def plot_result(result, out_dir) -> list[Path]:
             paths.append(plot_nis(lp, label, out / f"{name}_nis.png"))
     if any(lp.samples >= 2 for lp in result.loops.values()):
         paths.append(plot_te_compare(result, out / "te_compare.png"))
+    return paths
+
+
+def plot_bilateral(result, out_dir) -> list[Path]:
+    """Figures of a bilateral run: master vs slave position (task space and joints), T_h vs T_e
+    with their estimates, the channel's delays (age of the packet each side used), parameter
+    convergence per side."""
+    plt = _plt()
+    out = Path(out_dir)
+    lm, ls = result.loops["master"], result.loops["slave"]
+    a_m, a_s = lm.arrays, ls.arrays
+    t = a_m["t"]
+    paths: list[Path] = []
+    if t.shape[0] < 2:
+        return paths
+    sl = _dec(t.shape[0])
+    name = result.scenario.name + ("" if result.stable else f" (stopped at {result.t_end_s:.2f} s)")
+    contact = np.asarray(a_s["contact"], dtype=bool).any(axis=1)
+    n = a_m["q"].shape[1]
+    # positions
+    m = a_m["x"].shape[1]
+    fig, axes = plt.subplots(m + n, 1, figsize=(9, 2.0 * (m + n)), sharex=True, squeeze=False)
+    for i in range(m):
+        ax = axes[i, 0]
+        ax.plot(t[sl], a_m["x"][sl, i], label="master (true)")
+        ax.plot(t[sl], a_s["x"][sl, i], label="slave (true)")
+        ax.set_ylabel(f"x{i + 1} (m)")
+        _shade_contact(ax, t, contact)
+    for j in range(n):
+        ax = axes[m + j, 0]
+        ax.plot(t[sl], a_m["q"][sl, j], label="q_m")
+        ax.plot(t[sl], a_s["q"][sl, j], label="q_s")
+        ax.plot(t[sl], a_s["q_d"][sl, j], "--", lw=0.8, label="q_m as received by the slave")
+        ax.set_ylabel(f"q{j + 1} (rad)")
+        _shade_contact(ax, t, contact)
+    axes[0, 0].legend(loc="best", fontsize=7)
+    axes[m, 0].legend(loc="best", fontsize=7)
+    axes[-1, 0].set_xlabel("t (s)")
+    fig.suptitle(f"{name}: master vs slave position")
+    paths.append(_save(fig, out / "position.png"))
+    # forces
+    fig, axes = plt.subplots(n, 1, figsize=(9, 2.4 * n), sharex=True, squeeze=False)
+    for j in range(n):
+        ax = axes[j, 0]
+        ax.plot(t[sl], a_m["th"][sl, j], label="T_h (true)")
+        ax.plot(t[sl], -a_m["est_te"][sl, j], "--", lw=0.8, label=f"T_h_hat ({lm.name})")
+        ax.plot(t[sl], a_s["te_env"][sl, j], label="T_e (true)")
+        ax.plot(t[sl], a_s["est_te"][sl, j], "--", lw=0.8, label=f"T_e_hat ({ls.name})")
+        ax.set_ylabel(f"joint {j + 1} (N m)")
+        _shade_contact(ax, t, contact)
+    axes[0, 0].legend(loc="best", fontsize=7)
+    axes[-1, 0].set_xlabel("t (s)")
+    fig.suptitle(f"{name}: T_h vs T_e and estimates")
+    paths.append(_save(fig, out / "forces.png"))
+    # delays
+    fig, ax = plt.subplots(1, 1, figsize=(9, 3))
+    ax.plot(t[sl], a_s["remote_age"][sl], lw=0.8, label="forward (master -> slave): age at the slave")
+    ax.plot(t[sl], a_m["remote_age"][sl], lw=0.8, label="backward (slave -> master): age at the master")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("delay (s)")
+    ax.legend(loc="best", fontsize=7)
+    ax.set_title(f"{name}: channel delays")
+    paths.append(_save(fig, out / "delays.png"))
+    # parameters
+    p = result.scenario.data["plant"]
+    for side, lp in (("master", lm), ("slave", ls)):
+        if lp.estimates_theta or lp.estimates_friction:
+            paths.append(plot_params(lp, p[side]["theta"], p[side]["vv"], p[side]["vc"],
+                                     f"{name}: {lp.name}", out / f"{side}_params.png"))
     return paths

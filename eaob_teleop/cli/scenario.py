@@ -67,6 +67,16 @@ def format_summary(metrics: dict) -> str:
         lines.append("  ".join(c.ljust(w) for c, w in zip(r, widths)))
         if j == 0:
             lines.append("  ".join("-" * w for w in widths))
+    if metrics.get("type") == "bilateral":
+        tr = metrics["tracking"]
+        lines.append(f"tracking (5.15): position_rms_free {_fmt_vec(tr.get('position_rms_free'))} m, "
+                     f"torque_rms_contact {_fmt_vec(tr.get('torque_rms_contact'))} N m")
+        for direction, c in (metrics.get("channel") or {}).items():
+            lines.append(f"channel {direction}: sent {c['sent']}, delivered {c['delivered']}, "
+                         f"dropped {c['dropped']}, delay min/mean/max "
+                         f"{_fmt_vec([c['delay_min'], c['delay_mean'], c['delay_max']])} s")
+        if metrics.get("failure"):
+            lines.append(f"stopped: {metrics['failure']}")
     return "\n".join(lines)
 
 
@@ -92,13 +102,21 @@ def _cmd_run(args) -> int:
         overrides.append(f"seed={args.seed}")
     cfg = load_scenario(args.scenario, overrides)
     progress = {"auto": True, "always": "force", "never": False}[args.progress]
-    result = run_scenario(cfg, progress=progress)
+    if cfg.data.get("type") == "bilateral":
+        from ..sim.bilateral import run_bilateral
+
+        result = run_bilateral(cfg, progress=progress)
+    else:
+        result = run_scenario(cfg, progress=progress)
     out = args.out if args.out is not None else Path("runs") / cfg.name
     paths = write_outputs(result, out, plots=not args.no_plots)
     if not args.quiet:
         print(format_summary(result.metrics))
         print(f"wrote {paths['metrics']}, {paths['timeseries'].name}, {len(paths['plots'])} plots "
               f"({result.wall_time_s:.1f} s)")
+    if getattr(result, "failure", ""):
+        print(f"eaob-scenario: unstable at t = {result.t_end_s:.3f} s: {result.failure}", file=sys.stderr)
+        return 1
     for name, lp in result.loops.items():
         if not lp.stable:
             print(f"eaob-scenario: {name}: unstable at t = {lp.t_end_s:.3f} s: {lp.failure}", file=sys.stderr)

@@ -1,0 +1,82 @@
+# thesis_4_5_4_high_gain: thesis 4.5.4.3 "IEAOB based teleoperation approach with larger controller
+# gains", Table 4.8, Figures 4.39-4.44: as 4.5.4.2 but Km = Ks = diag(200, 200). Published:
+# the teleoperation diverges at about 0.28 s. Expected here: stable false (a result, not a crash), SIMULATED. Two planar 2-DOF arms
+# (4.3.4.1: theta = (1.0, 2.0), l1 = l2 = 1) with friction (4.25) vc = 0.013, vv = 0.065 on both
+# joints of both devices, at rest at q = 0. Operator (force source, joint space):
+# T_h1 = sin t + |sin t|, T_h2 = 0.5 (sin t + |sin t|). Slave environment: one-sided walls
+# T_e = 20 (q_s - 0.3) on both joints. Delay law (4.27) with Km = Ks = diag(200, 200),
+# Pm = Ps = diag(2.4, 2.0); delays random in [0.1, 1.0] s in both channels. Ts = 1 ms.
+# IEAOB-1 on both sides, state [q(2), qd(2), theta(2), vv(2), vc(2), Te(2)] (the table's friction
+# entries (vv1, vc1, vv2, vc2) = (0.065, 0.013, 0.065, 0.013) reordered to vv, vc):
+#   master x0 = truth (theta 1, 2; vv 0.065; vc 0.013), R = 1e-7;
+#   slave  x0 = 1.2 x truth (theta 1.2, 2.4; vv 0.078; vc 0.0156), R = 1e-4;
+#   Q = diag(1e-10 x4, 0.0025 x2, 1e-10 x4, 0.5 x2), P0 = diag(1e-4 x4, 1e-2 x6, 0.5 x2) both.
+#
+# Deliberate departure from Table 4.6 (measured, see config/scenarios/README.md "Findings"): the
+# T_e random walk's Q = 0.5 adds only Q Ts^2 = 5e-7 N^2 m^2 per step through Gamma Q Gamma^T
+# (~0.02 N m of drift per second) while the operator's torque rises by 2 N m within 1.6 s, so
+# theta (Q = 0.0025) and the friction states absorb it: with Table 4.6's Q the master's theta
+# leaves the truth it starts from by 77 %, its vv goes to -0.67 (truth 0.065) and its force RMSE
+# is 0.81 / 0.39 N m. Here Q of the T_e states is 100 on both sides and theta/friction get
+# 1e-10 (held at their start: exact on the master, 20 % off on the slave).
+#
+# Control law: controller.variant = pd (eaob_teleop.control.delayed_force_position, default):
+# the delayed P+d of [162] with the IEAOB's estimated gravity and friction compensation. The law
+# as printed ((4.27a) with -T_h_hat and the ||T_h - T_e||^2 brake) keeps the master still under
+# a force-source operator (see that module's docstring and the control tests), so the slave
+# would never reach the wall; `--set controller.variant=printed` runs it.
+#
+# Values the thesis leaves unstated, chosen here:
+# - delay distribution: uniform in [0.1, 1.0] s, one draw held for 0.1 s (channel delay
+#   hold_s = 0.1), FIFO delivery, independent streams forward and backward. With a fresh draw
+#   per 1 kHz packet, FIFO delivery pins the age of the newest packet near the upper bound
+#   (~0.99 s, almost constant); holding a draw for 0.1 s gives the step-wise time-varying delay
+#   across the whole range that the thesis' delay plots show.
+# - master measurement noise: Gaussian, variance 1e-7 rad^2 (= the master's R); no quantization;
+#   the slave encoder is exact (the thesis puts the disturbance on the slave as 20 % parameter
+#   variation). Seed 0.
+# - divergence: |q| > 3.2 rad on either device (a planar arm past half a turn) or a non-finite /
+#   unhealthy estimate stops the run; duration 20 s; RK4 with 2 substeps per period, torque held (ZOH); no torque limit.
+description: "4.5.4.3 (simulated): high gain Km = Ks = 200 (published: diverges at ~0.28 s), delay law (P+d reading), uniform delays [0.1, 1.0] s, IEAOB-1 both sides"
+type: bilateral
+model: planar_2dof
+dt: 0.001
+duration_s: 20.0
+seed: 0
+plant:
+  substeps: 2
+  master: {theta: [1.0, 2.0], vv: [0.065, 0.065], vc: [0.013, 0.013], q0: [0.0, 0.0]}
+  slave: {theta: [1.0, 2.0], vv: [0.065, 0.065], vc: [0.013, 0.013], q0: [0.0, 0.0]}
+sensor:
+  master: {resolution: null, noise_var: 1.0e-7}
+  slave: {resolution: null, noise_var: 0.0}
+operator: {type: rectified_sine, amplitude: [1.0, 0.5]}
+environment:
+  - {type: spring_wall, stiffness: [20.0, 20.0], position: [0.3, 0.3]}
+controller:
+  type: delayed_force_position
+  variant: pd
+  Km: [200.0, 200.0]
+  Pm: [2.4, 2.0]
+  Ks: [200.0, 200.0]
+  Ps: [2.4, 2.0]
+channel:
+  forward: {delay: {type: uniform, min: 0.1, max: 1.0, hold_s: 0.1}}
+  backward: {delay: {type: uniform, min: 0.1, max: 1.0, hold_s: 0.1}}
+estimators:
+  master:
+    kind: ieaob
+    order: 1
+    x0: [0.0, 0.0, 0.0, 0.0, 1.0, 2.0, 0.065, 0.065, 0.013, 0.013, 0.0, 0.0]
+    R: [1.0e-7, 1.0e-7]
+    Q: [1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 100.0, 100.0]
+    P0: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 0.5, 0.5]
+  slave:
+    kind: ieaob
+    order: 1
+    x0: [0.0, 0.0, 0.0, 0.0, 1.2, 2.4, 0.078, 0.078, 0.0156, 0.0156, 0.0, 0.0]
+    R: [1.0e-4, 1.0e-4]
+    Q: [1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 100.0, 100.0]
+    P0: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 0.5, 0.5]
+runner:
+  divergence_bound: 3.2

@@ -1,0 +1,480 @@
+"""Offline runner of bilateral teleoperation scenarios (``type: bilateral``).
+
+Two true plants (the master driven by the operator's torque T_h, the slave touching the
+environment), two encoders, one estimator per side, one control law per side and a two-way
+:class:`~eaob_teleop.network.Link` (forward master -> slave, backward slave -> master).
+
+Causal order of one sample k (DESIGN: measurement k -> estimate k -> torque k applied over
+[k, k+1])::
+
+    y_m,k = enc_m(q_m(t_k))           y_s,k = enc_s(q_s(t_k))          quantization + noise
+    est_m,k = obs_m.step(y_m,k, tau_m,k-1)   est_s,k = obs_s.step(y_s,k, tau_s,k-1)
+    forward.send(Packet(k, t_k, est_m,k))    backward.send(Packet(k, t_k, est_s,k))
+    remote_m = backward.latest(t_k)          remote_s = forward.latest(t_k)
+    tau_m,k = law_m(est_m,k, remote_m, t_k)  tau_s,k = law_s(est_s,k, remote_s, t_k)
+    both plants integrate [t_k, t_k+1] with tau_k held (RK4 substeps, T_h / T_e per stage)
+
+A packet carries ``seq = k``, ``send_time = t_k`` and the sender's estimated q, qd, qdd and
+``torque = est.te`` (on the master -T_h_hat, on the slave T_e_hat; the laws convert, see
+:mod:`eaob_teleop.control`). With a zero-delay channel the packet sent at t_k is the one read at
+t_k. Observers and laws never see the truth (T_h, T_e, true q): only encoder samples, their own
+torque and delivered packets.
+
+Divergence (non-finite state or estimate, |q| above ``runner.divergence_bound`` on either side,
+an unhealthy estimator or a numerical exception) stops the run at that sample: ``stable`` is
+False with the reason and time, the arrays are cut at the last good sample (never a crash).
+
+Metrics (metrics.json): ``estimators.<side>_<name>`` with ``force_rmse`` against that side's
+truth (master: the observer's te against -T_h; slave: against T_e), ``tracking`` per (5.15):
+``position_rms_free`` = RMS over free motion (slave not in contact) of fk(q_m) - fk(q_s) per task
+axis, ``torque_rms_contact`` = RMS over contact of T_h - T_e per joint (truth), and
+``intervals.contact`` (slave truth contact, listed); plus ``channel`` statistics per direction.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .. import metrics as _metrics
+from ..config import Scenario
+from ..errors import ConfigError
+from .runner import ProgressBar, _estimator_flags, _finite, _NUMERIC_ERRORS, _Recorder, LoopResult
+
+__all__ = ["BilateralResult", "run_bilateral", "validate_bilateral", "SIDES"]
+
+SIDES = ("master", "slave")
+
+
+@dataclass
+class BilateralResult:
+    """A bilateral run; compatible with :func:`~eaob_teleop.sim.runner.write_outputs`.
+
+    ``loops`` has one :class:`LoopResult` per side (keys ``master``, ``slave``); each side's
+    arrays hold its truth (``q``, ``qd``, ``te`` = the side's T_ext of (3.9), ``tf``,
+    ``contact``, ``y``, ``tau``), its estimates (``est_*``), ``x`` = fk(q) (truth), and what it
+    received: ``q_d`` = the latest remote packet's q (the delayed remote position the law used),
+    ``remote_age``, ``remote_seq``; the master also ``th`` (T_h), the slave ``te_env`` (T_e).
+    ``q_d``/``qd_d``/``qdd_d`` of the result are the master's true q, qd, qdd.
+    """
+
+    scenario: Scenario
+    t: np.ndarray
+    q_d: np.ndarray
+    qd_d: np.ndarray
+    qdd_d: np.ndarray
+    loops: dict = field(default_factory=dict)
+    metrics: dict = field(default_factory=dict)
+    wall_time_s: float = 0.0
+    stable: bool = True
+    failure: str = ""
+    t_end_s: float = 0.0
+    channel_log: dict = field(default_factory=dict)
+    names: dict = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------------------------
+# validation
+# --------------------------------------------------------------------------------------------
+
+_TOP_KEYS = {"description", "type", "model", "model_params", "dt", "duration_s", "seed", "plant",
+             "sensor", "operator", "environment", "controller", "channel", "estimators", "runner",
+             "notes"}
+_REQUIRED = ("model", "dt", "duration_s", "operator", "controller", "estimators")
+_PLANT_SIDE_KEYS = {"theta", "vv", "vc", "q0", "qd0"}
+_SENSOR_KEYS = {"resolution", "noise_var"}
+_RUNNER_KEYS = {"divergence_bound", "merge_gap_s"}
+
+
+def validate_bilateral(data: dict) -> dict:
+    """Validate (and fill defaults of) a bilateral scenario in place; returns it.
+
+    Schema (see config/scenarios/README.md)::
+
+        type: bilateral
+        model: planar_2dof              # both devices (the observers assume the same structure)
+        dt, duration_s, seed
+        plant: {substeps: 2, master: {theta, vv, vc, q0, qd0}, slave: {...}}
+        sensor: {master: {resolution, noise_var}, slave: {...}}
+        operator: {type: ..., ...}      # eaob_teleop.sim.operator.build_operator (T_h on the master)
+        environment: [{type: ...}, ...] # eaob_teleop.sim.environment.build_environment (slave)
+        controller: {type: ..., ...}    # eaob_teleop.control.build_law (both sides)
+        channel: {forward: SPEC, backward: SPEC} | SPEC   # eaob_teleop.network.Link.from_spec
+        estimators: {master: {kind: ..., ...}, slave: {kind: ..., ...}}
+        runner: {divergence_bound: 50, merge_gap_s: 0}
+
+    Raises:
+        ConfigError: the first problem, naming its dotted key.
+    """
+    from .. import config as C
+    from ..control import build_law
+    from ..network import Link
+    from .environment import build_environment
+    from .operator import build_operator
+
+    C._mapping("", data, _TOP_KEYS, _REQUIRED)
+    C._check_finite_tree("", {k: v for k, v in data.items()
+                              if k not in ("estimators", "channel", "operator", "environment")})
+    if "description" in data and not isinstance(data["description"], str):
+        raise ConfigError("description", "expected a string", data["description"])
+    model = C._build_model(data)
+    n, m = model.n, model.n_theta
+    data["dt"] = float(C._number("dt", data["dt"], minimum=0.0, strict=True))
+    data["duration_s"] = float(C._number("duration_s", data["duration_s"], minimum=0.0, strict=True))
+    if data["duration_s"] < data["dt"]:
+        raise ConfigError("duration_s", f"shorter than one period dt={data['dt']:g}", data["duration_s"])
+    data["seed"] = int(C._number("seed", data.get("seed", 0), minimum=0, integer=True))
+
+    plant = dict(data.get("plant") or {})
+    C._mapping("plant", plant, {"substeps", "master", "slave"})
+    plant["substeps"] = int(C._number("plant.substeps", plant.get("substeps", 2), minimum=1, integer=True))
+    for side in SIDES:
+        ps = dict(plant.get(side) or {})
+        C._mapping(f"plant.{side}", ps, _PLANT_SIDE_KEYS)
+        ps["theta"] = C._vector(f"plant.{side}.theta", ps.get("theta", model.theta_nominal.tolist()),
+                                m, scalar_ok=(m == 1), what=" (n_theta)")
+        for k in ("vv", "vc", "q0", "qd0"):
+            ps[k] = C._vector(f"plant.{side}.{k}", ps.get(k, 0.0), n, what=" (one per joint)")
+        plant[side] = ps
+    data["plant"] = plant
+
+    sensor = dict(data.get("sensor") or {})
+    C._mapping("sensor", sensor, {"master", "slave"})
+    for side in SIDES:
+        ss = dict(sensor.get(side) or {})
+        C._mapping(f"sensor.{side}", ss, _SENSOR_KEYS)
+        res = ss.get("resolution")
+        ss["resolution"] = None if res is None else C._vector(f"sensor.{side}.resolution", res, n, minimum=0.0)
+        ss["noise_var"] = C._vector(f"sensor.{side}.noise_var", ss.get("noise_var", 0.0), n, minimum=0.0)
+        sensor[side] = ss
+    data["sensor"] = sensor
+
+    build_operator(data["operator"], model)                       # raises ConfigError
+    env = data.get("environment") or []
+    if isinstance(env, dict):
+        env = [env]
+    if not isinstance(env, list):
+        raise ConfigError("environment", "expected a list of {type: ..., ...}", env)
+    try:
+        build_environment(env, n, model)
+    except (ValueError, TypeError, KeyError) as exc:
+        raise ConfigError("environment", str(exc), has_value=False) from None
+    data["environment"] = env
+
+    base_dir = None
+    link = Link.from_spec(data.get("channel"), data["seed"], key="channel", base_dir=base_dir)
+    data.setdefault("channel", None)
+    for side in SIDES:
+        build_law(data["controller"], model, side, delay_bounds=link.delay_bounds)
+
+    ests = data["estimators"]
+    if not isinstance(ests, dict):
+        raise ConfigError("estimators", "expected {master: {kind: ...}, slave: {kind: ...}}", ests)
+    C._mapping("estimators", ests, SIDES, SIDES)
+    for side in SIDES:
+        entry = ests[side]
+        key = f"estimators.{side}"
+        if not isinstance(entry, dict):
+            raise ConfigError(key, "expected a mapping with 'kind'", entry)
+        if "kind" not in entry:
+            raise ConfigError(f"{key}.kind", "missing required key", has_value=False)
+        params = {k: v for k, v in entry.items() if k != "kind"}
+        C.validate_estimator(key, entry["kind"], model, params)
+
+    runner = dict(data.get("runner") or {})
+    C._mapping("runner", runner, _RUNNER_KEYS)
+    runner["divergence_bound"] = float(C._number("runner.divergence_bound", runner.get("divergence_bound", 50.0),
+                                                 minimum=0.0, strict=True))
+    runner["merge_gap_s"] = float(C._number("runner.merge_gap_s", runner.get("merge_gap_s", 0.0), minimum=0.0))
+    data["runner"] = runner
+    return data
+
+
+# --------------------------------------------------------------------------------------------
+# the run
+# --------------------------------------------------------------------------------------------
+
+
+def _copy(a) -> np.ndarray:
+    return np.array(a, dtype=float)
+
+
+def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> BilateralResult:
+    """Run a bilateral scenario and compute its metrics.
+
+    Args:
+        cfg: a validated bilateral :class:`~eaob_teleop.config.Scenario`.
+        progress: True (bar on stderr if a TTY, for runs over ~1.5 s), "force", or False.
+        seed: overrides the scenario's seed (encoders and channel).
+
+    Returns:
+        :class:`BilateralResult` with ``metrics`` filled.
+    """
+    from ..control import RemoteSample, build_law
+    from ..estimation import build_estimator
+    from ..network import Link
+    from ..network.packet import Packet
+    from .environment import build_environment
+    from .operator import build_operator
+    from .plant import Plant
+    from .sensors import Encoder
+
+    d = cfg.data
+    if d.get("type") != "bilateral":
+        raise ValueError(f"run_bilateral: runs bilateral scenarios, got type {d.get('type')!r}")
+    wall0 = time.perf_counter()
+    model = cfg.build_model()
+    n, n_theta = model.n, model.n_theta
+    dt = float(d["dt"])
+    N = int(round(d["duration_s"] / dt)) + 1
+    t = np.round(np.arange(N) * dt, 12)
+    seed = int(d["seed"] if seed is None else seed)
+    base_dir = cfg.path.parent if cfg.path is not None else None
+
+    operator = build_operator(d["operator"], model)
+    env = build_environment(d["environment"], n, model)
+    p = d["plant"]
+    plants = {
+        "master": Plant(model, p["master"]["theta"], p["master"]["vv"], p["master"]["vc"],
+                        p["master"]["q0"], p["master"]["qd0"], substeps=p["substeps"], environment=operator),
+        "slave": Plant(model, p["slave"]["theta"], p["slave"]["vv"], p["slave"]["vc"],
+                       p["slave"]["q0"], p["slave"]["qd0"], substeps=p["substeps"], environment=env),
+    }
+    encs = {side: Encoder(d["sensor"][side]["resolution"], d["sensor"][side]["noise_var"],
+                          rng=np.random.default_rng([seed, 2 + i]), n=n)
+            for i, side in enumerate(SIDES)}
+    link = Link.from_spec(d["channel"], seed, key="channel", base_dir=base_dir)
+    laws = {side: build_law(d["controller"], model, side, delay_bounds=link.delay_bounds)
+            for side in SIDES}
+    entries = d["estimators"]
+    params = {side: {k: v for k, v in entries[side].items() if k != "kind"} for side in SIDES}
+    ests = {side: build_estimator(entries[side]["kind"], model, **params[side]) for side in SIDES}
+    names = {side: f"{side}_{getattr(ests[side], 'name', None) or entries[side]['kind']}" for side in SIDES}
+    recs = {side: _Recorder(N, n, n_theta, truth=True) for side in SIDES}
+    for side in SIDES:
+        a = recs[side].a
+        a["q_d"] = np.full((N, n), np.nan)
+        a["remote_age"] = np.full(N, np.nan)
+        a["remote_seq"] = np.full(N, -1, dtype=np.int64)
+    rm, rs = recs["master"].a, recs["slave"].a
+    rm["th"] = np.full((N, n), np.nan)
+    rs["te_env"] = np.full((N, n), np.nan)
+    bound = float(d["runner"]["divergence_bound"])
+
+    pm, ps = plants["master"], plants["slave"]
+    enc_m, enc_s = encs["master"], encs["slave"]
+    obs_m, obs_s = ests["master"], ests["slave"]
+    law_m, law_s = laws["master"], laws["slave"]
+    fwd, bwd = link.forward, link.backward
+    op_th, env_te, env_contact = operator._th, env._te, env._contact
+    tau_m_prev = np.zeros(n)
+    tau_s_prev = np.zeros(n)
+    failure = ""
+    last = -1
+    bar = ProgressBar(N, enabled=progress)
+    from_latest = RemoteSample.from_latest
+
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        for k in range(N):
+            tk = float(t[k])
+            qm, qdm, qs, qds = pm.q, pm.qd, ps.q, ps.qd
+            y_m = enc_m.measure(qm)
+            y_s = enc_s.measure(qs)
+            try:
+                em = obs_m.step(y_m, tau_m_prev, dt)
+                es = obs_s.step(y_s, tau_s_prev, dt)
+            except _NUMERIC_ERRORS as exc:
+                failure = f"estimator raised {type(exc).__name__}: {exc} at t = {tk:.4f} s"
+                break
+            bad = ""
+            for side, e in (("master", em), ("slave", es)):
+                if not (e.healthy and _finite(e.q, e.qd, e.te, e.theta)):
+                    bad = f"{side} estimate non-finite or unhealthy at t = {tk:.4f} s"
+                elif float(np.max(np.abs(e.q))) > bound:
+                    bad = (f"{side} estimate |q_hat| exceeded runner.divergence_bound = {bound:g} rad "
+                           f"at t = {tk:.4f} s")
+                if bad:
+                    break
+            if bad:
+                failure = bad
+                break
+            # --- packets out (the sender's estimates at t_k), then the latest delivered ones in
+            fwd.send(Packet(k, tk, {"q": _copy(em.q), "qd": _copy(em.qd), "qdd": _copy(em.qdd),
+                                    "torque": _copy(em.te)}), tk)
+            bwd.send(Packet(k, tk, {"q": _copy(es.q), "qd": _copy(es.qd), "qdd": _copy(es.qdd),
+                                    "torque": _copy(es.te)}), tk)
+            lat_m = bwd.latest(tk)
+            lat_s = fwd.latest(tk)
+            r_m = from_latest(lat_m)
+            r_s = from_latest(lat_s)
+            tau_m = law_m.torque(em, r_m, tk)
+            tau_s = law_s.torque(es, r_s, tk)
+            if not _finite(tau_m, tau_s):
+                failure = f"control torque non-finite at t = {tk:.4f} s"
+                break
+            # --- record (truth for metrics only)
+            ql, qdl = qm.tolist(), qdm.tolist()
+            th = op_th(tk, ql, qdl)
+            rm["q"][k] = qm
+            rm["qd"][k] = qdm
+            rm["th"][k] = th
+            rm["te"][k] = [-v for v in th]
+            rm["tf"][k] = pm.friction(qdm)
+            rm["y"][k] = y_m
+            rm["tau"][k] = tau_m
+            ql, qdl = qs.tolist(), qds.tolist()
+            te = env_te(tk, ql, qdl)
+            rs["q"][k] = qs
+            rs["qd"][k] = qds
+            rs["te"][k] = te
+            rs["te_env"][k] = te
+            rs["contact"][k] = env_contact(tk, ql, qdl)
+            rs["tf"][k] = ps.friction(qds)
+            rs["y"][k] = y_s
+            rs["tau"][k] = tau_s
+            recs["master"].estimate(k, em)
+            recs["slave"].estimate(k, es)
+            for a, lat, r in ((rm, lat_m, r_m), (rs, lat_s, r_s)):
+                if r is not None:
+                    a["q_d"][k] = r.q
+                    a["remote_age"][k] = r.age_s
+                    a["remote_seq"][k] = lat[0].seq
+            last = k
+            # --- the plants over [t_k, t_k+1] with tau_k held
+            if k < N - 1:
+                q1m, _ = pm.step(tau_m, dt, tk)
+                q1s, _ = ps.step(tau_s, dt, tk)
+                if not _finite(pm.q, pm.qd, ps.q, ps.qd):
+                    failure = f"plant state non-finite after t = {tk:.4f} s"
+                    break
+                big = max(float(np.max(np.abs(q1m))), float(np.max(np.abs(q1s))))
+                if big > bound:
+                    failure = f"|q| exceeded runner.divergence_bound = {bound:g} rad after t = {tk:.4f} s"
+                    break
+            tau_m_prev, tau_s_prev = tau_m, tau_s
+            if (k & 255) == 0:
+                bar.update(k, f"{tk:6.2f} s")
+    bar.update(N)
+    bar.close()
+    wall = time.perf_counter() - wall0
+    samples = last + 1
+    stable = failure == "" and samples == N
+    if not stable and not failure:
+        failure = "stopped early"
+    ts = t[:samples]
+    loops = {}
+    for side in SIDES:
+        arrays = recs[side].cut(samples)
+        arrays["t"] = ts
+        q = arrays["q"]
+        arrays["x"] = (np.array([np.asarray(model.fk(row), dtype=float).ravel() for row in q])
+                       if samples else np.zeros((0, 0)))
+        flags = _estimator_flags(entries[side]["kind"], params[side], ests[side])
+        loops[side] = LoopResult(name=names[side], kind=entries[side]["kind"], loop="own",
+                                 arrays=arrays, stable=stable, failure=failure,
+                                 t_end_s=float(ts[-1]) if samples else 0.0, wall_time_s=wall,
+                                 estimates_theta=flags[0], estimates_friction=flags[1])
+    # the slave's "master" view uses the true master state: record it on the result
+    a_m = loops["master"].arrays
+    qdd_true = np.gradient(a_m["qd"], dt, axis=0) if samples > 1 else np.zeros_like(a_m["qd"])
+    result = BilateralResult(scenario=cfg, t=ts, q_d=a_m["q"], qd_d=a_m["qd"], qdd_d=qdd_true,
+                             loops=loops, stable=stable, failure=failure,
+                             t_end_s=float(ts[-1]) if samples else 0.0, names=names)
+    result.channel_log = {"forward": fwd.stats.as_dict(), "backward": bwd.stats.as_dict()}
+    result.laws = laws
+    result.wall_time_s = time.perf_counter() - wall0
+    result.metrics = bilateral_metrics(result)
+    return result
+
+
+def _delayed_error(a_s: dict, x_m: np.ndarray) -> np.ndarray:
+    """fk(q_s(t)) - fk(q_m(t - t1)) with t1 the age of the master packet the slave used
+    (true master position at that packet's send sample); NaN rows before the first packet."""
+    seq = a_s["remote_seq"]
+    out = np.full_like(a_s["x"], np.nan)
+    ok = seq >= 0
+    out[ok] = a_s["x"][ok] - x_m[seq[ok]]
+    return out
+
+
+def bilateral_metrics(result: BilateralResult) -> dict:
+    """The metrics.json dict of a bilateral run (see the module docstring)."""
+    d = result.scenario.data
+    gap = float(d["runner"]["merge_gap_s"])
+    p = d["plant"]
+    lm, ls = result.loops["master"], result.loops["slave"]
+    a_m, a_s = lm.arrays, ls.arrays
+    T = result.t.shape[0]
+    contact_s = np.asarray(a_s["contact"], dtype=bool)
+    contact_any = contact_s.any(axis=1) if T else np.zeros(0, dtype=bool)
+    per = {}
+    for side, lp in result.loops.items():
+        rec = dict(lp.arrays)
+        rec["contact"] = contact_s            # the slave's truth contact is the run's contact
+        m = _metrics.estimator_metrics(
+            rec, theta_true=p[side]["theta"], vv_true=p[side]["vv"], vc_true=p[side]["vc"],
+            estimates_theta=lp.estimates_theta, estimates_friction=lp.estimates_friction,
+            merge_gap_s=gap, side=side)
+        m.pop("tracking", None)               # the run's tracking is the bilateral one below
+        m.update({"kind": lp.kind, "stable": lp.stable, "failure": lp.failure or None,
+                  "t_end_s": lp.t_end_s,
+                  "truth": "-T_h (the master's T_ext of (3.9))" if side == "master" else "T_e"})
+        if T:
+            m["theta_series_final"] = _metrics._list(lp.arrays["est_theta"][-1])
+        per[lp.name] = m
+    free = ~contact_any
+    ex = a_m["x"] - a_s["x"] if T else np.zeros((0, 1))
+    eq = a_m["q"] - a_s["q"] if T else np.zeros((0, 1))
+    dtorque = a_m["th"] - a_s["te_env"] if T else np.zeros((0, 1))
+    ex_del = _delayed_error(a_s, a_m["x"]) if T else np.zeros((0, 1))
+    ok_del = free & np.all(np.isfinite(ex_del), axis=1) if T else free
+    tracking = {
+        "position_rms_free": _metrics._list(_metrics.masked_rmse(ex, free)),
+        "torque_rms_contact": _metrics._list(_metrics.masked_rmse(dtorque, contact_any)),
+        "position_rms_free_joint": _metrics._list(_metrics.masked_rmse(eq, free)),
+        "position_rms_free_delayed": _metrics._list(_metrics.masked_rmse(np.nan_to_num(ex_del), ok_del)),
+        "position_space": "task (model.fk), master minus slave, truth",
+        "free_fraction": float(np.mean(free)) if T else None,
+    }
+    chan = {}
+    for direction, st in result.channel_log.items():
+        chan[direction] = {k: st.get(k) for k in ("sent", "delivered", "delivered_unique", "dropped",
+                                                   "duplicated", "reordered", "in_flight",
+                                                   "delay_min", "delay_mean", "delay_max", "delay_last")}
+    age = {}
+    for side, lp in result.loops.items():
+        ra = lp.arrays["remote_age"]
+        ra = ra[np.isfinite(ra)]
+        age[side] = ({"min": float(ra.min()), "mean": float(ra.mean()), "max": float(ra.max())}
+                     if ra.size else None)
+    motion = {side: {"q_min": _metrics._list(np.min(lp.arrays["q"], axis=0)) if T else None,
+                     "q_max": _metrics._list(np.max(lp.arrays["q"], axis=0)) if T else None}
+              for side, lp in result.loops.items()}
+    warnings = {side: list(getattr(law, "stability_warnings", []))
+                for side, law in getattr(result, "laws", {}).items()}
+    return _metrics.json_safe({
+        "scenario": result.scenario.name,
+        "type": "bilateral",
+        "description": result.scenario.description,
+        "duration_s": float(d["duration_s"]),
+        "dt": float(d["dt"]),
+        "seed": int(d["seed"]),
+        "model": d["model"],
+        "controller": d["controller"].get("type"),
+        "estimators": per,
+        "tracking": tracking,
+        "intervals": {"contact": _metrics.contact_intervals(result.t, contact_s, gap)},
+        "channel": chan,
+        "remote_age": age,
+        "motion": motion,
+        "stable": result.stable,
+        "failure": result.failure or None,
+        "t_end_s": result.t_end_s,
+        "stability_warnings": warnings,
+        "wall_time_s": result.wall_time_s,
+        "wall_s_per_sim_s": result.wall_time_s / max(result.t_end_s, 1e-9),
+        "overrides": list(result.scenario.overrides),
+    })
