@@ -34,10 +34,16 @@ torque level.
 
 Stability check. (4.23) is derived without delay: the differential mode obeys
 ``e'' + 2 K_v e' + 2 K_p e = 0`` (stable iff K_p, K_v > 0). With delays the check computes the
-exact delay margin of the delayed PD coupling per joint (:func:`~._common.delay_margin`, a = 1)
-and warns when the mean round-trip half ``(t1max + t2max) / 2`` reaches it. Not checked: in
-contact with a spring k_e the common mode ``q_m + q_s`` obeys ``x'' = -K_f k_e x + ...``, which
-no term of (4.23) damps; friction or estimation lag decide it.
+exact delay margin of the delayed PD coupling per joint (:func:`~._common.delay_margin`, a = 1,
+d = D) and warns when the mean round-trip half ``(t1max + t2max) / 2`` reaches it.
+
+The common mode. In contact with a spring k_e the common mode x_c = q_m + q_s of (4.23) obeys
+``x_c'' + D x_c' + K_f k_e x_c = 2 K_f T_h + ...``: no term of (4.23) damps it (D = 0), so the
+check warns about it. On the 4.4.3 setup (M = 1, K_f = 12, k_e = 20: 15.5 rad/s) with seed-001
+KFSO estimates and a 0.7 sin t force source the slave bounces off the wall (contacts
+0.63-0.87 s, 1.73-1.96 s, RMS T_h - T_e 3.5 N m over contact) where the thesis reports three
+contacts of about 3 s. ``D`` (default 0, i.e. the thesis) adds seed 001's viscous "anchoring"
+``-D qd`` to each side's acceleration; it is not part of (4.23).
 """
 
 from __future__ import annotations
@@ -60,6 +66,7 @@ class IeaobFourChannel(BilateralLaw):
         gains: ``"acceleration"`` (default) or ``"torque"``.
         compensate_external: add te_hat to the torque (default True, DOB-style).
         compensate_friction: add T_f_hat (default True).
+        D: viscous anchoring (1/s at acceleration level), not in (4.23); default 0.
         delay_bounds, max_age_s, safe_damping, tau_max, prefix: see :class:`BilateralLaw`.
 
     Raises:
@@ -70,13 +77,14 @@ class IeaobFourChannel(BilateralLaw):
 
     def __init__(self, model, side: str, Kp, Kv, Kf, *, gains: str = "acceleration",
                  compensate_external: bool = True, compensate_friction: bool = True,
-                 delay_bounds=None, max_age_s=None, safe_damping=None, tau_max=None,
+                 D=0.0, delay_bounds=None, max_age_s=None, safe_damping=None, tau_max=None,
                  prefix: str = "") -> None:
         super().__init__(model, side, delay_bounds=delay_bounds, max_age_s=max_age_s,
                          safe_damping=safe_damping, tau_max=tau_max, prefix=prefix)
         self.Kp = self._gain("Kp", Kp)
         self.Kv = self._gain("Kv", Kv)
         self.Kf = self._gain("Kf", Kf)
+        self.D = self._gain("D", D)
         self.gains = _choice("gains", gains, ("acceleration", "torque"), prefix=prefix)
         self.compensate_external = bool(compensate_external)
         self.compensate_friction = bool(compensate_friction)
@@ -96,13 +104,19 @@ class IeaobFourChannel(BilateralLaw):
                 out.append(f"(4.22)-(4.23): C_p = Kv s + Kp needs {k} positive definite (the "
                            f"differential mode e'' + 2 Kv e' + 2 Kp e = 0); smallest eigenvalue "
                            f"{lam:.6g}")
+        d = np.diag(self.D).copy()
+        if np.any(d <= 0.0) and np.any(np.diag(self.Kf) > 0.0):
+            out.append(f"D = {fmt(d)}: in contact with a spring k_e the common mode of (4.23), "
+                       f"x_c'' + D x_c' + Kf k_e x_c = 2 Kf T_h, is undamped (joints "
+                       f"{(np.flatnonzero(d <= 0.0) + 1).tolist()}; marginal, any estimation lag "
+                       f"can make the slave bounce)")
         T = 0.5 * (self.t1max + self.t2max)
-        if T > 0.0 and not out:
+        if T > 0.0 and not any(m.startswith("(4.22)") for m in out):
             kp, kv = np.diag(self.Kp).copy(), np.diag(self.Kv).copy()
             if self.gains == "torque":                        # acceleration-equivalent per joint
                 m = np.diag(self._M0())
-                kp, kv = kp / m, kv / m
-            margins = np.array([delay_margin(p, v, 0.0, 1.0) for p, v in zip(kp, kv)])
+                kp, kv, d = kp / m, kv / m, d / m
+            margins = np.array([delay_margin(p, v, dd, 1.0) for p, v, dd in zip(kp, kv, d)])
             bad = margins <= T
             if np.any(bad):
                 out.append(f"(4.23) is derived without delay; the delayed PD coupling's delay margin "
@@ -114,7 +128,7 @@ class IeaobFourChannel(BilateralLaw):
     def _torque(self, est, remote: RemoteSample, t: float) -> np.ndarray:
         # (4.23a) on the master, (4.23b) on the slave: the same formula from each side's view
         a = (-self.Kv @ (est.qd - remote.qd) - self.Kp @ (est.q - remote.q)
-             - self.Kf @ (est.te + remote.torque))
+             - self.Kf @ (est.te + remote.torque) - self.D @ est.qd)
         if self.gains == "acceleration":
             tau = self.model.rnea(est.q, est.qd, a, est.theta)        # M a + C qd + g
         else:

@@ -28,10 +28,13 @@ def true_estimate(plant: Plant, theta, vv, vc, qd_lagged=None) -> Estimate:
 
 def run_bilateral(model, law_m, law_s, operator, environment, *, vv, vc, delay: float,
                   duration: float, dt: float = 1e-3, theta=None, qd_lag: int = 0,
-                  q0_m=None, q0_s=None, stop_abs: float = 1e3) -> dict:
-    """Run the loop; returns arrays t, qm, qs, th (true T_h), te (true T_e), tau_m, tau_s.
+                  q0_m=None, q0_s=None, observers=None, stop_abs: float = 1e3) -> dict:
+    """Run the loop; returns arrays t, qm, qs, th (true T_h), te (true T_e), tau_m, tau_s and
+    te_hat_m, te_hat_s (the estimates the laws got).
 
     ``qd_lag`` > 0 gives each law a velocity that many samples old (an observer's lag).
+    ``observers=(obs_m, obs_s)``: estimators fed with the exact encoder positions and the torque
+    applied over the last period (the DESIGN causal order) instead of the true states.
     """
     theta = model.theta_nominal if theta is None else np.asarray(theta, dtype=float)
     n = model.n
@@ -44,11 +47,17 @@ def run_bilateral(model, law_m, law_s, operator, environment, *, vv, vc, delay: 
     hist_m = [np.zeros(n)] * (qd_lag + 1)
     hist_s = [np.zeros(n)] * (qd_lag + 1)
     N = int(round(duration / dt))
-    rec = {k: [] for k in ("t", "qm", "qs", "th", "te", "tau_m", "tau_s")}
+    rec = {k: [] for k in ("t", "qm", "qs", "th", "te", "tau_m", "tau_s", "te_hat_m", "te_hat_s")}
+    tau_m = np.zeros(n)
+    tau_s = np.zeros(n)
     for k in range(N):
         t = k * dt
-        em = true_estimate(pm, theta, vv, vc, hist_m[0] if qd_lag else None)
-        es = true_estimate(ps, theta, vv, vc, hist_s[0] if qd_lag else None)
+        if observers is None:
+            em = true_estimate(pm, theta, vv, vc, hist_m[0] if qd_lag else None)
+            es = true_estimate(ps, theta, vv, vc, hist_s[0] if qd_lag else None)
+        else:
+            em = observers[0].step(pm.q.copy(), tau_m, dt)
+            es = observers[1].step(ps.q.copy(), tau_s, dt)
         sent_m.append(RemoteSample(em.q, em.qd, em.qdd, em.te))
         sent_s.append(RemoteSample(es.q, es.qd, es.qdd, es.te))
         rm = None
@@ -63,8 +72,10 @@ def run_bilateral(model, law_m, law_s, operator, environment, *, vv, vc, delay: 
         rec["t"].append(t)
         rec["qm"].append(pm.q.copy())
         rec["qs"].append(ps.q.copy())
-        rec["th"].append(-em.te)
-        rec["te"].append(es.te)
+        rec["th"].append(-pm.te)
+        rec["te"].append(ps.te)
+        rec["te_hat_m"].append(em.te)
+        rec["te_hat_s"].append(es.te)
         rec["tau_m"].append(tau_m)
         rec["tau_s"].append(tau_s)
         pm.step(tau_m, dt)

@@ -96,15 +96,26 @@ def test_delayed_coupling_decays_below_the_margin_and_grows_above(rotary, factor
 
 def test_stability_warnings_with_the_numbers(rotary, caplog):
     with caplog.at_level(logging.WARNING, logger="eaob_teleop.control"):
-        ok = IeaobFourChannel(rotary, "master", **GAINS_4_4_3, delay_bounds=(0.3, 0.3))
+        ok = IeaobFourChannel(rotary, "master", **GAINS_4_4_3, D=1.0, delay_bounds=(0.3, 0.3))
         assert ok.stability_warnings == []
-        bad = IeaobFourChannel(rotary, "slave", **GAINS_4_4_3, delay_bounds=(0.4, 0.4))
-        zero = IeaobFourChannel(rotary, "slave", Kp=25.0, Kv=0.0, Kf=12.0)
+        bad = IeaobFourChannel(rotary, "slave", **GAINS_4_4_3, D=1e-9, delay_bounds=(0.4, 0.4))
+        zero = IeaobFourChannel(rotary, "slave", Kp=25.0, Kv=0.0, Kf=0.0)
+        thesis = IeaobFourChannel(rotary, "slave", **GAINS_4_4_3)
     assert len(bad.stability_warnings) == 1 and len(zero.stability_warnings) == 1
     msgs = [r.getMessage() for r in caplog.records]
-    assert f"[{delay_margin(25.0, 10.0):.6g}] s" in msgs[0] and "= 0.4 s" in msgs[0]
+    assert f"[{delay_margin(25.0, 10.0, 1e-9):.6g}] s" in msgs[0] and "= 0.4 s" in msgs[0]
     assert delay_margin(25.0, 10.0) == pytest.approx(0.34817, abs=1e-5)
     assert "Kv positive definite" in msgs[1]
+    # the thesis' (4.23) has no common-mode damping: warned about, not refused
+    assert len(thesis.stability_warnings) == 1 and "undamped" in msgs[2] and "D = [0]" in msgs[2]
+
+
+def test_anchoring_damping_enters_the_acceleration(rotary):
+    law = IeaobFourChannel(rotary, "master", **GAINS_4_4_3, D=2.0, compensate_friction=False,
+                           compensate_external=False)
+    est = make_estimate(rotary, q=[0.0], qd=[0.5])
+    rem = RemoteSample(np.zeros(1), np.array([0.5]), np.zeros(1), np.zeros(1), 0.0)
+    assert law.torque(est, rem, 0.0)[0] == pytest.approx(-2.0 * 0.5)
 
 
 def test_safe_output_and_validation(rotary):
