@@ -434,6 +434,8 @@ def bilateral_metrics(result: BilateralResult) -> dict:
     tracking = {
         "position_rms_free": _metrics._list(_metrics.masked_rmse(ex, free)),
         "torque_rms_contact": _metrics._list(_metrics.masked_rmse(dtorque, contact_any)),
+        "torque_rms_contact_estimated": _metrics._list(_metrics.masked_rmse(
+            (-a_m["est_te"] - a_s["est_te"]) if T else dtorque, contact_any)),
         "position_rms_free_joint": _metrics._list(_metrics.masked_rmse(eq, free)),
         "position_rms_free_delayed": _metrics._list(_metrics.masked_rmse(np.nan_to_num(ex_del), ok_del)),
         "position_space": "task (model.fk), master minus slave, truth",
