@@ -342,6 +342,9 @@ class BagWriter:
                 enc = self._encoders[t["type"]] = _Encoder(t["type"],
                                                            self._definitions[t["type"]])
             payload = enc(data, f"message on {topic}")
+        if (self._chunk_interval is not None and self._chunk_t0 is not None
+                and abs(t_ns - self._chunk_t0) >= self._chunk_interval):
+            self.flush()  # a chunk spans less than chunk_interval_ns of log time
         self._mcap.add_message(channel_id=t["id"], log_time=t_ns, data=payload,
                                publish_time=pub, sequence=sequence)
         t["count"] += 1
@@ -350,9 +353,7 @@ class BagWriter:
         self._chunk_bytes += _MSG_OVERHEAD + len(payload)
         if self._chunk_t0 is None:
             self._chunk_t0 = t_ns
-        if self._chunk_bytes >= self._chunk_size or (
-                self._chunk_interval is not None
-                and abs(t_ns - self._chunk_t0) >= self._chunk_interval):
+        if self._chunk_bytes >= self._chunk_size:
             self.flush()
 
     def flush(self) -> None:
