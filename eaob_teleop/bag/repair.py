@@ -58,6 +58,10 @@ class RepairReport:
 
 def _locate(path: str | os.PathLike) -> tuple[Path, Path]:
     p = Path(path)
+    if p.is_dir() and not list(p.glob("*.mcap")):
+        left = sorted(p.glob("*.mcap.damaged"))
+        if len(left) == 1:  # a repair was interrupted after moving the file aside
+            os.replace(left[0], left[0].with_suffix(""))
     try:
         bag_dir, mcap, _ = find_mcap(p)
         return bag_dir, mcap
