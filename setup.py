@@ -57,6 +57,7 @@ setup(
             "eaob-scenario = eaob_teleop.cli.scenario:main",
             "eaob-bench = eaob_teleop.cli.bench:main",
             "observer = eaob_teleop.nodes.observer:main",
+            "device = eaob_teleop.nodes.device:main",
         ],
     },
 )
