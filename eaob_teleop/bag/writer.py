@@ -10,7 +10,8 @@ What is in the MCAP, as rosbag2_storage_mcap writes it:
 - one channel per topic: message encoding ``cdr``, metadata ``offered_qos_profiles`` (YAML) and
   ``topic_type_hash`` (``RIHS01_...``);
 - messages with log time = receive time and publish time, integer nanoseconds;
-- chunks compressed (zstd by default) with CRCs, message indexes, and at close a ``rosbag2``
+- chunks compressed (zstd by default) with CRCs, message indexes, a data-section CRC, and at
+  close a ``rosbag2``
   metadata record (``serialized_metadata``, ``ROS_DISTRO``), the statistics (per-channel counts),
   chunk / metadata indexes and summary offsets.
 
@@ -225,7 +226,8 @@ class BagWriter:
             self._sink = _UnbufferedSink(self.mcap_path, fsync)
         except OSError as exc:
             raise BagWriteError(f"cannot create bag {self.mcap_path}: {exc}") from None
-        self._mcap = McapWriter(self._sink, chunk_size=2**62, compression=_COMPRESSION[key])
+        self._mcap = McapWriter(self._sink, chunk_size=2**62, compression=_COMPRESSION[key],
+                                enable_data_crcs=True)
         self._mcap.start(profile="ros2", library=LIBRARY)
         self._schemas: dict[str, int] = {}      # type -> schema id
         self._definitions: dict[str, str] = {}  # type -> definition text

@@ -133,6 +133,10 @@ def test_mcap_reader_validates_crcs_and_zstd_chunks(bag):
                   if isinstance(rec, Chunk)]
     assert len(chunks) == len(s.chunk_indexes)
     assert {c.compression for c in chunks} == {"zstd"} and all(c.uncompressed_crc for c in chunks)
+    with open(mcap, "rb") as f:  # the data-section CRC is written (non-zero) and checks
+        ends = [rec for rec in StreamReader(f, validate_crcs=True).records
+                if type(rec).__name__ == "DataEnd"]
+    assert len(ends) == 1 and ends[0].data_section_crc != 0
     # the rosbag2 metadata record, as rosbag2_storage_mcap reads it back
     with open(mcap, "rb") as f:
         meta = {m.name: m.metadata for m in make_reader(f).iter_metadata()}
