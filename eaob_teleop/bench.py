@@ -139,3 +139,37 @@ def bench_observer(steps: int = 4000, rounds: int = 3, seed: int = 0) -> dict:
         "kernel": ud.KERNEL,
         "steps": steps * rounds,
     }
+
+
+def bench_scenario(name: str = "phantom_3dof_delayed", duration_s: float | None = 4.0,
+                   profile: bool = False) -> dict:
+    """Wall seconds per simulated second of the bilateral runner on ``name`` (one process, one
+    core), over ``duration_s`` simulated seconds (None: the file's duration); optionally the
+    top of a cProfile (cumulative) as text."""
+    import time as _time
+
+    from .config import load_scenario
+    from .sim.bilateral import run_bilateral
+
+    overrides = [] if duration_s is None else [f"duration_s={duration_s}"]
+    cfg = load_scenario(name, overrides)
+    out: dict = {"name": name}
+    if profile:
+        import cProfile
+        import io
+        import pstats
+
+        pr = cProfile.Profile()
+        pr.enable()
+        res = run_bilateral(cfg, progress=False)
+        pr.disable()
+        buf = io.StringIO()
+        pstats.Stats(pr, stream=buf).sort_stats("tottime").print_stats(15)
+        out["profile"] = buf.getvalue()
+    t0 = _time.perf_counter()
+    res = run_bilateral(cfg, progress=False)
+    wall = _time.perf_counter() - t0
+    sim = max(res.t_end_s, 1e-9)
+    out.update({"wall_s_per_sim_s": wall / sim, "sim_s": sim, "wall_s": wall, "stable": res.stable,
+                "us_per_step": 1e6 * wall / max(res.t.shape[0], 1)})
+    return out

@@ -9,7 +9,6 @@ import sys
 from .. import bench
 
 _NOT_YET = {
-    "scenario": "the bilateral offline runner (teleoperation core issue)",
     "graph": "the ROS 2 node suite (node suite issue)",
 }
 
@@ -23,6 +22,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     parser.add_argument("--steps", type=int, default=4000, help="observer: steps per round")
     parser.add_argument("--rounds", type=int, default=3, help="observer: interleaved rounds")
+    parser.add_argument("--scenario", default="phantom_3dof_delayed", help="scenario: the bilateral file")
+    parser.add_argument("--sim-s", type=float, default=4.0, help="scenario: simulated seconds")
+    parser.add_argument("--profile", action="store_true", help="scenario: print a cProfile top 15")
     args = parser.parse_args(argv)
 
     result: dict = {}
@@ -32,6 +34,16 @@ def main(argv: list[str] | None = None) -> int:
             print(f"eaob-bench {name}: not available yet: needs {_NOT_YET[name]}", file=sys.stderr)
             if args.which != "all":
                 return 2
+            continue
+        if name == "scenario":
+            r = bench.bench_scenario(args.scenario, args.sim_s, profile=args.profile)
+            prof = r.pop("profile", None)
+            result["scenario"] = r
+            print(f"scenario ({r['name']}, {r['sim_s']:g} simulated s, one process): "
+                  f"{r['wall_s_per_sim_s']:.3f} wall s per simulated s ({r['us_per_step']:.0f} us/step; "
+                  f"target <= 0.1)")
+            if prof:
+                print(prof)
             continue
         r = bench.bench_observer(steps=args.steps, rounds=args.rounds)
         result["observer"] = r
