@@ -3,18 +3,35 @@
 from __future__ import annotations
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-__all__ = ["run_node"]
+__all__ = ["run_node", "make_executor"]
 
 
-def run_node(node_cls, args=None) -> None:
-    """Init, spin ``node_cls()`` until Ctrl-C or shutdown, then destroy and shut down cleanly."""
+def make_executor(kind: str = "single", context=None):
+    """``"events"``: rclpy's EventsExecutor (4-5x the message rate of the single-threaded one
+    here); ``"single"``: SingleThreadedExecutor."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def run_node(node_cls, args=None, executor: str = "single") -> None:
+    """Init, spin ``node_cls()`` until Ctrl-C or shutdown, then destroy and shut down cleanly.
+
+    The spin is a loop of ``spin_once(timeout_sec=0.1)``: in these wheels
+    ``EventsExecutor.spin()`` busy-waits at 100 % of a core, a spin_once loop does not.
+    """
     rclpy.init(args=args)
     node = None
     try:
         node = node_cls()
-        rclpy.spin(node)
+        ex = make_executor(executor)
+        ex.add_node(node)
+        while rclpy.ok():
+            ex.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
