@@ -203,7 +203,8 @@ def delay_margin(kp: float, kv: float, d: float = 0.0, a: float = 1.0) -> float:
     return best
 
 
-def min_inertia_eigenvalue(model, theta=None, samples: int = 64, seed: int = 0) -> tuple[float, np.ndarray]:
+def min_inertia_eigenvalue(model, theta=None, samples: int = 64,
+                           seed: int = 0) -> tuple[float, np.ndarray]:
     """The smallest eigenvalue of M(q, theta) over q = 0 and ``samples`` seeded random joint
     configurations inside the model's joint limits; returns ``(lambda_min, q_at_min)``."""
     th = model.theta_nominal if theta is None else np.asarray(theta, dtype=float)
@@ -243,7 +244,8 @@ class BilateralLaw:
         self.side = _choice("side", side, SIDES, prefix=prefix)
         self.is_master = self.side == "master"
         self.t1max, self.t2max = parse_delay_bounds(delay_bounds, prefix=prefix)
-        self.max_age_s = _number("max_age_s", max_age_s, prefix=prefix, minimum=0.0, allow_none=True)
+        self.max_age_s = _number("max_age_s", max_age_s, prefix=prefix, minimum=0.0,
+                                 allow_none=True)
         self._safe_B = None if safe_damping is None else gain("safe_damping", safe_damping, n,
                                                                prefix=prefix)
         if tau_max is None:
@@ -252,8 +254,8 @@ class BilateralLaw:
             tm = np.asarray(tau_max, dtype=float)
             tm = np.full(n, float(tm)) if tm.ndim == 0 else tm
             if tm.shape != (n,) or not np.all(np.isfinite(tm)) or np.any(tm <= 0):
-                raise ConfigError(_key(prefix, "tau_max"), f"expected a scalar or {n} finite values > 0",
-                                  tau_max)
+                raise ConfigError(_key(prefix, "tau_max"),
+                                  f"expected a scalar or {n} finite values > 0", tau_max)
             self.tau_max = tm
         self.stability_warnings: list[str] = []
 

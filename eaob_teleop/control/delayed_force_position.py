@@ -65,6 +65,10 @@ without the slave's compensation (not offered) gives T_h = 2 T_e statically. Non
 reproduces the figures' time scale (the master moves ~1e-4 rad in the first 0.2 s with M_11 = 9
 and K_m = 0.9, so no visible "jump" as Fig. 4.27 describes); that is left as found.
 
+Before the first packet (the thesis: "for the first 0.2 s the slave receives a zero valued
+signal") every variant outputs the safe ``g(q_hat) - K qd_hat``; for an arm at rest at q = 0, as
+in 4.5.4, that is what the law with a zero remote position gives.
+
 Stability checks. (a) Theorem 4.2: ``K - (t1max + t2max) I`` positive definite (as printed; the
 comparison is of N m s / rad against s, i.e. in the thesis' units). (b) A sampled-data bound
 that is not in the thesis: with the velocity estimate one sample old, the damping loop of the

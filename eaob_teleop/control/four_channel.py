@@ -119,8 +119,8 @@ class IeaobFourChannel(BilateralLaw):
             margins = np.array([delay_margin(p, v, dd, 1.0) for p, v, dd in zip(kp, kv, d)])
             bad = margins <= T
             if np.any(bad):
-                out.append(f"(4.23) is derived without delay; the delayed PD coupling's delay margin "
-                           f"per joint is {fmt(margins)} s on the mean one-way delay, and "
+                out.append(f"(4.23) is derived without delay; the delayed PD coupling's delay "
+                           f"margin per joint is {fmt(margins)} s on the mean one-way delay, and "
                            f"(t1max + t2max) / 2 = {T:.6g} s reaches it on joints "
                            f"{(np.flatnonzero(bad) + 1).tolist()}")
         return out

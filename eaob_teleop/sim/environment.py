@@ -345,12 +345,14 @@ class TaskSpaceWall(Environment):
         if not (math.isfinite(self.exponent) and self.exponent > 0):
             raise ValueError(f"exponent: must be > 0, got {exponent!r}")
         if contact_model not in ("linear", "hunt_crossley"):
-            raise ValueError(f"contact_model: expected linear or hunt_crossley, got {contact_model!r}")
+            raise ValueError(f"contact_model: expected linear or hunt_crossley, "
+                             f"got {contact_model!r}")
         self.contact_model = contact_model
 
     def penetration(self, q) -> float:
         """delta = nu . (fk(q) - p) (m); > 0 inside the wall."""
-        return float(self.normal @ (np.asarray(self.model.fk(np.asarray(q, dtype=float))) - self.point))
+        x = np.asarray(self.model.fk(np.asarray(q, dtype=float)))
+        return float(self.normal @ (x - self.point))
 
     def force(self, t: float, q, qd) -> np.ndarray:
         """f_e = f nu, the task-space force of (4.6b) (m,); zero outside the wall."""

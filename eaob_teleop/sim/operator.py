@@ -96,7 +96,8 @@ class CriticallyDampedFilter:
     def step(self, u, h: float) -> np.ndarray:
         """Advance by h with the input u held; returns y at the end."""
         Phi, Gamma = self.matrices(float(h))
-        self.x = Phi @ self.x + np.outer(Gamma, np.broadcast_to(np.asarray(u, dtype=float), (self.n,)))
+        u = np.broadcast_to(np.asarray(u, dtype=float), (self.n,))
+        self.x = Phi @ self.x + np.outer(Gamma, u)
         return self.y
 
 
@@ -292,8 +293,8 @@ def build_operator(spec, model, *, key: str = "operator") -> Operator:
     spec = dict(spec)
     kind = spec.pop("type", None)
     if kind not in OPERATOR_TYPES:
-        raise ConfigError(f"{key}.type", f"unknown operator type; known: {', '.join(OPERATOR_TYPES)}",
-                          kind)
+        raise ConfigError(f"{key}.type",
+                          f"unknown operator type; known: {', '.join(OPERATOR_TYPES)}", kind)
     try:
         return OPERATOR_TYPES[kind](model, **spec)
     except ConfigError as exc:

@@ -40,7 +40,8 @@ def run_bilateral(model, law_m, law_s, operator, environment, *, vv, vc, delay: 
     n = model.n
     z = np.zeros(n)
     pm = Plant(model, theta, vv, vc, z if q0_m is None else q0_m, substeps=1, environment=operator)
-    ps = Plant(model, theta, vv, vc, z if q0_s is None else q0_s, substeps=1, environment=environment)
+    ps = Plant(model, theta, vv, vc, z if q0_s is None else q0_s, substeps=1,
+               environment=environment)
     D = int(round(delay / dt))
     sent_m: list[RemoteSample] = []
     sent_s: list[RemoteSample] = []

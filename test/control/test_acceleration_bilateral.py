@@ -57,8 +57,8 @@ def test_planar_full_and_diagonal_inertia():
     est = make_estimate(planar, q=[0.3, 0.8], qd=[0.2, -0.4], te=[0.1, -0.2], tf=[0.01, 0.02])
     rem = RemoteSample(np.array([0.25, 0.7]), np.array([0.1, -0.3]), np.zeros(2),
                        np.array([0.05, 0.1]), 0.0)
-    a = 0.5 * (-np.array([12.0, 6.0]) * (est.te + rem.torque)
-               - (np.array([25.0, 16.0]) * (est.q - rem.q) + np.array([10.0, 8.0]) * (est.qd - rem.qd)))
+    Kp, Kv, Kf = np.array([25.0, 16.0]), np.array([10.0, 8.0]), np.array([12.0, 6.0])
+    a = 0.5 * (-Kf * (est.te + rem.torque) - (Kp * (est.q - rem.q) + Kv * (est.qd - rem.qd)))
     M = planar.inertia(est.q, est.theta)
     h = planar.rnea(est.q, est.qd, np.zeros(2), est.theta)
     kw = dict(Kp=[25.0, 16.0], Kv=[10.0, 8.0], Kf=[12.0, 6.0])
@@ -102,11 +102,13 @@ def test_warnings_with_the_numbers(rotary, caplog):
         undamped = AccelerationBilateral(rotary, "master", **G)
         late = AccelerationBilateral(rotary, "slave", **G, D=1.0, delay_bounds=(0.7, 0.7))
         # D = 5: w^2 = Kp - D^2 - D Kv < 0, no delay destabilizes the coupling
-        assert AccelerationBilateral(rotary, "slave", **G, D=5.0, delay_bounds=(9, 9)).stability_warnings == []
+        free = AccelerationBilateral(rotary, "slave", **G, D=5.0, delay_bounds=(9, 9))
+        assert free.stability_warnings == []
     assert len(undamped.stability_warnings) == 1 and len(late.stability_warnings) == 1
     msgs = [r.getMessage() for r in caplog.records]
     assert "D = [0]" in msgs[0] and "undamped" in msgs[0]
-    assert f"[{delay_margin(25.0, 10.0, 1.0, 0.5):.6g}] s" in msgs[1] and "= 0.7 s reaches it" in msgs[1]
+    assert f"[{delay_margin(25.0, 10.0, 1.0, 0.5):.6g}] s" in msgs[1]
+    assert "= 0.7 s reaches it" in msgs[1]
 
 
 def test_safe_output_and_validation(rotary):
