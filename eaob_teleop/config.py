@@ -697,6 +697,9 @@ _ENV_SPECS: dict[str, dict[str, tuple[str, float | None, bool]]] = {
                     "contact_threshold": ("num", 0.0, False)},
     "raised_cosine": {"peak": ("vec", None, False), "period": ("num", 0.0, True),
                       "start": ("num", None, False), "contact_threshold": ("num", 0.0, False)},
+    "hunt_crossley": {"stiffness": ("vec", 0.0, False), "position": ("vec", None, False),
+                      "exponent": ("vec", 0.0, True), "damping": ("vec", 0.0, False),
+                      "direction": ("dir", None, False)},
 }
 
 

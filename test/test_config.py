@@ -208,3 +208,13 @@ def test_error_is_value_error_and_validate_direct():
     # the source dict is not modified by overrides or defaults
     assert data["duration_s"] == 20.0 and "qd0" in data["plant"]
     assert apply_overrides(data, ["a.b=1"])["a"] == {"b": 1} and "a" not in data
+
+
+def test_hunt_crossley_wall_per_joint_values_validate():
+    """A joint-space Hunt-Crossley wall takes per-joint vectors like the spring wall."""
+    from eaob_teleop.config import load_scenario
+
+    cfg = load_scenario("thesis_3_7_sim1", [
+        "environment=[{type: hunt_crossley, stiffness: [5.0, 10.0], position: [0.3, 0.3], "
+        "exponent: 1.5, damping: [0.1, 0.1], direction: [1, 1]}]"])
+    assert cfg.data["environment"][0]["stiffness"] == [5.0, 10.0]

@@ -1,0 +1,380 @@
+"""``phantom_sim`` node: the simulated device(s) of a scenario, in realtime or lockstep.
+
+Thin: the physics is :class:`eaob_teleop.sim.plant.Plant` (RK4 substeps, ZOH torque, external
+torque per stage), the measurement :class:`eaob_teleop.sim.sensors.Encoder`, the master's human
+torque :func:`eaob_teleop.sim.operator.build_operator` and the slave's environment
+:func:`eaob_teleop.sim.environment.build_environment`, all built from a scenario file
+(:func:`eaob_teleop.config.load_scenario`) exactly as the offline runners build them
+(:func:`build_devices`). This module only schedules steps and translates messages.
+
+Scenario -> devices (:func:`build_devices`):
+- ``type: bilateral``: master = ``plant.master`` + ``sensor.master`` with the ``operator`` as its
+  external torque (T_ext = -T_h); slave = ``plant.slave`` + ``sensor.slave`` + ``environment``.
+  Encoder noise from ``numpy.random.default_rng([seed, 2])`` (master) and ``[seed, 3]`` (slave),
+  as :func:`eaob_teleop.sim.bilateral.run_bilateral` seeds them.
+- ``type: single_arm``: each simulated side is the scenario's arm (``plant``, ``sensor``), the
+  slave with the ``environment``, the master in free motion (no operator in that schema); the
+  encoder noise of each from ``default_rng(seed)``, as :func:`eaob_teleop.sim.runner.run_scenario`.
+
+Topics (relative; with ``role: both`` the node runs in the root namespace and prefixes
+``master/`` and ``slave/``, with ``master`` or ``slave`` it runs inside ``-r __ns:=/<side>``):
+- pub ``hw/encoder`` (sensor_msgs/JointState: ``position`` = y_k, quantized + noise as the
+  scenario's ``sensor`` says; ``header.stamp`` = t_k).
+- pub ``truth`` (sensor_msgs/JointState: ``position`` = q(t_k), ``velocity`` = qd(t_k),
+  ``effort`` = the true external torque T_ext(t_k, q, qd) of (3.9): T_e on the slave, -T_h on the
+  master). For metrics and recording only; no observer or controller may read it.
+- sub ``hw/torque`` (sensor_msgs/JointState: ``effort``), from the ``device`` node. A torque of
+  the wrong size or with NaN/inf is rejected and counted (zero / the last good one is applied).
+- pub ``/clock`` (rosgraph_msgs/Clock), lockstep only.
+- pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz wall time.
+
+Modes (parameter ``mode``):
+- ``realtime``: a wall-clock timer at 1/dt. Each tick integrates every plant over one period with
+  the latest accepted ``hw/torque`` (held, ZOH), then publishes the new sample stamped with the
+  node's clock (system time). Late torque is simply applied from the next period on.
+- ``lockstep``: the simulator owns ``/clock``. Step k (t_k = k dt, stamps t_k in integer ns):
+  1. publish ``/clock`` = t_k, then ``hw/encoder`` (and ``truth``) stamped t_k for every side;
+  2. wait until, for every side, a ``hw/torque`` with ``header.stamp == t_k`` has arrived (older
+     stamps are counted as late and ignored, newer ones as early and ignored; a second torque for
+     a side already answered is ignored);
+  3. integrate every plant over [t_k, t_k+1] with its torque held, k += 1, go to 1.
+  If the torques of a step have not all arrived ``lockstep_timeout_s`` (wall time) after the
+  encoders were published, the missing sides are counted (``lockstep_timeouts_<side>``), a
+  warning is logged, and the step proceeds with ZERO torque on those sides (the safe value: no
+  commanded torque; the device's own watchdog adds damping once it trips). The run ends after
+  ``max_steps`` samples (0 = the scenario's duration: round(duration_s / dt) + 1 samples, like
+  the offline runner, which also does not integrate past its last sample); ``finished`` is set.
+  Before step 0 the simulator waits (wall time) until every ``hw/encoder`` has a subscriber and
+  every ``hw/torque`` a publisher, then ``lockstep_start_delay_s`` more for the rest of discovery
+  (recorder, /clock users), so the first samples are not lost.
+
+Why lockstep simulates both devices in one process (``role: both``): a ROS graph may have only
+one ``/clock`` owner, and the two sides of a bilateral pair must advance together: with two
+simulators each waiting for its own torque, nothing would order master step k against slave
+step k, and two /clock publishers would fight. One process gives one clock, one step counter and
+a fixed order (master then slave) for publishing, integrating and drawing encoder noise, so the
+graph's trajectory is deterministic and equal to the offline runner's for the same seed.
+
+Time for the other nodes: in lockstep run them with ``use_sim_time:=true``; they act on message
+stamps (the encoder's t_k, copied through joint_states, estimate and torque_cmd into hw/torque),
+never on their own clocks, so the graph computes the same values at any wall speed. phantom_sim
+itself never uses sim time: its pacing and timeout timers run on the steady (wall) clock.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from ..config import Scenario, load_scenario
+from ._common import run_node
+
+__all__ = ["PhantomSimNode", "SimDevice", "build_devices", "main", "SIDES"]
+
+SIDES = ("master", "slave")
+
+
+class SimDevice:
+    """One simulated device: a Plant, its Encoder and its external torque (no rclpy).
+
+    Attributes:
+        side: "master" | "slave"; plant, encoder, external (the plant's environment).
+    """
+
+    def __init__(self, side: str, plant, encoder) -> None:
+        self.side = side
+        self.plant = plant
+        self.encoder = encoder
+        self.external = plant.environment
+        self.n = plant.n
+
+    def measure(self) -> np.ndarray:
+        """y_k of the current state (one noise draw)."""
+        return self.encoder.measure(self.plant.q)
+
+    def truth(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, qd, T_ext(t, q, qd)) now."""
+        q, qd = self.plant.q, self.plant.qd
+        return q, qd, self.external.torque(t, q, qd)
+
+    def step(self, tau, dt: float, t: float) -> None:
+        self.plant.step(tau, dt, t)
+
+
+def build_devices(cfg: Scenario, sides=SIDES, seed: int | None = None) -> dict[str, SimDevice]:
+    """The scenario's simulated devices (see the module docstring for the mapping and seeds)."""
+    from ..sim.environment import NoEnvironment, build_environment
+    from ..sim.plant import Plant
+    from ..sim.sensors import Encoder
+
+    d = cfg.data
+    model = cfg.build_model()
+    n = model.n
+    seed = int(d["seed"] if seed is None else seed)
+    kind = d.get("type", "single_arm")
+    out = {}
+    for side in sides:
+        if kind == "bilateral":
+            from ..sim.operator import build_operator
+
+            p, s = d["plant"][side], d["sensor"][side]
+            ext = (build_operator(d["operator"], model) if side == "master"
+                   else build_environment(d["environment"], n, model))
+            rng = np.random.default_rng([seed, 2 + SIDES.index(side)])
+            substeps = d["plant"]["substeps"]
+        elif kind == "single_arm":
+            p, s = d["plant"], d["sensor"]
+            ext = NoEnvironment(n) if side == "master" else build_environment(d["environment"], n)
+            rng = np.random.default_rng(seed)
+            substeps = p["substeps"]
+        else:
+            raise ValueError(f"scenario type {kind!r}: phantom_sim simulates single_arm and bilateral")
+        plant = Plant(model, p["theta"], p["vv"], p["vc"], p["q0"], p["qd0"], substeps=substeps,
+                      environment=ext)
+        out[side] = SimDevice(side, plant, Encoder(s["resolution"], s["noise_var"], rng=rng, n=n))
+    return out
+
+
+def _set_stamp(msg, ns: int) -> None:
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(ns), 1_000_000_000)
+
+
+class PhantomSimNode(Node):
+    """The simulator node; ``parameter_overrides`` / ``--params-file`` configure it."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("phantom_sim", **kwargs)
+        ro = dict(read_only=True)
+        self.declare_parameter("scenario", "phantom_3dof_delayed", ParameterDescriptor(
+            description="scenario name (config/scenarios/NAME.yaml) or path to a scenario file", **ro))
+        self.declare_parameter("scenario_overrides", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            description="key=value overrides applied to the scenario (as eaob-scenario --set)", **ro))
+        self.declare_parameter("role", "both", ParameterDescriptor(
+            description="master | slave | both (both: one process simulates the pair)", **ro))
+        self.declare_parameter("mode", "realtime", ParameterDescriptor(
+            description="realtime (wall clock at 1/dt) | lockstep (owns /clock, waits for torque)", **ro))
+        self.declare_parameter("seed", -1, ParameterDescriptor(
+            description="encoder noise seed; -1 = the scenario's seed",
+            integer_range=[IntegerRange(from_value=-1, to_value=2**31 - 1, step=1)], **ro))
+        self.declare_parameter("lockstep_timeout_s", 1.0, ParameterDescriptor(
+            description="lockstep: wall time to wait for a step's torque before applying zero",
+            floating_point_range=[FloatingPointRange(from_value=1e-3, to_value=3600.0)]))
+        self.declare_parameter("lockstep_start_delay_s", 0.2, ParameterDescriptor(
+            description="lockstep: wall time to let discovery settle (recorder, /clock users) once "
+                        "every hw/encoder has a subscriber and hw/torque a publisher, before step 0",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0)], **ro))
+        self.declare_parameter("max_steps", 0, ParameterDescriptor(
+            description="samples to simulate; 0 = the scenario's duration (round(duration_s/dt) + 1)",
+            integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)], **ro))
+        g = {k: self.get_parameter(k).value for k in ("scenario", "role", "mode", "seed", "max_steps")}
+        try:
+            g["scenario_overrides"] = list(self.get_parameter("scenario_overrides").value)
+        except ParameterUninitializedException:        # not given: no overrides
+            g["scenario_overrides"] = []
+        if g["role"] not in ("master", "slave", "both"):
+            raise ValueError(f"role: expected master, slave or both, got {g['role']!r}")
+        if g["mode"] not in ("realtime", "lockstep"):
+            raise ValueError(f"mode: expected realtime or lockstep, got {g['mode']!r}")
+        if self.get_parameter("use_sim_time").value:
+            self.get_logger().warning("use_sim_time is ignored: phantom_sim runs on the wall clock "
+                                      "(in lockstep it publishes /clock itself)")
+        self.cfg = load_scenario(g["scenario"], overrides=list(g["scenario_overrides"] or []))
+        self.role, self.mode = g["role"], g["mode"]
+        self.sides = SIDES if self.role == "both" else (self.role,)
+        self.devices = build_devices(self.cfg, self.sides, None if g["seed"] < 0 else g["seed"])
+        self.dt = self.cfg.dt
+        self.dt_ns = int(round(self.dt * 1e9))
+        self.n = next(iter(self.devices.values())).n
+        self.joint_names = [f"joint{i + 1}" for i in range(self.n)]
+        N = int(round(self.cfg.duration_s / self.dt)) + 1
+        self.max_steps = int(g["max_steps"]) or N
+
+        # state: k = index of the sample last published (-1: none yet)
+        self.k = -1
+        self.finished = False
+        self.published = {s: 0 for s in self.sides}
+        self.tau = {s: np.zeros(self.n) for s in self.sides}       # realtime: latest accepted
+        self._pending: set[str] = set()
+        self._got: dict[str, np.ndarray] = {}
+        self._deadline_ns = 0
+        self._start_ns = None
+        self.counts = {"steps": 0, "torque_rejected": 0, "torque_late": 0, "torque_early": 0,
+                       "torque_duplicate": 0, "realtime_overruns": 0,
+                       **{f"lockstep_timeouts_{s}": 0 for s in self.sides}}
+
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        prefix = {s: (f"{s}/" if self.role == "both" else "") for s in self.sides}
+        self.enc_pub = {s: self.create_publisher(JointState, f"{prefix[s]}hw/encoder", 10) for s in self.sides}
+        self.truth_pub = {s: self.create_publisher(JointState, f"{prefix[s]}truth", 10) for s in self.sides}
+        self._subs = {s: self.create_subscription(JointState, f"{prefix[s]}hw/torque",
+                                                  lambda m, s=s: self._on_torque(s, m), 10)
+                      for s in self.sides}
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10) if self.mode == "lockstep" else None
+        if self.mode == "lockstep":
+            self.create_timer(min(0.01, self.get_parameter("lockstep_timeout_s").value / 10),
+                              self._lockstep_tick, clock=self._wall)
+        else:
+            self.create_timer(self.dt, self._realtime_tick, clock=self._wall)
+            self._last_tick_ns = None
+        self.create_timer(1.0, self._publish_diagnostics, clock=self._wall)
+
+    # --- common -----------------------------------------------------------------------
+    def _check(self, msg: JointState) -> np.ndarray | None:
+        tau = np.asarray(msg.effort, dtype=float)
+        if tau.shape != (self.n,) or not np.all(np.isfinite(tau)):
+            self.counts["torque_rejected"] += 1
+            return None
+        return tau
+
+    def _t(self, k: int) -> float:
+        """t_k as the offline runners compute it (k dt rounded to 1e-12 s)."""
+        return float(np.round(k * self.dt, 12))
+
+    def _publish_sample(self, k: int, stamp_ns: int) -> None:
+        tk = self._t(k)
+        for s in self.sides:
+            dev = self.devices[s]
+            y = dev.measure()
+            q, qd, te = dev.truth(tk)
+            enc = JointState()
+            _set_stamp(enc, stamp_ns)
+            enc.name = self.joint_names
+            enc.position = y.tolist()
+            self.enc_pub[s].publish(enc)
+            tr = JointState()
+            _set_stamp(tr, stamp_ns)
+            tr.name = self.joint_names
+            tr.position, tr.velocity, tr.effort = q.tolist(), qd.tolist(), te.tolist()
+            self.truth_pub[s].publish(tr)
+            self.published[s] += 1
+        self.k = k
+        self.counts["steps"] = k + 1
+
+    def _on_torque(self, side: str, msg: JointState) -> None:
+        if self.mode == "realtime":
+            tau = self._check(msg)
+            if tau is not None:
+                self.tau[side] = tau
+            return
+        if self.finished or self.k < 0:
+            return
+        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        t_k = self.k * self.dt_ns
+        if ns < t_k:
+            self.counts["torque_late"] += 1
+            return
+        if ns > t_k:
+            self.counts["torque_early"] += 1
+            return
+        if side not in self._pending:
+            self.counts["torque_duplicate"] += 1
+            return
+        tau = self._check(msg)
+        if tau is None:
+            return                                  # keep waiting for a good one (or the timeout)
+        self._got[side] = tau
+        self._pending.discard(side)
+        if not self._pending:
+            self._advance()
+
+    # --- lockstep ---------------------------------------------------------------------
+    def _lockstep_publish(self, k: int) -> None:
+        t_ns = k * self.dt_ns
+        clk = ClockMsg()
+        clk.clock.sec, clk.clock.nanosec = divmod(t_ns, 1_000_000_000)
+        self.clock_pub.publish(clk)
+        self._pending = set(self.sides)
+        self._got = {}
+        self._publish_sample(k, t_ns)
+        self._deadline_ns = (self._wall.now().nanoseconds
+                             + int(self.get_parameter("lockstep_timeout_s").value * 1e9))
+
+    def _advance(self) -> None:
+        k = self.k
+        if k + 1 >= self.max_steps:                 # the last sample: no integration past it
+            self.finished = True
+            self._pending = set()
+            self.get_logger().info(f"lockstep: {k + 1} steps done (t = {self._t(k):.6f} s)")
+            return
+        tk = self._t(k)
+        for s in self.sides:
+            self.devices[s].step(self._got.get(s, np.zeros(self.n)), self.dt, tk)
+        self._lockstep_publish(k + 1)
+
+    def _ready_to_start(self) -> bool:
+        return all(self.enc_pub[s].get_subscription_count() > 0
+                   and self.count_publishers(self._subs[s].topic_name) > 0 for s in self.sides)
+
+    def _lockstep_tick(self) -> None:
+        if self.finished:
+            return
+        if self.k < 0:
+            now = self._wall.now().nanoseconds
+            if not self._ready_to_start():
+                self._start_ns = None
+            elif self._start_ns is None:
+                self._start_ns = now + int(self.get_parameter("lockstep_start_delay_s").value * 1e9)
+            elif now >= self._start_ns:
+                self._lockstep_publish(0)
+            return
+        if self._pending and self._wall.now().nanoseconds > self._deadline_ns:
+            missing = sorted(self._pending)
+            for s in missing:
+                self.counts[f"lockstep_timeouts_{s}"] += 1
+            self.get_logger().warning(
+                f"lockstep: no hw/torque stamped t_k = {self._t(self.k):.6f} s from {', '.join(missing)} "
+                f"within lockstep_timeout_s; applying zero torque over this step")
+            self._pending = set()
+            self._advance()
+
+    # --- realtime ---------------------------------------------------------------------
+    def _realtime_tick(self) -> None:
+        if self.finished:
+            return
+        now = self._wall.now().nanoseconds
+        if self._last_tick_ns is not None and now - self._last_tick_ns > 1.5 * self.dt_ns:
+            self.counts["realtime_overruns"] += 1
+        self._last_tick_ns = now
+        if self.k + 1 >= self.max_steps:
+            self.finished = True
+            return
+        if self.k >= 0:
+            tk = self._t(self.k)
+            for s in self.sides:
+                self.devices[s].step(self.tau[s], self.dt, tk)
+        self._publish_sample(self.k + 1, self.get_clock().now().nanoseconds)
+
+    # --- diagnostics --------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        status = DiagnosticStatus()
+        status.name = f"{self.get_namespace().rstrip('/')}/phantom_sim"
+        status.hardware_id = f"{self.cfg.name} ({self.role}, {self.mode})"
+        timeouts = sum(v for k, v in self.counts.items() if k.startswith("lockstep_timeouts_"))
+        if timeouts or self.counts["torque_rejected"]:
+            status.level = DiagnosticStatus.WARN
+            status.message = f"{timeouts} lockstep timeouts, {self.counts['torque_rejected']} torques rejected"
+        else:
+            status.level, status.message = DiagnosticStatus.OK, "ok"
+        values = {"t_s": round(self._t(max(self.k, 0)), 9), "finished": self.finished, **self.counts}
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [status]
+        self.diag_pub.publish(arr)
+
+
+def main(args=None) -> None:
+    run_node(PhantomSimNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,251 @@
+"""phantom_sim in lockstep (and realtime) against the core Plant + Encoder driven offline.
+
+Launch-free: the simulator and a fake "controller" share a private rclpy Context and one
+executor; the controller answers every hw/encoder sample with a hw/torque stamped the same, a
+deterministic function of the sample, so the offline replay can recompute every torque.
+"""
+
+import math
+import os
+
+import numpy as np
+import pytest
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from eaob_teleop.config import load_scenario
+from eaob_teleop.models import make_model
+from eaob_teleop.nodes.phantom_sim import PhantomSimNode
+from eaob_teleop.sim.environment import NoEnvironment, build_environment
+from eaob_teleop.sim.operator import build_operator
+from eaob_teleop.sim.plant import Plant
+from eaob_teleop.sim.sensors import Encoder
+
+SIDES = ("master", "slave")
+
+SINGLE_ARM = {
+    "description": "test: planar 2-DOF, noisy quantized encoder, one-sided wall",
+    "type": "single_arm",
+    "model": "planar_2dof",
+    "dt": 0.001,
+    "duration_s": 1.0,
+    "seed": 3,
+    "plant": {"theta": [1.0, 2.0], "vv": [0.065, 0.065], "vc": [0.013, 0.013], "q0": [0.29, 0.1],
+              "qd0": [0.5, -0.2], "substeps": 2},
+    "sensor": {"resolution": [1e-4, 2e-4], "noise_var": [1e-6, 4e-6]},
+    "desired": [{"offset": 0.0, "sines": [{"amp": 0.5, "freq": 1.0}]},
+                {"offset": 0.0, "sines": [{"amp": 0.7, "freq": 1.0}]}],
+    "controller": {"law": "computed_torque", "Kp": [49.0, 49.0], "Kd": [14.0, 14.0]},
+    "environment": [{"type": "spring_wall", "stiffness": [50.0, 10.0], "position": [0.3, 0.3]}],
+    "estimators": {"ieaob1": {"kind": "ieaob", "order": 1}},
+}
+
+
+def law(side: str, k: int, y) -> np.ndarray:
+    """The fake controller's torque: depends on the sample, the step and the side."""
+    y = np.asarray(y, dtype=float)
+    sign = 1.0 if side == "master" else -1.0
+    return -0.5 * y + sign * 0.05 * np.array([math.sin(0.02 * k + i) for i in range(y.size)])
+
+
+#: a DDS domain of this test process's own: other test processes on the host (default domain) do
+#: not cross-talk with these fixed topic names (/clock, /slave/hw/torque, ...)
+DOMAIN_ID = 1 + os.getpid() % 100
+
+
+class Harness:
+    def __init__(self, params: dict, prefix="/", skip=()):
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=DOMAIN_ID)
+        self.sim = PhantomSimNode(context=self.ctx,
+                                  parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+        self.dt_ns = self.sim.dt_ns
+        self.h = rclpy.create_node("fake_controller", context=self.ctx)
+        self.skip = set(skip)
+        self.enc = {s: [] for s in SIDES}
+        self.truth = {s: [] for s in SIDES}
+        self.sent = {s: [] for s in SIDES}
+        self.clock: list[int] = []
+        self.diag: list[DiagnosticArray] = []
+        self.pub = {}
+        for s in self.sim.sides:
+            base = f"{prefix}{s}/" if self.sim.role == "both" else prefix
+            self.pub[s] = self.h.create_publisher(JointState, f"{base}hw/torque", 10)
+            self.h.create_subscription(JointState, f"{base}hw/encoder", lambda m, s=s: self._answer(s, m), 10)
+            self.h.create_subscription(JointState, f"{base}truth", self.truth[s].append, 10)
+        self.h.create_subscription(ClockMsg, "/clock",
+                                   lambda m: self.clock.append(m.clock.sec * 1_000_000_000 + m.clock.nanosec), 10)
+        self.h.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, 10)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.sim)
+        self.ex.add_node(self.h)
+
+    def _answer(self, side, msg):
+        self.enc[side].append(msg)
+        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        k = len(self.enc[side]) - 1
+        if (side, k) in self.skip:
+            self.sent[side].append(None)
+            return
+        tau = law(side, k, msg.position)
+        out = JointState()
+        out.header.stamp = msg.header.stamp
+        out.effort = [float(x) for x in tau]
+        self.sent[side].append(tau)
+        assert ns == (k * self.dt_ns if self.sim.mode == "lockstep" else ns)
+        self.pub[side].publish(out)
+
+    def spin_until(self, cond, timeout=30.0):
+        clock = self.h.get_clock()
+        t0 = clock.now().nanoseconds
+        while not cond():
+            self.ex.spin_once(timeout_sec=0.01)
+            assert clock.now().nanoseconds - t0 < timeout * 1e9, "timed out"
+
+    def close(self):
+        self.ex.shutdown()
+        self.sim.destroy_node()
+        self.h.destroy_node()
+        self.ctx.try_shutdown()
+
+
+def offline(cfg, sides, seed, N, torques):
+    """Core Plant + Encoder driven with the given torques (built here, not by phantom_sim)."""
+    d = cfg.data
+    model = make_model(d["model"])
+    n = model.n
+    ys, qs = {s: [] for s in sides}, {s: [] for s in sides}
+    for s in sides:
+        if d["type"] == "bilateral":
+            p, sen = d["plant"][s], d["sensor"][s]
+            env = build_operator(d["operator"], model) if s == "master" else build_environment(d["environment"], n, model)
+            rng = np.random.default_rng([seed, 2 + SIDES.index(s)])
+            sub = d["plant"]["substeps"]
+        else:
+            p, sen = d["plant"], d["sensor"]
+            env = NoEnvironment(n) if s == "master" else build_environment(d["environment"], n)
+            rng = np.random.default_rng(seed)
+            sub = p["substeps"]
+        plant = Plant(model, p["theta"], p["vv"], p["vc"], p["q0"], p["qd0"], substeps=sub, environment=env)
+        enc = Encoder(sen["resolution"], sen["noise_var"], rng=rng, n=n)
+        for k in range(N):
+            ys[s].append(enc.measure(plant.q))
+            qs[s].append((plant.q.copy(), plant.qd.copy(), env.torque(round(k * cfg.dt, 12), plant.q, plant.qd)))
+            if k < N - 1:
+                plant.step(torques[s][k], cfg.dt, float(np.round(k * cfg.dt, 12)))
+    return ys, qs
+
+
+@pytest.fixture
+def scenario_file(tmp_path):
+    path = tmp_path / "lockstep_test.yaml"
+    path.write_text(yaml.safe_dump(SINGLE_ARM))
+    return path
+
+
+def _check_against_offline(h, cfg, seed, N, zero=()):
+    torques = {s: [np.zeros(cfg.build_model().n) if t is None else t for t in h.sent[s]] for s in h.sim.sides}
+    ys, truth = offline(cfg, h.sim.sides, seed, N, torques)
+    for s in h.sim.sides:
+        assert len(h.enc[s]) == N
+        got = np.array([m.position for m in h.enc[s]])
+        np.testing.assert_allclose(got, np.array(ys[s]), rtol=0, atol=1e-12)
+        h.spin_until(lambda: len(h.truth[s]) == N, timeout=5.0)
+        np.testing.assert_allclose([m.position for m in h.truth[s]], [q for q, _, _ in truth[s]], rtol=0, atol=1e-12)
+        np.testing.assert_allclose([m.velocity for m in h.truth[s]], [v for _, v, _ in truth[s]], rtol=0, atol=1e-12)
+        np.testing.assert_allclose([m.effort for m in h.truth[s]], [e for _, _, e in truth[s]], rtol=0, atol=1e-12)
+        stamps = [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in h.enc[s]]
+        assert stamps == [k * h.dt_ns for k in range(N)]
+    return ys
+
+
+def test_lockstep_equals_offline_plant_and_encoder(scenario_file):
+    N = 60
+    h = Harness({"scenario": str(scenario_file), "role": "both", "mode": "lockstep", "seed": 11,
+                 "max_steps": N, "lockstep_timeout_s": 5.0})
+    try:
+        h.spin_until(lambda: h.sim.finished)
+        cfg = load_scenario(scenario_file)
+        ys = _check_against_offline(h, cfg, 11, N)
+        # exactly N samples per side, /clock t_0 ... t_N-1 in steps of dt, no timeout
+        assert h.clock == [k * 1_000_000 for k in range(N)]
+        assert np.all(np.diff(h.clock) == 1_000_000)
+        assert h.sim.published == {"master": N, "slave": N}
+        assert all(h.sim.counts[f"lockstep_timeouts_{s}"] == 0 for s in SIDES)
+        # the noise and quantization are really there (the comparison is not trivial)
+        assert np.std(np.diff(np.array(ys["slave"])[:, 1])) > 1e-4
+        # the slave wall (q1 > 0.3) acts: its truth effort is nonzero somewhere, the master's never
+        assert max(abs(m.effort[0]) for m in h.truth["slave"]) > 0.0
+        assert max(abs(m.effort[0]) for m in h.truth["master"]) == 0.0
+    finally:
+        h.close()
+
+
+def test_missing_torque_times_out_is_counted_and_applies_zero(scenario_file):
+    N = 12
+    h = Harness({"scenario": str(scenario_file), "role": "both", "mode": "lockstep", "max_steps": N,
+                 "lockstep_timeout_s": 0.2}, skip={("slave", 4)})
+    try:
+        h.spin_until(lambda: h.sim.finished, timeout=20.0)
+        assert h.sim.counts["lockstep_timeouts_slave"] == 1 and h.sim.counts["lockstep_timeouts_master"] == 0
+        cfg = load_scenario(scenario_file)
+        _check_against_offline(h, cfg, cfg.seed, N)          # slave step 4 integrated with zero torque
+        assert h.clock == [k * 1_000_000 for k in range(N)]
+        h.spin_until(lambda: any(kv.key == "lockstep_timeouts_slave" and kv.value == "1"
+                                 for d in h.diag for st in d.status for kv in st.values), timeout=5.0)
+    finally:
+        h.close()
+
+
+def test_lockstep_bilateral_scenario_operator_on_master_environment_on_slave():
+    N = 25
+    h = Harness({"scenario": "phantom_3dof_delayed", "role": "both", "mode": "lockstep", "max_steps": N,
+                 "lockstep_timeout_s": 5.0})
+    try:
+        h.spin_until(lambda: h.sim.finished)
+        cfg = load_scenario("phantom_3dof_delayed")
+        _check_against_offline(h, cfg, cfg.seed, N)
+        assert max(abs(e) for m in h.truth["master"] for e in m.effort) > 0.0    # -T_h of the hand
+    finally:
+        h.close()
+
+
+def test_realtime_single_side_runs_at_dt_and_applies_the_latest_torque(scenario_file):
+    N = 40
+    h = Harness({"scenario": str(scenario_file), "role": "slave", "mode": "realtime", "max_steps": N},
+                prefix="/")
+    try:
+        h.spin_until(lambda: h.sim.finished and len(h.enc["slave"]) == N, timeout=20.0)
+        for _ in range(20):
+            h.ex.spin_once(timeout_sec=0.005)
+        assert len(h.enc["slave"]) == N and h.sim.published == {"slave": N}
+        stamps = np.array([m.header.stamp.sec * 1e9 + m.header.stamp.nanosec for m in h.enc["slave"]])
+        assert np.all(np.diff(stamps) > 0)
+        period = np.median(np.diff(stamps)) * 1e-9
+        assert 0.5e-3 < period < 5e-3                            # paced by the wall clock at ~1/dt
+        assert h.sim.clock_pub is None
+    finally:
+        h.close()
+
+
+def test_params_file_loads_and_bad_role_is_refused():
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "config" / "nodes" / "phantom_sim.yaml"
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN_ID, args=["--ros-args", "--params-file", str(path)])
+    try:
+        node = PhantomSimNode(context=ctx)
+        assert node.role == "both" and node.mode == "realtime" and node.cfg.name == "phantom_3dof_delayed"
+        assert set(node.devices) == set(SIDES) and node.n == 3
+        assert node.max_steps == int(round(node.cfg.duration_s / node.dt)) + 1
+        node.destroy_node()
+        with pytest.raises(ValueError, match="role"):
+            PhantomSimNode(context=ctx, parameter_overrides=[Parameter("role", value="left")])
+    finally:
+        ctx.try_shutdown()
