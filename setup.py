@@ -58,6 +58,7 @@ setup(
             "eaob-bench = eaob_teleop.cli.bench:main",
             "observer = eaob_teleop.nodes.observer:main",
             "device = eaob_teleop.nodes.device:main",
+            "phantom_sim = eaob_teleop.nodes.phantom_sim:main",
         ],
     },
 )

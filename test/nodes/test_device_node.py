@@ -6,6 +6,7 @@ harness plays the simulator (hw/encoder) and the controller (torque_cmd).
 """
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -38,10 +39,15 @@ def _ns(msg):
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
+#: a DDS domain of this test process's own: other test processes on the host (default domain) do
+#: not cross-talk with these fixed topic names (/clock, /slave/hw/torque, ...)
+DOMAIN_ID = 1 + os.getpid() % 100
+
+
 class Harness:
     def __init__(self, **overrides):
         self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx)
+        rclpy.init(context=self.ctx, domain_id=DOMAIN_ID)
         params = {**PARAMS, **overrides}
         self.node = DeviceNode(context=self.ctx, namespace="/slave",
                                parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
@@ -244,7 +250,7 @@ def test_params_files_load():
     for side in ("master", "slave"):
         path = Path(__file__).resolve().parents[2] / "config" / "nodes" / f"device_{side}.yaml"
         ctx = rclpy.Context()
-        rclpy.init(context=ctx, args=["--ros-args", "--params-file", str(path)])
+        rclpy.init(context=ctx, domain_id=DOMAIN_ID, args=["--ros-args", "--params-file", str(path)])
         try:
             node = DeviceNode(context=ctx, namespace=f"/{side}")
             assert node.get_parameter("role").value == side
