@@ -59,6 +59,8 @@ setup(
             "observer = eaob_teleop.nodes.observer:main",
             "device = eaob_teleop.nodes.device:main",
             "phantom_sim = eaob_teleop.nodes.phantom_sim:main",
+            "controller = eaob_teleop.nodes.controller:main",
+            "delay_relay = eaob_teleop.nodes.delay_relay:main",
         ],
     },
 )
