@@ -128,7 +128,7 @@ class ControllerNode(Node):
         self.pkt_seq_rejected = 0
         self._last_seq: int | None = None
         self._remote: TeleopPacket | None = None
-        self._remote_send_s = 0.0
+        self._remote_send_ns = 0
         self._ready = False
         self.counts = {"estimates": 0, "torques": 0, "engaged_steps": 0, "safe_steps": 0,
                        "stale_steps": 0, "packets_sent": 0, "late_deliveries": 0}
@@ -181,15 +181,15 @@ class ControllerNode(Node):
             self.counts["late_deliveries"] += 1
         self._last_seq = int(msg.seq)
         self._remote = msg
-        self._remote_send_s = ns / 1e9
+        self._remote_send_ns = ns
 
-    def _remote_sample(self, t: float) -> RemoteSample | None:
+    def _remote_sample(self, t_ns: int) -> RemoteSample | None:
         r = self._remote
         if r is None:
             return None
         return RemoteSample(np.asarray(r.position, dtype=float), np.asarray(r.velocity, dtype=float),
                             np.asarray(r.acceleration, dtype=float), np.asarray(r.torque, dtype=float),
-                            t - self._remote_send_s)
+                            (t_ns - self._remote_send_ns) / 1e9)   # age from integer ns
 
     def _on_estimate(self, msg: EstimateMsg) -> None:
         ns = _ns(msg.header.stamp)
@@ -215,7 +215,7 @@ class ControllerNode(Node):
         self.out_pub.publish(pkt)
         self._seq += 1
         self.counts["packets_sent"] += 1
-        remote = self._remote_sample(t)
+        remote = self._remote_sample(ns)
         self.engaged = self._ready and remote is not None
         if self.engaged:
             if self.law.max_age_s is not None and remote.age_s > self.law.max_age_s:

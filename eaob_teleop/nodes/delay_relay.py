@@ -1,0 +1,216 @@
+"""``delay_relay`` node: the network between the sites, a :class:`eaob_teleop.network.Link`.
+
+Thin: delays, losses and FIFO order are the core :class:`~eaob_teleop.network.Link` (forward =
+master -> slave, backward = slave -> master, seeded streams ``[seed, 0]`` / ``[seed, 1]`` as the
+offline runner seeds them), built from a scenario's ``channel`` section or, without a scenario,
+from constant delays given as parameters (0 = no added delay, for a real network between the
+sites). This module only moves messages in and out of it on the node clock.
+
+Topics (absolute):
+- sub ``/master/outbound`` -> forward channel -> pub ``/slave/inbound``;
+  sub ``/slave/outbound`` -> backward channel -> pub ``/master/inbound``
+  (eaob_teleop_msgs/TeleopPacket). A packet enters its channel at its ``send_stamp`` and is
+  forwarded unchanged except ``header.stamp``, which becomes the delivery time.
+- pub ``/relay/stats`` (eaob_teleop_msgs/RelayStats), one per direction (``master_to_slave``,
+  ``slave_to_master``) at ``stats_rate_hz`` of the node clock; ``sent`` = packets received from
+  the sender, ``delivered`` = forwarded (duplicates included), ``dropped`` = lost by the loss
+  model; the delays (the channel model's ``arrival - send_stamp``, FIFO holding included; the
+  wall-clock tick adds up to one timer period on top in realtime) are NaN before the first delivery. ``sent = delivered_unique + dropped +
+  in_flight`` holds at every instant (in_flight is on /diagnostics).
+- pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz of the node clock.
+
+Delivery time is the node clock (``use_sim_time:=true``: /clock):
+
+- realtime (``use_sim_time`` false): a timer at ``delivery_rate_hz`` (1 kHz) forwards every packet
+  whose arrival ``send_stamp + delay <= now``; a packet already due when it comes in (zero added
+  delay) is forwarded at once instead of waiting for the next tick.
+- lockstep (``use_sim_time`` true): deliveries happen only on /clock ticks. On the tick t_k the
+  relay forwards every packet with arrival ``<= t_k`` (and nothing when a packet comes in), so
+  which packets a controller sees does not depend on process timing: **at step k (estimate
+  stamped t_k) a controller sees exactly the packets sent at steps j <= k - 1 whose channel
+  arrival t_j + d_j (FIFO-held) is <= t_k**. The simulator publishes /clock t_k before the
+  encoder samples of step k, and the relay's forward is one hop against the three of
+  encoder -> device -> observer -> controller, so the deliveries of tick k are in before the
+  controller answers step k; one that came too late is counted by the controller
+  (``late_deliveries``: its ``header.stamp`` is not newer than the estimate it already answered).
+  This equals the offline runner (which reads ``Channel.latest(t_k)`` after sending packet k)
+  whenever every delay is at least one period dt, as in every bilateral scenario file; a zero
+  delay is seen one period later in the graph than offline (packet k is read at step k + 1).
+
+Parameters (ParameterDescriptor each, read-only): ``scenario`` ("" = use ``delay_forward_s`` /
+``delay_backward_s``), ``scenario_overrides``, ``seed`` (-1 = the scenario's), ``delay_forward_s``,
+``delay_backward_s``, ``delivery_rate_hz``, ``stats_rate_hz``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from eaob_teleop_msgs.msg import RelayStats, TeleopPacket
+
+from ..config import load_scenario
+from ..network import Link, Packet
+from ._common import run_node
+
+__all__ = ["DelayRelayNode", "main", "DIRECTIONS"]
+
+#: direction name -> (Link attribute, source topic, destination topic)
+DIRECTIONS = {
+    "master_to_slave": ("forward", "/master/outbound", "/slave/inbound"),
+    "slave_to_master": ("backward", "/slave/outbound", "/master/inbound"),
+}
+
+
+def _ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class DelayRelayNode(Node):
+    """The relay node; ``parameter_overrides`` / ``--params-file`` configure it."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("delay_relay", **kwargs)
+        ro = dict(read_only=True)
+        nonneg = [FloatingPointRange(from_value=0.0, to_value=3600.0)]
+        self.declare_parameter("scenario", "", ParameterDescriptor(
+            description="scenario name or path whose channel section (and seed) the link uses; "
+                        "empty: constant delays delay_forward_s / delay_backward_s", **ro))
+        self.declare_parameter("scenario_overrides", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            description="key=value overrides applied to the scenario (as eaob-scenario --set)", **ro))
+        self.declare_parameter("seed", -1, ParameterDescriptor(
+            description="channel seed; -1 = the scenario's seed (0 without a scenario)",
+            integer_range=[IntegerRange(from_value=-1, to_value=2**31 - 1, step=1)], **ro))
+        self.declare_parameter("delay_forward_s", 0.0, ParameterDescriptor(
+            description="without a scenario: constant added delay master -> slave (s)",
+            floating_point_range=nonneg, **ro))
+        self.declare_parameter("delay_backward_s", 0.0, ParameterDescriptor(
+            description="without a scenario: constant added delay slave -> master (s)",
+            floating_point_range=nonneg, **ro))
+        self.declare_parameter("delivery_rate_hz", 1000.0, ParameterDescriptor(
+            description="realtime: delivery timer rate (lockstep delivers on each /clock tick)",
+            floating_point_range=[FloatingPointRange(from_value=1.0, to_value=100000.0)], **ro))
+        self.declare_parameter("stats_rate_hz", 10.0, ParameterDescriptor(
+            description="/relay/stats rate (node clock)",
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=1000.0)], **ro))
+        scenario = self.get_parameter("scenario").value
+        seed = int(self.get_parameter("seed").value)
+        if scenario:
+            try:
+                overrides = list(self.get_parameter("scenario_overrides").value or [])
+            except ParameterUninitializedException:
+                overrides = []
+            cfg = load_scenario(scenario, overrides=overrides)
+            if "channel" not in cfg.data:
+                raise ValueError(f"scenario {cfg.name!r} has no channel section")
+            base_dir = cfg.path.parent if cfg.path is not None else None
+            self.source = cfg.name
+            self.link = Link.from_spec(cfg.data["channel"], cfg.seed if seed < 0 else seed,
+                                       key="channel", base_dir=base_dir)
+        else:
+            fwd = float(self.get_parameter("delay_forward_s").value)
+            bwd = float(self.get_parameter("delay_backward_s").value)
+            self.source = f"constant {fwd:g} s / {bwd:g} s"
+            self.link = Link({"delay": fwd}, {"delay": bwd}, max(seed, 0))
+        self.lockstep = bool(self.get_parameter("use_sim_time").value)
+        self.channels = {name: getattr(self.link, attr) for name, (attr, _, _) in DIRECTIONS.items()}
+        self.pubs = {name: self.create_publisher(TeleopPacket, dst, 100)
+                     for name, (_, _, dst) in DIRECTIONS.items()}
+        for name, (_, src, _) in DIRECTIONS.items():
+            self.create_subscription(TeleopPacket, src, lambda m, d=name: self._on_packet(d, m), 100)
+        self.stats_pub = self.create_publisher(RelayStats, "/relay/stats", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.now_ns = 0                             # the latest delivery time used (node clock)
+        # lockstep: sim time from 0 (channel times = stamps); realtime: from this node's start
+        self.base_ns = 0 if self.lockstep else self.get_clock().now().nanoseconds
+        self.ticks = 0
+        if self.lockstep:
+            self.create_subscription(ClockMsg, "/clock", self._on_clock, 10)
+        else:
+            self.create_timer(1.0 / self.get_parameter("delivery_rate_hz").value, self._on_timer)
+        self.create_timer(1.0 / self.get_parameter("stats_rate_hz").value, self._publish_stats)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.get_logger().info(f"link {self.source} ({'lockstep: on /clock' if self.lockstep else 'realtime'})")
+
+    # --- data -------------------------------------------------------------------------
+    def _s(self, ns: int) -> float:
+        """Channel time (s): ns since ``base_ns``, so that float seconds keep ns resolution
+        (wall-clock epoch seconds as a float only resolve ~0.2 us)."""
+        return (ns - self.base_ns) / 1e9
+
+    def _on_packet(self, direction: str, msg: TeleopPacket) -> None:
+        t_send = self._s(_ns(msg.send_stamp))
+        self.channels[direction].send(Packet(int(msg.seq), t_send, {"msg": msg}), t_send)
+        if not self.lockstep:                       # already due (zero delay): at once
+            self.deliver(self.get_clock().now().nanoseconds)
+
+    def deliver(self, now_ns: int) -> int:
+        """Forward every packet whose arrival is <= ``now_ns`` (node-clock ns), stamped with it;
+        returns how many."""
+        now_ns = max(int(now_ns), self.now_ns)      # never deliver "into the past"
+        self.now_ns = now_ns
+        t = self._s(now_ns)
+        sec, nsec = divmod(now_ns, 1_000_000_000)
+        count = 0
+        for direction, ch in self.channels.items():
+            pub = self.pubs[direction]
+            for p in ch.receive(t):
+                m = p.data["msg"]
+                m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
+                pub.publish(m)
+                count += 1
+        return count
+
+    def _on_clock(self, msg: ClockMsg) -> None:
+        self.ticks += 1
+        self.deliver(_ns(msg.clock))
+
+    def _on_timer(self) -> None:
+        self.ticks += 1
+        self.deliver(self.get_clock().now().nanoseconds)
+
+    # --- reporting --------------------------------------------------------------------
+    def _publish_stats(self) -> None:
+        stamp = self.get_clock().now().to_msg()
+        nan = math.nan
+        for direction, ch in self.channels.items():
+            s = ch.stats
+            m = RelayStats()
+            m.header.stamp = stamp
+            m.direction = direction
+            m.sent, m.delivered, m.dropped = s.sent, s.delivered, s.dropped
+            m.delay_min = nan if s.delay_min is None else s.delay_min
+            m.delay_mean = nan if s.delay_mean is None else s.delay_mean
+            m.delay_max = nan if s.delay_max is None else s.delay_max
+            m.delay_last = nan if s.delay_last is None else s.delay_last
+            self.stats_pub.publish(m)
+
+    def _publish_diagnostics(self) -> None:
+        status = DiagnosticStatus()
+        status.name = "/delay_relay"
+        status.hardware_id = self.source
+        status.level, status.message = DiagnosticStatus.OK, "ok"
+        values = {"mode": "lockstep" if self.lockstep else "realtime", "ticks": self.ticks}
+        for direction, ch in self.channels.items():
+            s = ch.stats
+            for k in ("sent", "delivered", "delivered_unique", "dropped", "in_flight"):
+                values[f"{direction}_{k}"] = getattr(s, k)
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [status]
+        self.diag_pub.publish(arr)
+
+
+def main(args=None) -> None:
+    run_node(DelayRelayNode, args)
+
+
+if __name__ == "__main__":
+    main()
