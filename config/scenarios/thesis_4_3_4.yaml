@@ -1,0 +1,68 @@
+# thesis_4_3_4: thesis 4.3.4.3 "Simulation study" of the EAOB-based force-position teleoperation
+# without delay, (4.8)-(4.10), Table 4.1 (no disturbances), Figures 4.5-4.6, SIMULATED. Two planar
+# 2-DOF arms (4.3.4.1: theta = (1.0, 2.0), l1 = l2 = 1, no friction), at rest at q = 0.
+# Operator: f_h1 = f_h2 = 2 N steps in task space through 4 / (s^2 + 4 s + 4), T_h = J^T f_h.
+# Slave environment: f_e1 = 5 (Z_s1 - 1.0), f_e2 = 5 (Z_s2 - 1.0), one-sided task-space walls.
+# Master force controller (4.8a)-(4.9) Kf = 0.5, Kfi = 1.4, Kv = 200, Kp = 5000 (the garbled gain
+# names mapped by position, see eaob_teleop.control.force_position); slave PD (4.10) Kv = 40,
+# Kp = 400. Ts = 1 ms.
+#
+# EAOB on both sides = our IEAOB-1 with estimate_friction false, state [q(2), qd(2), theta(2),
+# T_e(2)]. Table 4.1's state order is [q, qd, f, theta] ((4.15); its x0 = (0,0,0,0,1,2,0,0)
+# puts theta = (1, 2) at entries 5-6, the only reading in which M(theta) is not singular, so
+# x0 is read by value); Q and P0 are mapped entry by entry from [q, qd, f, theta] to
+# [q, qd, theta, T_e]: master Q_f = 0.3, Q_theta = 0.025, P0_f = 1.0, P0_theta = 1e-2; slave
+# Q_f = 5.0, Q_theta = 3.0, P0_f = P0_theta = 5.0; q/qd: Q = 1e-10, P0 = 1e-4; R = 1e-7 both.
+# The thesis' f is a Cartesian force; our T_e state is the joint torque J^T f, the same order of
+# magnitude on this 1 m arm; the law recovers f_e from the slave's T_e_hat by damped least
+# squares (reflection: task).
+#
+# Values the thesis leaves unstated, chosen here:
+# - duration 12 s (the integral action brings f_h = f_e at Z_s = (1.4, 1.4); slowly near the
+#   stretched start pose); seed 0; exact encoders (Table 4.1 is the no-disturbance case).
+# - Z_s = fk(q_s) = (x, y) of the tip; at q = 0 the tip is at (2, 0), so the wall f_e1 already
+#   pushes with 5 N at the start (the thesis states no other frame).
+# - RK4 with 2 substeps per period, torque held (ZOH); no torque limit.
+# Cases (one file each, because Tables 4.2-4.4 change x0, R, Q of the slave and the master's Kf,
+# not just one value): thesis_4_3_4_param, _noise, _both; comparison: thesis_4_3_4_nicosia.
+description: "4.3.4 (simulated): planar 2-DOF pair, EAOB force-position (4.8)-(4.10), Table 4.1 (clean)"
+type: bilateral
+model: planar_2dof
+dt: 0.001
+duration_s: 12.0
+seed: 0
+plant:
+  substeps: 2
+  master: {theta: [1.0, 2.0], q0: [0.0, 0.0]}
+  slave: {theta: [1.0, 2.0], q0: [0.0, 0.0]}
+sensor:
+  master: {resolution: null, noise_var: 0.0}
+  slave: {resolution: null, noise_var: 0.0}
+operator: {type: filtered_step, amplitude: [2.0, 2.0], omega: 2.0, space: task}
+environment:
+  - {type: task_space_wall, normal: [1.0, 0.0], point: [1.0, 0.0], stiffness: 5.0}
+  - {type: task_space_wall, normal: [0.0, 1.0], point: [0.0, 1.0], stiffness: 5.0}
+controller:
+  type: force_position
+  master: {Kf: [0.5, 0.5], Kfi: [1.4, 1.4], Kv: [200.0, 200.0], Kp: [5000.0, 5000.0]}
+  slave: {Kv: [40.0, 40.0], Kp: [400.0, 400.0]}
+channel: null
+estimators:
+  master:
+    kind: ieaob
+    order: 1
+    estimate_friction: false
+    x0: [0.0, 0.0, 0.0, 0.0, 1.0, 2.0, 0.0, 0.0]
+    R: [1.0e-7, 1.0e-7]
+    Q: [1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 0.025, 0.025, 0.3, 0.3]
+    P0: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-2, 1.0e-2, 1.0, 1.0]
+  slave:
+    kind: ieaob
+    order: 1
+    estimate_friction: false
+    x0: [0.0, 0.0, 0.0, 0.0, 1.0, 2.0, 0.0, 0.0]
+    R: [1.0e-7, 1.0e-7]
+    Q: [1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 3.0, 3.0, 5.0, 5.0]
+    P0: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 5.0, 5.0, 5.0, 5.0]
+runner:
+  divergence_bound: 50.0
