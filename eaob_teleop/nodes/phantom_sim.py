@@ -41,7 +41,10 @@ Modes (parameter ``mode``):
   If the torques of a step have not all arrived ``lockstep_timeout_s`` (wall time) after the
   encoders were published, the missing sides are counted (``lockstep_timeouts_<side>``), a
   warning is logged, and the step proceeds with ZERO torque on those sides (the safe value: no
-  commanded torque; the device's own watchdog adds damping once it trips). The run ends after
+  commanded torque; the device's own watchdog adds damping once it trips, and from then on the
+  device answers every sample itself, so a dead controller costs ``watchdog_timeout_s / dt``
+  timeouts, not one per remaining step). Over a timed-out step the device's ``joint_states``
+  effort (the last torque it sent) is not what was applied; the timeout counters say so. The run ends after
   ``max_steps`` samples (0 = the scenario's duration: round(duration_s / dt) + 1 samples, like
   the offline runner, which also does not integrate past its last sample); ``finished`` is set.
   Before step 0 the simulator waits (wall time) until every ``hw/encoder`` has a subscriber and

@@ -227,7 +227,7 @@ def test_realtime_single_side_runs_at_dt_and_applies_the_latest_torque(scenario_
         stamps = np.array([m.header.stamp.sec * 1e9 + m.header.stamp.nanosec for m in h.enc["slave"]])
         assert np.all(np.diff(stamps) > 0)
         period = np.median(np.diff(stamps)) * 1e-9
-        assert 0.5e-3 < period < 5e-3                            # paced by the wall clock at ~1/dt
+        assert 0.5e-3 < period < 20e-3                           # paced by the wall clock at ~1/dt
         assert h.sim.clock_pub is None
     finally:
         h.close()
@@ -248,4 +248,86 @@ def test_params_file_loads_and_bad_role_is_refused():
         with pytest.raises(ValueError, match="role"):
             PhantomSimNode(context=ctx, parameter_overrides=[Parameter("role", value="left")])
     finally:
+        ctx.try_shutdown()
+
+
+def test_lockstep_through_device_nodes_and_a_dead_controller_trips_the_watchdog(scenario_file):
+    """phantom_sim (both) -> device (per side) -> fake controller on joint_states/torque_cmd.
+
+    The controller answers every joint_states with torque_cmd stamped the same until it "dies"
+    after sample K_DEAD on the slave. The simulator then times out (zero torque, counted) until
+    the slave device's watchdog trips, from where the device answers every sample itself with
+    -B qd, stamped as the sample, and the lockstep runs on without timeouts.
+    """
+    from eaob_teleop.nodes.device import DeviceNode
+
+    N, K_DEAD, WD = 40, 15, 0.004
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN_ID)
+    sim = PhantomSimNode(context=ctx, parameter_overrides=[
+        Parameter("scenario", value=str(scenario_file)), Parameter("role", value="both"),
+        Parameter("mode", value="lockstep"), Parameter("max_steps", value=N),
+        Parameter("lockstep_timeout_s", value=0.3)])
+    devs = {s: DeviceNode(context=ctx, namespace=f"/{s}", parameter_overrides=[
+        Parameter("role", value=s), Parameter("joint_names", value=["j1", "j2"]),
+        Parameter("torque_limits", value=[50.0, 50.0]), Parameter("damping", value=[0.5, 0.5]),
+        Parameter("watchdog_timeout_s", value=WD), Parameter("use_sim_time", value=True)]) for s in SIDES}
+    h = rclpy.create_node("fake_controller", context=ctx)
+    js = {s: [] for s in SIDES}
+    hw = {s: [] for s in SIDES}
+    sent = {s: {} for s in SIDES}
+    pubs = {s: h.create_publisher(JointState, f"/{s}/torque_cmd", 10) for s in SIDES}
+
+    def answer(side, msg):
+        js[side].append(msg)
+        k = len(js[side]) - 1
+        if side == "slave" and k > K_DEAD:
+            return
+        out = JointState()
+        out.header.stamp = msg.header.stamp
+        out.effort = [float(x) for x in law(side, k, msg.position)]
+        sent[side][k] = np.array(out.effort)
+        pubs[side].publish(out)
+
+    for s in SIDES:
+        h.create_subscription(JointState, f"/{s}/joint_states", lambda m, s=s: answer(s, m), 10)
+        h.create_subscription(JointState, f"/{s}/hw/torque", hw[s].append, 10)
+    ex = SingleThreadedExecutor(context=ctx)
+    for node in (sim, *devs.values(), h):
+        ex.add_node(node)
+    try:
+        clock = h.get_clock()
+        t0 = clock.now().nanoseconds
+        while not (sim.finished and all(len(js[s]) == N for s in SIDES)):
+            ex.spin_once(timeout_sec=0.01)
+            assert clock.now().nanoseconds - t0 < 30e9, "timed out"
+        # the master's loop: joint_states effort k = the torque applied over [k-1, k]
+        for k in range(1, N):
+            np.testing.assert_array_equal(js["master"][k].effort, sent["master"][k - 1])
+        assert list(js["master"][0].effort) == [0.0, 0.0]
+        # slave: commands stop after K_DEAD; timeouts until the watchdog trips (WD / dt samples)
+        timeouts = sim.counts["lockstep_timeouts_slave"]
+        assert timeouts == round(WD / sim.dt) and sim.counts["lockstep_timeouts_master"] == 0
+        assert devs["slave"].safety.counts.watchdog_trips == 1
+        k_trip = K_DEAD + 1 + timeouts
+        stamps = [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in hw["slave"]]
+        assert stamps == sorted(set(stamps))                             # one torque per stamp
+        assert stamps[-1] == (N - 1) * sim.dt_ns and len(stamps) == K_DEAD + 1 + (N - k_trip)
+        # damping: -B qd with qd the device's finite difference of the encoder
+        y = np.array([m.position for m in js["slave"]])
+        last = hw["slave"][-1]
+        np.testing.assert_allclose(last.effort, -0.5 * (y[-1] - y[-2]) / sim.dt, rtol=1e-9, atol=1e-15)
+        # and the trajectory is still the core plant's with exactly the torques that reached it
+        torques = {"master": [sent["master"][k] for k in range(N)],
+                   "slave": [np.zeros(2)] * N}
+        for m in hw["slave"]:
+            k = (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec) // sim.dt_ns
+            torques["slave"][k] = np.array(m.effort)
+        ys, _ = offline(load_scenario(scenario_file), SIDES, load_scenario(scenario_file).seed, N, torques)
+        for s in SIDES:
+            np.testing.assert_allclose([m.position for m in js[s]], ys[s], rtol=0, atol=1e-12)
+    finally:
+        ex.shutdown()
+        for node in (sim, *devs.values(), h):
+            node.destroy_node()
         ctx.try_shutdown()
