@@ -23,8 +23,10 @@
 # - Z_s = fk(q_s) = (x, y) of the tip; at q = 0 the tip is at (2, 0), so the wall f_e1 already
 #   pushes with 5 N at the start (the thesis states no other frame).
 # - RK4 with 2 substeps per period, torque held (ZOH); no torque limit.
-# Cases (one file each, because Tables 4.2-4.4 change x0, R, Q of the slave and the master's Kf,
-# not just one value): thesis_4_3_4_param, _noise, _both; comparison: thesis_4_3_4_nicosia.
+# Cases: Tables 4.2-4.4 change x0, R, Q of both sides and the master's Kf (2.0 with noise), not
+# one value, so each case is meant as its own file (thesis_4_3_4_param, _noise, _both). NOT MADE
+# yet: this clean case already diverges at 0.134 s (README "Findings"). Comparison:
+# thesis_4_3_4_nicosia (stable).
 description: "4.3.4 (simulated): planar 2-DOF pair, EAOB force-position (4.8)-(4.10), Table 4.1 (clean)"
 type: bilateral
 model: planar_2dof
