@@ -12,13 +12,26 @@ algorithm with a sample period of Ts = 0.001 s", 3.7.2.5). Coulomb friction uses
 
 The plant holds the truth (q, qd, qdd, te, tf) for metrics and recording; observers and
 controllers never read it.
+
+Fast path. For the closed-form phantom_omni_3dof with an environment of a known kind (none,
+impedance hand, task-space wall, joint spring / Hunt-Crossley wall; see :func:`_env_spec`),
+``step`` runs the RK4 substeps in the compiled ``_plant_kernel.c`` (built by scripts/setup.sh),
+which repeats the Python arithmetic operation by operation, so the state is bit-for-bit the
+reference's. Used only when the library loads, its numpy-product patterns match this numpy at
+import, and one step of each new plant matches the Python step exactly; otherwise (and with
+``fast=False``) the Python reference path runs. The environment's parameters are read when the
+plant is built.
 """
 
 from __future__ import annotations
 
+import ctypes
+from pathlib import Path
+
 import numpy as np
 
-from .environment import Environment, NoEnvironment
+from .environment import (Environment, HuntCrossleyWall, NoEnvironment, SpringWall,
+                          TaskSpaceWall)
 
 __all__ = ["Plant"]
 
@@ -41,7 +54,8 @@ class Plant:
     """
 
     def __init__(self, model, theta, vv, vc, q0, qd0=None, substeps: int = 2,
-                 environment: Environment | None = None, t0: float = 0.0) -> None:
+                 environment: Environment | None = None, t0: float = 0.0,
+                 fast: bool = True) -> None:
         self.model = model
         n = self.n = model.n
         self.theta = _vec("theta", theta, model.n_theta)
@@ -59,6 +73,14 @@ class Plant:
         self._vc = self.vc.tolist()
         self._env_te = self.environment._te
         self.reset(q0, qd0, t0)
+        self._kernel = None
+        if fast:
+            self._kernel = _fast_path(self)
+
+    @property
+    def fast(self) -> bool:
+        """True when ``step`` runs the compiled kernel (bit-identical to the Python path)."""
+        return self._kernel is not None
 
     def reset(self, q0, qd0=None, t0: float = 0.0) -> None:
         """Put the arm at (q0, qd0) at time t0 with zero held torque."""
@@ -98,6 +120,21 @@ class Plant:
         if tau_c.shape != (self.n,):
             raise ValueError(f"tau_c: expected {self.n} values, got shape {tau_c.shape}")
         t = self.t if t is None else float(t)
+        if self._kernel is not None:
+            fn, buf, addr, par, et, ep, _ = self._kernel
+            buf[0:3] = self.q
+            buf[3:6] = self.qd
+            buf[6:9] = tau_c
+            fn(addr, par, t, float(dt), self.substeps, et, ep)
+            self.q, self.qd = buf[0:3].copy(), buf[3:6].copy()
+            self.t = t + dt
+            self.tau_c = tau_c
+            self._qdd = None
+            return self.q, self.qd
+        return self._step_python(tau_c, dt, t)
+
+    def _step_python(self, tau_c: np.ndarray, dt: float, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """The reference RK4 of :meth:`step` (``tau_c`` already a held float copy)."""
         h = dt / self.substeps
         h2 = 0.5 * h
         h6 = h / 6.0
@@ -148,6 +185,108 @@ class Plant:
     def energy(self) -> float:
         """Mechanical energy 0.5 qd^T M qd + U(q) of the current state (true theta)."""
         return self.model.energy(self.q, self.qd, self.theta)
+
+
+_LIB_PATH = Path(__file__).with_name("_plant_kernel.so")
+_ENV_NONE, _ENV_HAND_JOINT, _ENV_HAND_TASK, _ENV_TASK_WALL, _ENV_SPRING, _ENV_HUNT = range(6)
+
+
+def _load_kernel():
+    """The compiled plant kernel, or None (missing, unloadable, or numpy rounds differently)."""
+    if not _LIB_PATH.exists():
+        return None
+    try:
+        lib = ctypes.CDLL(str(_LIB_PATH))
+    except OSError:
+        return None
+    P, D, I = ctypes.c_void_p, ctypes.c_double, ctypes.c_int  # noqa: E741
+    lib.phantom3_step.restype = None
+    lib.phantom3_step.argtypes = [P, P, D, D, I, I, P]
+    lib.phantom3_acc.restype = None
+    lib.phantom3_acc.argtypes = [P, P, D, I, P, P]
+    lib.blas_patterns.restype = None
+    lib.blas_patterns.argtypes = [P, P, P]
+    # the reference's numpy products J @ v, J.T @ v, nu @ v must round as the kernel's fma chains
+    rng = np.random.default_rng(12345)
+    out = np.empty(7)
+    for _ in range(200):
+        J = rng.normal(size=(3, 3)) * rng.uniform(1e-3, 1e3)
+        v = rng.normal(size=3)
+        lib.blas_patterns(J.ctypes.data, v.ctypes.data, out.ctypes.data)
+        ref = [*(J @ v).tolist(), *(J.T @ v).tolist(), float(J[0] @ v)]
+        if out.tolist() != ref:
+            return None
+    return lib
+
+
+_LIB = _load_kernel()
+
+
+def _env_spec(env: Environment, n: int) -> tuple[int, list[float]] | None:
+    """(kernel environment type, parameters) for the environments the kernel implements."""
+    from ..models.phantom_omni_3dof import PhantomOmni3Dof
+    from .operator import ImpedanceHand
+    from .trajectory import SumOfSines
+
+    kind = type(env)
+    if kind in (Environment, NoEnvironment):
+        return _ENV_NONE, [0.0]
+    if kind is ImpedanceHand:
+        traj = env.intended
+        if type(traj) is not SumOfSines or traj.amp.shape[0] != 3 or traj.amp.shape[1] > 7:
+            return None
+        if env.space == "task" and type(env.model) is not PhantomOmni3Dof:
+            return None
+        m = traj.amp.shape[1]
+        lim = env.force_limit
+        p = [float(m), *traj.offset.tolist(), *traj.amp.ravel().tolist(),
+             *traj.freq.ravel().tolist(), *traj.phase.ravel().tolist(),
+             *env.stiffness.tolist(), *env.damping.tolist(),
+             0.0 if lim is None else 1.0, *([0.0] * 3 if lim is None else lim.tolist())]
+        return (_ENV_HAND_JOINT if env.space == "joint" else _ENV_HAND_TASK), p
+    if kind is TaskSpaceWall:
+        if type(env.model) is not PhantomOmni3Dof:
+            return None
+        return _ENV_TASK_WALL, [*env.normal.tolist(), *env.point.tolist(), env.stiffness,
+                                env.damping, 0.0 if env.contact_model == "linear" else 1.0,
+                                env.exponent]
+    if kind is SpringWall:
+        return _ENV_SPRING, [float(v) for row in env._rows for v in row]
+    if kind is HuntCrossleyWall:
+        return _ENV_HUNT, [float(v) for row in env._rows for v in row]
+    return None
+
+
+def _fast_path(plant: "Plant"):
+    """The kernel call of ``plant`` (function, buffer, ...) or None for the Python path."""
+    from ..models.phantom_omni_3dof import PhantomOmni3Dof
+
+    if _LIB is None or type(plant.model) is not PhantomOmni3Dof or not plant._fd_lists:
+        return None
+    spec = _env_spec(plant.environment, plant.n)
+    if spec is None:
+        return None
+    et, params = spec
+    par = np.array([*plant.theta.tolist(), *plant._vv, *plant._vc])
+    ep = np.array(params, dtype=float)
+    buf = np.zeros(9)
+    kernel = (_LIB.phantom3_step, buf, buf.ctypes.data, par.ctypes.data, et, ep.ctypes.data,
+              par, ep)  # the last two keep the parameter buffers alive
+    # one step from a few states against the reference; any difference: Python path
+    rng = np.random.default_rng(4321)
+    for q, qd in ((plant.q, plant.qd), *((rng.uniform(-0.4, 0.4, 3), rng.uniform(-1, 1, 3))
+                                         for _ in range(3))):
+        tau = rng.uniform(-0.05, 0.05, 3)
+        buf[0:3], buf[3:6], buf[6:9] = q, qd, tau
+        _LIB.phantom3_step(buf.ctypes.data, par.ctypes.data, 0.37, 1e-3, plant.substeps, et,
+                           ep.ctypes.data)
+        saved = plant.q, plant.qd, plant.t, plant.tau_c, plant._qdd
+        plant.q, plant.qd = np.array(q, dtype=float), np.array(qd, dtype=float)
+        ref_q, ref_qd = plant._step_python(tau, 1e-3, 0.37)
+        plant.q, plant.qd, plant.t, plant.tau_c, plant._qdd = saved
+        if buf[0:3].tolist() != ref_q.tolist() or buf[3:6].tolist() != ref_qd.tolist():
+            return None
+    return kernel[:6] + (kernel[6:],)
 
 
 def _accepts_lists(model, theta: np.ndarray) -> bool:

@@ -1,0 +1,129 @@
+"""Guard of the compiled plant step (sim/_plant_kernel.c): bit-for-bit the Python RK4 reference.
+
+Every environment kind the kernel implements is stepped from the same states with the same
+torques by a fast plant and a ``fast=False`` plant; the states must be identical (==, not
+close), in and out of contact. Unsupported cases must fall back to the Python path, and a short
+bilateral run must give identical metrics and recordings on both paths.
+"""
+
+import numpy as np
+import pytest
+
+from eaob_teleop.models import make_model
+from eaob_teleop.models.phantom_omni_3dof import FRICTION_CONVERGED, THETA_CONVERGED
+from eaob_teleop.sim import plant as plant_mod
+from eaob_teleop.sim.environment import (HuntCrossleyWall, NoEnvironment, PulseTrain, SpringWall,
+                                         SumEnvironment, TaskSpaceWall)
+from eaob_teleop.sim.operator import ImpedanceHand, SineForce
+from eaob_teleop.sim.plant import Plant
+
+needs_kernel = pytest.mark.skipif(plant_mod._LIB is None, reason="_plant_kernel.so not built")
+
+MODEL = make_model("phantom_omni_3dof")
+HAND_TERMS = [
+    {"offset": 0.35, "sines": [{"amp": -0.35, "freq": 2.0943951, "phase_pi": 0.5}]},
+    {"offset": 0.0, "sines": []},
+    {"offset": 0.3, "sines": [{"amp": -0.3, "freq": 2.0943951, "phase_pi": 0.5}]},
+]
+MULTI_TERMS = [
+    {"offset": 0.1, "sines": [{"amp": 0.2, "freq": 1.0}, {"amp": 0.05, "freq": 3.1, "phase": 0.4},
+                              {"amp": -0.03, "freq": 7.0}]},
+    {"offset": 0.0, "sines": [{"amp": 0.1, "freq": 0.6, "phase_pi": 1.45}]},
+    {"offset": -0.05, "sines": [{"amp": 0.15, "freq": 2.0}, {"amp": 0.02, "freq": 5.0}]},
+]
+
+
+def _environments():
+    x0 = np.asarray(MODEL.fk(np.zeros(3)))
+    return {
+        "none": NoEnvironment(3),
+        "hand_joint": ImpedanceHand(MODEL, [1.0, 1.0, 1.0], [0.03, 0.03, 0.03], HAND_TERMS),
+        "hand_joint_limited_multi": ImpedanceHand(MODEL, [2.0, 1.5, 1.0], [0.05, 0.03, 0.02],
+                                                  MULTI_TERMS, force_limit=[0.05, 0.2, 0.02]),
+        "hand_task": ImpedanceHand(MODEL, [40.0, 40.0, 40.0], [0.5, 0.5, 0.5],
+                                   [{"offset": float(v), "sines": [{"amp": 0.01, "freq": 2.0}]}
+                                    for v in x0], space="task", force_limit=[0.8, 0.8, 0.8]),
+        # walls the arm starts inside, so contact and release are both integrated
+        "task_wall_linear": TaskSpaceWall(MODEL, [-1.0, 0.0, 0.0], [0.004, 0.0, 0.0], 1000.0, 1.0),
+        "task_wall_hc": TaskSpaceWall(MODEL, [-1.0, 0.02, 0.01], [0.004, 0.0235, 0.0984], 3.0e4, 50.0,
+                                      contact_model="hunt_crossley", exponent=1.5),
+        "spring_wall": SpringWall(3, [0.0, 35.0, 20.0], [0.0, -0.02, 0.01], [0.0, 0.05, 0.02],
+                                  direction=[1, -1, 1]),
+        "hunt_crossley": HuntCrossleyWall(3, [5.0, 50.0, 30.0], [0.01, -0.02, 0.01],
+                                          exponent=[1.5, 1.2, 1.0], damping=[0.1, 0.5, 0.0],
+                                          direction=[1, -1, 1]),
+    }
+
+
+def _pair(env, substeps=2, q0=(0.0, 0.0, 0.0)):
+    kw = dict(substeps=substeps, environment=env)
+    args = (MODEL, THETA_CONVERGED, FRICTION_CONVERGED["vv"], FRICTION_CONVERGED["vc"], q0)
+    return Plant(*args, **kw), Plant(*args, fast=False, **kw)
+
+
+@needs_kernel
+@pytest.mark.parametrize("name", list(_environments()))
+@pytest.mark.parametrize("substeps", [1, 2, 3])
+def test_kernel_step_is_bit_identical_to_python(name, substeps):
+    env = _environments()[name]
+    fast, ref = _pair(env, substeps)
+    assert fast.fast and not ref.fast
+    rng = np.random.default_rng(substeps)
+    dt = 1e-3
+    contact = []
+    for k in range(600):
+        # PD toward a wandering target plus gravity compensation: crosses the walls
+        target = 0.08 * np.sin(np.array([1.0, 1.7, 2.3]) * k * dt * 6.0)
+        tau = (0.4 * (target - ref.q) - 0.01 * ref.qd + MODEL.gravity(ref.q, ref.theta)
+               + rng.normal(0.0, 5e-3, 3))
+        tk = k * dt
+        qf, qdf = fast.step(tau, dt, tk)
+        qr, qdr = ref.step(tau, dt, tk)
+        assert qf.tolist() == qr.tolist() and qdf.tolist() == qdr.tolist(), (name, k)
+        assert fast.t == ref.t and fast.tau_c.tolist() == ref.tau_c.tolist()
+        contact.append(bool(np.any(ref.in_contact())))
+    assert fast.qdd.tolist() == ref.qdd.tolist()
+    assert fast.te.tolist() == ref.te.tolist()
+    if name.startswith(("task_wall", "spring", "hunt")):
+        assert any(contact) and not all(contact), "the test should cross the wall"
+
+
+@needs_kernel
+def test_kernel_random_states_bit_identical():
+    envs = _environments()
+    rng = np.random.default_rng(7)
+    for name, env in envs.items():
+        fast, ref = _pair(env)
+        for _ in range(200):
+            q, qd, tau = rng.uniform(-0.4, 0.4, 3), rng.uniform(-2, 2, 3), rng.uniform(-.1, .1, 3)
+            t = float(rng.uniform(0, 10))
+            for p in (fast, ref):
+                p.reset(q, qd, t)
+            assert fast.step(tau, 1e-3)[1].tolist() == ref.step(tau, 1e-3)[1].tolist(), name
+
+
+def test_unsupported_cases_use_python_path():
+    env2 = SumEnvironment([SpringWall(3, 10.0, 0.1), PulseTrain(3, 0.01, 1.0)])
+    for env in (env2, PulseTrain(3, 0.01, 1.0), SineForce(MODEL, 0.01)):
+        assert not _pair(env)[0].fast
+    planar = make_model("planar_2dof")
+    assert not Plant(planar, planar.theta_nominal, 0.0, 0.0, [0.1, 0.2]).fast
+
+
+@needs_kernel
+def test_bilateral_run_identical_on_both_paths(monkeypatch):
+    from eaob_teleop.config import load_scenario
+    from eaob_teleop.sim.bilateral import run_bilateral
+
+    cfg = load_scenario("phantom_3dof_delayed", ["duration_s=0.6"])
+    fast = run_bilateral(cfg, progress=False)
+    monkeypatch.setattr(plant_mod, "_LIB", None)
+    ref = run_bilateral(cfg, progress=False)
+    for side in ("master", "slave"):
+        a, b = fast.loops[side].arrays, ref.loops[side].arrays
+        assert set(a) == set(b)
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=f"{side}.{key}")
+    skip = {"wall_time_s", "wall_s_per_sim_s"}
+    strip = lambda m: {k: v for k, v in m.items() if k not in skip}  # noqa: E731
+    assert strip(fast.metrics) == strip(ref.metrics)
