@@ -1,0 +1,39 @@
+"""Wait until every node named on the command line is in the ROS graph (used by scripts/_launch.sh
+to start a --duration only once the graph is up: a node stopped while still importing cannot
+shut down cleanly). Exit 0 when all are up, 1 with the missing names after --timeout seconds."""
+
+import argparse
+import sys
+import time
+
+import rclpy
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("nodes", nargs="+", help="fully qualified node names, e.g. /master/controller")
+    ap.add_argument("--timeout", type=float, default=60.0)
+    a = ap.parse_args()
+    rclpy.init(args=[])
+    node = rclpy.create_node("_graph_up")
+    want = set(a.nodes)
+    t_end = time.monotonic() + a.timeout
+    try:
+        while True:
+            have = {(ns.rstrip("/") + "/" + name) for name, ns in node.get_node_names_and_namespaces()}
+            missing = sorted(want - have)
+            if not missing:
+                return 0
+            if time.monotonic() > t_end:
+                print(f"nodes not up after {a.timeout:g} s: {', '.join(missing)}", file=sys.stderr)
+                return 1
+            time.sleep(0.1)
+    except KeyboardInterrupt:
+        return 1
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,184 @@
+# Sourced by scripts/run_*.sh (not run on its own): the environment, and starting / supervising /
+# stopping node processes (the part of `ros2 launch` these scripts need; launch is not installable
+# here).
+#
+#   launch_env                  ROOT, the venv's bin on PATH, localhost discovery by default;
+#                               ROS_DOMAIN_ID is taken from the environment as it is (default 0)
+#   start NAME CMD [ARGS...]    start CMD in the background (its output prefixed with [NAME])
+#   supervise [DURATION_S]      wait until Ctrl-C / SIGTERM, DURATION_S seconds (0 = forever), or
+#                               a child's exit; then stop every child: SIGINT (rclpy shuts down
+#                               cleanly), in reverse start order; after STOP_TIMEOUT_S
+#                               (default 5 s) SIGKILL.
+#                               Exit status 0 on Ctrl-C / SIGTERM / the end of the duration when
+#                               every child stopped cleanly; 1 with a message naming the process
+#                               if a child exited on its own first or did not stop cleanly.
+# A child that exits with status 0 on its own is "done" (not a failure) when SITE_DONE_OK=1.
+
+launch_env() {
+    ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+    if [[ ! -x "$ROOT/.venv/bin/python" ]]; then
+        echo "$(basename "$0"): $ROOT/.venv missing; run: bash scripts/setup.sh" >&2
+        exit 1
+    fi
+    export PATH="$ROOT/.venv/bin:$PATH"
+    export VIRTUAL_ENV="$ROOT/.venv"
+    # the ROS wheels re-exec each interpreter once to set LD_LIBRARY_PATH unless this is set; a
+    # value inherited from another venv must not stop ours from doing so
+    unset _ROS_WHEELS_BOOTSTRAP_COMPLETE
+    export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+    export PYTHONUNBUFFERED=1
+    CONFIG="$ROOT/config/nodes"
+    CHILD_PIDS=()
+    CHILD_NAMES=()
+    GRAPH_NODES=()       # fully qualified node names the duration waits for
+}
+
+_log() { echo "[$(basename "$0" .sh)] $*" >&2; }
+
+start() {
+    local name="$1"; shift
+    if ! command -v "$1" > /dev/null; then
+        _log "FAILED: executable '$1' (for $name) not found; run: bash scripts/setup.sh"
+        stop_all
+        exit 1
+    fi
+    # own process group (set -m), so a terminal's Ctrl-C reaches only this script, which then
+    # stops the children in order; stdout/stderr prefixed with the process name
+    set -m
+    ( exec "$@" > >(sed -u "s|^|[$name] |") 2> >(sed -u "s|^|[$name] |" >&2) ) &
+    set +m
+    CHILD_PIDS+=("$!")
+    CHILD_NAMES+=("$name")
+    GRAPH_NODES+=("${NODE_NAME:-/$name}")
+    _log "started $name (pid $!): $*"
+}
+
+stop_all() {
+    # in reverse start order, one at a time: the simulator (the data source) first, the recorder
+    # last, so each node stops while little traffic is left in flight
+    local i pid deadline code rc=0
+    for (( i = ${#CHILD_PIDS[@]} - 1; i >= 0; i-- )); do
+        pid="${CHILD_PIDS[$i]}"
+        kill -INT "$pid" 2> /dev/null || true
+        deadline=$(( $(date +%s) + ${STOP_TIMEOUT_S:-5} ))
+        while kill -0 "$pid" 2> /dev/null && (( $(date +%s) < deadline )); do sleep 0.05; done
+        if kill -0 "$pid" 2> /dev/null; then
+            _log "${CHILD_NAMES[$i]} (pid $pid) did not stop within ${STOP_TIMEOUT_S:-5} s: SIGKILL"
+            kill -KILL -- "-$pid" 2> /dev/null || kill -KILL "$pid" 2> /dev/null || true
+            rc=1
+        fi
+        code=0
+        wait "$pid" 2> /dev/null || code=$?
+        if (( code != 0 )) && (( rc == 0 )); then
+            _log "${CHILD_NAMES[$i]} (pid $pid) exited with status $code when stopped"
+            rc=1
+        fi
+        # the process group: the output filters (sed) and anything the node left behind
+        kill -TERM -- "-$pid" 2> /dev/null || true
+    done
+    CHILD_PIDS=()
+    return "$rc"
+}
+
+supervise() {
+    local duration="${1:-0}" reason="" t_end=0 i pid code
+    trap 'reason="signal"' INT TERM
+    local up_pid="" d_ns
+    d_ns=$(awk -v d="$duration" 'BEGIN { printf "%.0f", d * 1e9 }')
+    if [[ "$d_ns" != 0 ]]; then    # the duration starts once every node is in the graph
+        python "$ROOT/scripts/_graph_up.py" --timeout "${STARTUP_TIMEOUT_S:-60}" "${GRAPH_NODES[@]}" &
+        up_pid=$!
+    fi
+    while [[ -z "$reason" ]]; do
+        if [[ -n "$up_pid" ]] && ! kill -0 "$up_pid" 2> /dev/null; then
+            if wait "$up_pid"; then
+                _log "all ${#GRAPH_NODES[@]} nodes up; running ${duration} s"
+                t_end=$(( $(date +%s%N) + d_ns ))
+            else
+                reason="FAILED: the graph did not come up"
+            fi
+            up_pid=""
+        fi
+        for i in "${!CHILD_PIDS[@]}"; do
+            pid="${CHILD_PIDS[$i]}"
+            if ! kill -0 "$pid" 2> /dev/null; then
+                code=0
+                wait "$pid" || code=$?
+                if [[ "$code" == 0 && "${SITE_DONE_OK:-0}" == 1 ]]; then
+                    reason="done: ${CHILD_NAMES[$i]} finished"
+                else
+                    reason="FAILED: ${CHILD_NAMES[$i]} (pid $pid) exited with status $code"
+                fi
+                unset 'CHILD_PIDS[i]' 'CHILD_NAMES[i]'
+                CHILD_PIDS=("${CHILD_PIDS[@]}"); CHILD_NAMES=("${CHILD_NAMES[@]}")
+                break
+            fi
+        done
+        if [[ -z "$reason" && "$t_end" != 0 && $(date +%s%N) -ge "$t_end" ]]; then
+            reason="duration ${duration} s over"
+        fi
+        [[ -z "$reason" ]] && sleep 0.1
+    done
+    trap - INT TERM
+    [[ -n "$up_pid" ]] && { kill -INT "$up_pid" 2> /dev/null; wait "$up_pid" 2> /dev/null || true; }
+    _log "stopping (${reason}): ${CHILD_NAMES[*]:-nothing left}"
+    local rc=0
+    stop_all || rc=1
+    if [[ "$reason" == FAILED* ]]; then
+        _log "$reason; see its output above"
+        return 1
+    fi
+    if (( rc != 0 )); then
+        _log "FAILED: a process did not stop cleanly"
+        return 1
+    fi
+    _log "all processes stopped cleanly"
+    return 0
+}
+
+# --- the graph's processes (MODE=realtime|lockstep, SCENARIO set by the caller) -----------------
+
+# -p use_sim_time:=true for every node but phantom_sim in lockstep
+_sim_time() { [[ "${MODE:-realtime}" == lockstep ]] && echo "-p use_sim_time:=true" || true; }
+
+start_site() {       # start_site SIDE: device + observer + controller of one site
+    local side="$1" st
+    st="$(_sim_time)"
+    # shellcheck disable=SC2086
+    start "$side/device" device --ros-args --params-file "$CONFIG/device_$side.yaml" -r __ns:=/$side $st
+    # shellcheck disable=SC2086
+    start "$side/observer" observer --ros-args --params-file "$CONFIG/observer_$side.yaml" -r __ns:=/$side $st
+    # shellcheck disable=SC2086
+    start "$side/controller" controller --ros-args --params-file "$CONFIG/controller_$side.yaml" \
+        -r __ns:=/$side -p "scenario:=$SCENARIO" $st
+}
+
+start_sim() {        # start_sim ROLE: phantom_sim of one side (realtime) or both (ROLE=both)
+    local role="$1"
+    if [[ "$role" == both ]]; then
+        start phantom_sim phantom_sim --ros-args --params-file "$CONFIG/phantom_sim.yaml" \
+            -p "scenario:=$SCENARIO" -p "mode:=${MODE:-realtime}"
+    else
+        start "$role/phantom_sim" phantom_sim --ros-args --params-file "$CONFIG/phantom_sim.yaml" \
+            -r __ns:=/"$role" -p "role:=$role" -p "scenario:=$SCENARIO" -p "mode:=${MODE:-realtime}"
+    fi
+}
+
+start_relay() {
+    # shellcheck disable=SC2046
+    start delay_relay delay_relay --ros-args --params-file "$CONFIG/delay_relay.yaml" \
+        -p "scenario:=$SCENARIO" $(_sim_time)
+}
+
+start_recorder() {   # start_recorder BAG_DIR [SESSION]
+    local args=(--ros-args -p "bag_dir:=$1")
+    [[ -n "${2:-}" ]] && args+=(-p "session:=$2")
+    # shellcheck disable=SC2046
+    if command -v recorder > /dev/null; then
+        start recorder recorder "${args[@]}" $(_sim_time)
+    else    # no console script installed (yet): the module
+        start recorder python -m eaob_teleop.nodes.recorder "${args[@]}" $(_sim_time)
+    fi
+}
+
+usage_error() { _log "$1"; echo "usage: $USAGE" >&2; exit 2; }

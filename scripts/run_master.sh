@@ -1,0 +1,7 @@
+#!/usr/bin/env bash
+# The master site: device + observer + controller in /master (separate processes).
+#   bash scripts/run_master.sh [--sim] [--realtime|--lockstep] [--scenario NAME] [--duration S]
+# See scripts/_site.sh for the options. ROS_DOMAIN_ID from the environment.
+set -euo pipefail
+SIDE=master
+source "$(dirname "${BASH_SOURCE[0]}")/_site.sh"
