@@ -130,6 +130,7 @@ class ControllerNode(Node):
         self._remote: TeleopPacket | None = None
         self._remote_send_ns = 0
         self._ready = False
+        self._lockstep = bool(self.get_parameter("use_sim_time").value)   # late_deliveries only then
         self.counts = {"estimates": 0, "torques": 0, "engaged_steps": 0, "safe_steps": 0,
                        "stale_steps": 0, "packets_sent": 0, "late_deliveries": 0}
         self._last_est_ns: int | None = None
@@ -177,7 +178,8 @@ class ControllerNode(Node):
             return
         # a delivery stamped (header.stamp) at or before an estimate already answered came too
         # late for that step (lockstep: the relay's /clock tick lost the race; see delay_relay)
-        if self._last_est_ns is not None and _ns(msg.header.stamp) <= self._last_est_ns:
+        if (self._lockstep and self._last_est_ns is not None
+                and _ns(msg.header.stamp) <= self._last_est_ns):
             self.counts["late_deliveries"] += 1
         self._last_seq = int(msg.seq)
         self._remote = msg
@@ -255,6 +257,7 @@ class ControllerNode(Node):
         values = {"engaged": self.engaged, "device_ready": self._ready, **self.counts, **pkt,
                   "last_remote_seq": -1 if self._last_seq is None else self._last_seq,
                   "max_packet_age_s": self.law.max_age_s,
+                  "estimates_rejected_total": self.est_gate.rejected.total,
                   "stability_warnings": len(self.law.stability_warnings)}
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         arr = DiagnosticArray()
