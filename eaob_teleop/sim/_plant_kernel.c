@@ -233,3 +233,8 @@ void phantom3_acc(const double *buf, const double *par, double t, int et, const 
                   double *out) {
     acc(par, par + 10, par + 13, et, ep, t, buf, buf + 3, buf + 6, out);
 }
+
+/* T_e of the environment at (t, q, qd): buf q(3) qd(3) -> out(3) */
+void phantom3_env_te(const double *buf, double t, int et, const double *ep, double *out) {
+    env_te(et, ep, t, buf, buf + 3, out);
+}

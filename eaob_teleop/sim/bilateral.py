@@ -269,7 +269,9 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> Bila
     obs_m, obs_s = ests["master"], ests["slave"]
     law_m, law_s = laws["master"], laws["slave"]
     fwd, bwd = link.forward, link.backward
-    op_th, env_te, env_contact = operator._th, env._te, env._contact
+    # the plants' T_e (the compiled kernel's when the plant runs it, bit-identical to
+    # operator._te / env._te)
+    te_m, te_s, env_contact = pm._env_te, ps._env_te, env._contact
     tau_m_prev = np.zeros(n)
     tau_s_prev = np.zeros(n)
     failure = ""
@@ -317,7 +319,7 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> Bila
                 break
             # --- record (truth for metrics only)
             ql, qdl = qm.tolist(), qdm.tolist()
-            th = op_th(tk, ql, qdl)
+            th = [-v for v in te_m(tk, ql, qdl)]       # T_h = -T_ext; -(-v) == v exactly
             rm["q"][k] = qm
             rm["qd"][k] = qdm
             rm["th"][k] = th
@@ -326,7 +328,7 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> Bila
             rm["y"][k] = y_m
             rm["tau"][k] = tau_m
             ql, qdl = qs.tolist(), qds.tolist()
-            te = env_te(tk, ql, qdl)
+            te = te_s(tk, ql, qdl)
             rs["q"][k] = qs
             rs["qd"][k] = qds
             rs["te"][k] = te
@@ -350,7 +352,7 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> Bila
                 if not _finite(pm.q, pm.qd, ps.q, ps.qd):
                     failure = f"plant state non-finite after t = {tk:.4f} s"
                     break
-                big = max(float(np.max(np.abs(q1m))), float(np.max(np.abs(q1s))))
+                big = max(map(abs, q1m.tolist() + q1s.tolist()))   # finite: checked above
                 if big > bound:
                     failure = f"|q| exceeded runner.divergence_bound = {bound:g} rad after t = {tk:.4f} s"
                     break

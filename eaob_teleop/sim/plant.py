@@ -76,6 +76,16 @@ class Plant:
         self._kernel = None
         if fast:
             self._kernel = _fast_path(self)
+            if self._kernel is not None:
+                self._env_te = self._te_kernel
+
+    def _te_kernel(self, t: float, q: list, qd: list) -> list:
+        """``environment._te`` through the kernel (bit-identical, checked in _fast_path)."""
+        buf, ep = self._te_buf, self._kernel[5]
+        buf[0:3] = q
+        buf[3:6] = qd
+        _LIB.phantom3_env_te(self._te_addr, t, self._kernel[4], ep, self._te_addr + 48)
+        return buf[6:9].tolist()
 
     @property
     def fast(self) -> bool:
@@ -204,6 +214,8 @@ def _load_kernel():
     lib.phantom3_step.argtypes = [P, P, D, D, I, I, P]
     lib.phantom3_acc.restype = None
     lib.phantom3_acc.argtypes = [P, P, D, I, P, P]
+    lib.phantom3_env_te.restype = None
+    lib.phantom3_env_te.argtypes = [P, D, I, P, P]
     lib.blas_patterns.restype = None
     lib.blas_patterns.argtypes = [P, P, P]
     # the reference's numpy products J @ v, J.T @ v, nu @ v must round as the kernel's fma chains
@@ -270,6 +282,8 @@ def _fast_path(plant: "Plant"):
     par = np.array([*plant.theta.tolist(), *plant._vv, *plant._vc])
     ep = np.array(params, dtype=float)
     buf = np.zeros(9)
+    plant._te_buf = np.zeros(9)
+    plant._te_addr = plant._te_buf.ctypes.data
     kernel = (_LIB.phantom3_step, buf, buf.ctypes.data, par.ctypes.data, et, ep.ctypes.data,
               par, ep)  # the last two keep the parameter buffers alive
     # one step from a few states against the reference; any difference: Python path
@@ -285,6 +299,11 @@ def _fast_path(plant: "Plant"):
         ref_q, ref_qd = plant._step_python(tau, 1e-3, 0.37)
         plant.q, plant.qd, plant.t, plant.tau_c, plant._qdd = saved
         if buf[0:3].tolist() != ref_q.tolist() or buf[3:6].tolist() != ref_qd.tolist():
+            return None
+        te = plant._te_buf
+        te[0:3], te[3:6] = q, qd
+        _LIB.phantom3_env_te(plant._te_addr, 0.37, et, ep.ctypes.data, plant._te_addr + 48)
+        if te[6:9].tolist() != plant.environment._te(0.37, te[0:3].tolist(), te[3:6].tolist()):
             return None
     return kernel[:6] + (kernel[6:],)
 
