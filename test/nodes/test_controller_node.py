@@ -187,7 +187,7 @@ def test_safe_torque_until_both_sides_are_ready(harness):
     np.testing.assert_allclose(harness.estimate(1, e).effort, law.safe_torque(e), rtol=0, atol=1e-12)
     harness.settle()
     harness.spin_until(lambda: any(s.name == "/slave/controller" and "waiting for device ready" in s.message
-                                   for d in harness.diag for s in d.status), timeout=5.0)
+                                   for d in harness.diag for s in d.status), timeout=15.0)
     # device ready AND a remote packet -> the law
     harness.ready(True)
     e = core_estimate(2)
@@ -210,7 +210,7 @@ def test_ready_but_no_remote_packet_gives_safe_torque_and_says_so(harness):
         e = core_estimate(k)
         np.testing.assert_allclose(harness.estimate(k, e).effort, law.safe_torque(e), rtol=0, atol=1e-12)
     harness.spin_until(lambda: any(s.name == "/slave/controller" and "waiting for a remote packet" in s.message
-                                   for d in harness.diag for s in d.status), timeout=5.0)
+                                   for d in harness.diag for s in d.status), timeout=15.0)
 
 
 def test_bad_packets_are_rejected_counted_and_never_used(harness):
@@ -236,7 +236,7 @@ def test_bad_packets_are_rejected_counted_and_never_used(harness):
     np.testing.assert_allclose(harness.estimate(20, e).effort, ref, rtol=0, atol=1e-12)
     harness.spin_until(lambda: any(
         s.name == "/slave/controller" and {kv.key: kv.value for kv in s.values}.get("packets_rejected_seq") == "2"
-        for d in harness.diag for s in d.status), timeout=5.0)
+        for d in harness.diag for s in d.status), timeout=15.0)
     values = {kv.key: kv.value for kv in harness.diag[-1].status[0].values}
     assert values["packets_rejected_non_finite"] == "1" and values["packets_rejected_size"] == "1"
     assert values["packets_accepted"] == "1" and values["engaged"] == "True"

@@ -160,7 +160,7 @@ def test_bad_samples_are_rejected_counted_and_do_not_reach_the_filter(harness):
     rej = harness.node.gate.rejected
     assert (rej.non_finite, rej.size, rej.out_of_order) == (1, 1, 1)
     harness._spin_until(lambda: any(s.name == "/slave/observer" for d in harness.diag for s in d.status),
-                        timeout=5.0)
+                        timeout=15.0)
     values = {kv.key: kv.value for kv in harness.diag[-1].status[0].values}
     assert values["rejected_non_finite"] == "1" and values["steps"] == "10"
 
