@@ -110,18 +110,25 @@ class ContactAwareQ:
     def reset(self) -> None:
         self.in_contact = False
         self._confirmed = False
-        self._nis_avg = np.zeros(self.n)
+        self._nis_avg = [0.0] * self.n
+        self._thr = self.te_threshold.tolist()
         self._below_s = 0.0
         self._since_s = 0.0
 
     def update(self, innovation: np.ndarray, S_diag: np.ndarray, te: np.ndarray, dt: float) -> None:
         """Feed one step's innovation, its predicted variance and the T_e estimate."""
+        # per-joint floats (n <= 6): the same IEEE arithmetic as the array form, a fraction of the cost
         alpha = 1.0 - math.exp(-dt / self.nis_tau_s) if self.nis_tau_s > 0 else 1.0
-        nis = innovation * innovation / S_diag
-        self._nis_avg += alpha * (nis - self._nis_avg)
-        above = bool(np.any(np.abs(te) > self.te_threshold))
+        avg = self._nis_avg
+        alarm = False
+        for i, (e, s) in enumerate(zip(innovation.tolist(), S_diag.tolist())):
+            a = avg[i] + alpha * (e * e / s - avg[i])
+            avg[i] = a
+            alarm = alarm or a > self.nis_threshold
+        thr = self._thr
+        above = any(abs(v) > thr[i] for i, v in enumerate(te.tolist()))
         if not self.in_contact:
-            if bool(np.any(self._nis_avg > self.nis_threshold)):
+            if alarm:
                 self.in_contact = True
                 self._confirmed = above
                 self._below_s = 0.0

@@ -50,6 +50,7 @@ class Encoder:
         self.resolution = _vec("resolution", self._resolution_arg, n)
         self.noise_var = _vec("noise_var", self._noise_var_arg, n)
         self._quantize = bool(np.any(self.resolution > 0))
+        self._quantize_all = bool(np.all(self.resolution > 0))
         self._res_safe = np.where(self.resolution > 0, self.resolution, 1.0)
         self._std = np.sqrt(self.noise_var)
         self._noisy = bool(np.any(self.noise_var > 0))
@@ -61,6 +62,8 @@ class Encoder:
             self._setup(q.shape[0])
         if not self._quantize:
             return q.copy()
+        if self._quantize_all:  # the same expression as below, without the per-joint select
+            return np.round(q / self._res_safe) * self._res_safe
         return np.where(self.resolution > 0, np.round(q / self._res_safe) * self._res_safe, q)
 
     def measure(self, q) -> np.ndarray:
