@@ -141,13 +141,32 @@ supervise() {
 # -p use_sim_time:=true for every node but phantom_sim in lockstep
 _sim_time() { [[ "${MODE:-realtime}" == lockstep ]] && echo "-p use_sim_time:=true" || true; }
 
+# -p overrides that fit the device parameter file to the scenario's joint count (none when the
+# file already has that many joints): joint_names joint1..jointN, and the file's first
+# torque_limits / damping entries for every joint
+_device_fit() {      # _device_fit SIDE
+    python - "$SCENARIO" "$CONFIG/device_$1.yaml" 2> /dev/null <<'PY'
+import sys, yaml
+from eaob_teleop.config import load_scenario
+n = load_scenario(sys.argv[1]).build_model().n
+p = next(iter(yaml.safe_load(open(sys.argv[2])).values()))["ros__parameters"]
+if len(p["joint_names"]) != n:
+    f = lambda v: "[" + ",".join([repr(float(v))] * n) + "]"
+    print("-p joint_names:=[" + ",".join(f"joint{i + 1}" for i in range(n)) + "]",
+          f"-p torque_limits:={f(p['torque_limits'][0])} -p damping:={f(p['damping'][0])}")
+PY
+}
+
 start_site() {       # start_site SIDE: device + observer + controller of one site
-    local side="$1" st
+    # the observer's model and estimator are the scenario's estimators.SIDE entry (the offline
+    # runner's builder); config/nodes/observer_SIDE.yaml is the scenario-free configuration
+    local side="$1" st fit
     st="$(_sim_time)"
+    fit="$(_device_fit "$side")" || { _log "FAILED: scenario $SCENARIO does not load"; stop_all; exit 1; }
     # shellcheck disable=SC2086
-    start "$side/device" device --ros-args --params-file "$CONFIG/device_$side.yaml" -r __ns:=/$side $st
+    start "$side/device" device --ros-args --params-file "$CONFIG/device_$side.yaml" -r __ns:=/$side $fit $st
     # shellcheck disable=SC2086
-    start "$side/observer" observer --ros-args --params-file "$CONFIG/observer_$side.yaml" -r __ns:=/$side $st
+    start "$side/observer" observer --ros-args -r __ns:=/$side -p "role:=$side" -p "scenario:=$SCENARIO" $st
     # shellcheck disable=SC2086
     start "$side/controller" controller --ros-args --params-file "$CONFIG/controller_$side.yaml" \
         -r __ns:=/$side -p "scenario:=$SCENARIO" $st

@@ -4,8 +4,9 @@
 #   recorder (unless --no-record).
 #   bash scripts/run_all.sh [SCENARIO] [--lockstep|--realtime] [--duration S] [--bag-dir DIR]
 #                           [--session NAME] [--no-record]
-# SCENARIO: a bilateral scenario (default phantom_3dof_delayed; the observer parameter files are
-# for the 3-DOF Phantom). --lockstep: phantom_sim owns /clock and steps only when both torques
+# SCENARIO: any bilateral scenario (default phantom_3dof_delayed): the simulator, the relay, the
+# controllers and the observers (estimators.master / estimators.slave) all load it; the devices
+# get its joint count. --lockstep: phantom_sim owns /clock and steps only when both torques
 # are in, every other node runs with use_sim_time. --duration S: stop everything after S seconds
 # of wall time (default: until Ctrl-C). ROS_DOMAIN_ID from the environment. Ctrl-C, SIGTERM or
 # the end of --duration stop every process cleanly (exit 0); a process that dies first stops the

@@ -12,6 +12,15 @@ Topics (relative, so ``-r __ns:=/master`` places them):
 - pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz.
 - srv ``~/reset`` (std_srvs/Trigger): restart from ``x0`` / ``P0``.
 
+Scenario (one loader, :func:`eaob_teleop.config.load_scenario`): with ``scenario`` set (a name in
+config/scenarios/ or a path; ``scenario_overrides`` = ``key=value`` as ``eaob-scenario --set``)
+the model is the scenario's and the estimator is its ``estimators.<role>`` entry, built by
+:func:`eaob_teleop.sim.bilateral.build_side_estimator` exactly as the offline runner builds it
+(``role`` must be master or slave); the structure parameters below are then ignored, and ``x0``,
+``P0``, ``Q``, ``R`` start at the scenario's values (an explicit ``Q``/``R``/``x0``/``P0`` given
+with the scenario overrides it). With ``scenario`` empty (the default) the explicit parameters
+build an :class:`~eaob_teleop.estimation.ieaob.IEAOB`.
+
 Parameters (every one with a ParameterDescriptor): structure (``model``, ``order``,
 ``estimate_theta``, ``estimate_friction``, ``form``, ``kind``) is read-only after start;
 ``Q`` and ``R`` (diagonals, or full matrices as n*n) take effect on the next step; ``x0`` and
@@ -25,6 +34,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -32,6 +42,7 @@ from std_srvs.srv import Trigger
 
 from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 
+from ..config import load_scenario
 from ..estimation.covariance import as_covariance, as_vector
 from ..estimation.ieaob import IEAOB
 from ..models import make_model
@@ -56,11 +67,74 @@ class ObserverNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("observer", **kwargs)
+        self.declare_parameter("scenario", "", ParameterDescriptor(
+            description="scenario name or path: model and estimator from its estimators.<role> "
+                        "entry (as the offline runner); empty: the explicit parameters", read_only=True))
+        self.declare_parameter("scenario_overrides", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+            description="key=value overrides applied to the scenario (as eaob-scenario --set)",
+            read_only=True))
         for name, (_, desc, default) in _READ_ONLY.items():
             self.declare_parameter(name, default, ParameterDescriptor(description=desc, read_only=True))
         p = {name: self.get_parameter(name).value for name in _READ_ONLY}
-        self.model = make_model(p["model"])
         self.role = p["role"]
+        scenario = self.get_parameter("scenario").value
+        if scenario:
+            self._init_from_scenario(scenario)
+        else:
+            self._init_from_parameters(p)
+        self.add_on_set_parameters_callback(self._validate)
+        self.add_post_set_parameters_callback(self._apply)
+        self.gate = InputGate({"position": self.model.n, "effort": self.model.n}, max_gap_s=p["max_gap_s"])
+        self._last = None
+        self.pub = self.create_publisher(EstimateMsg, "estimate", 10)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointState, "joint_states", self._on_joint_states, 10)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    def _init_from_scenario(self, scenario: str) -> None:
+        from ..sim.bilateral import build_side_estimator
+
+        try:
+            overrides = list(self.get_parameter("scenario_overrides").value or [])
+        except ParameterUninitializedException:        # not given: no overrides
+            overrides = []
+        if self.role not in ("master", "slave"):
+            raise ValueError(f"role: with a scenario, expected master or slave, got {self.role!r}")
+        self.cfg = load_scenario(scenario, overrides=overrides)
+        self.model = self.cfg.build_model()
+        est, kind, _ = build_side_estimator(self.cfg, self.role, self.model)
+        self._n = self.model.n
+        self._nx = getattr(est, "nx", None)
+        self.est = est
+        if not isinstance(est, IEAOB):                 # baselines: no live Q/R/x0/P0
+            return
+        nx = est.nx
+        names = ", ".join(est.layout.names(self.model.theta_names))
+        arrays = {
+            "x0": (est.x0, f"initial state ({nx}: {names}); applied on ~/reset"),
+            "P0": (np.diag(est.P0), f"initial covariance diagonal ({nx}) or full ({nx}x{nx}); on ~/reset"),
+            "Q": (np.diag(est.Q), f"process noise diagonal ({nx}) or full ({nx * nx}); next step"),
+            "R": (np.diag(est.R), f"measurement noise diagonal ({self._n}) or full ({self._n ** 2}); next step"),
+        }
+        for name, (default, desc) in arrays.items():
+            self.declare_parameter(name, [float(x) for x in default], ParameterDescriptor(description=desc))
+        # an explicit value given with the scenario overrides the scenario's (checked first)
+        for name, (default, _) in arrays.items():
+            value = list(self.get_parameter(name).value)
+            if np.array_equal(np.asarray(value, dtype=float), np.asarray(default, dtype=float)):
+                continue
+            reason = self._check(Parameter(name, value=value))
+            if reason is not None:
+                raise ValueError(reason)
+            self._apply([Parameter(name, value=value)])
+        if any(not np.array_equal(np.asarray(self.get_parameter(k).value, dtype=float),
+                                  np.asarray(arrays[k][0], dtype=float)) for k in ("x0", "P0")):
+            self.est.reset()
+
+    def _init_from_parameters(self, p: dict) -> None:
+        self.cfg = None
+        self.model = make_model(p["model"])
         n = self.model.n
         fixed = {
             "theta": (self.model.theta_nominal, f"assumed / initial theta ({self.model.n_theta})"),
@@ -87,19 +161,12 @@ class ObserverNode(Node):
         self._nx, self._n = nx, n
         v = {name: list(self.get_parameter(name).value) for name in arrays}
         self.est = IEAOB(self.model, **structure, x0=v["x0"], P0=v["P0"], Q=v["Q"], R=v["R"])
-        self.add_on_set_parameters_callback(self._validate)
-        self.add_post_set_parameters_callback(self._apply)
-        self.gate = InputGate({"position": n, "effort": n}, max_gap_s=p["max_gap_s"])
-        self._last = None
-        self.pub = self.create_publisher(EstimateMsg, "estimate", 10)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "joint_states", self._on_joint_states, 10)
-        self.create_service(Trigger, "~/reset", self._on_reset)
-        self.create_timer(1.0, self._publish_diagnostics)
 
     # --- parameters -------------------------------------------------------------------
     def _check(self, param: Parameter) -> str | None:
         """Reason the value is unacceptable, or None."""
+        if param.name in ("Q", "P0", "R", "x0") and self._nx is None:
+            return f"{param.name}: not a parameter of the {getattr(self.est, 'name', 'estimator')} estimator"
         try:
             if param.name in ("Q", "P0"):
                 as_covariance(param.name, list(param.value), self._nx)
@@ -152,7 +219,7 @@ class ObserverNode(Node):
         out = EstimateMsg()
         out.header.stamp = msg.header.stamp
         out.header.frame_id = msg.header.frame_id
-        out.estimator = self.est.name
+        out.estimator = getattr(self.est, "name", "") or ""
         out.role = self.role
         out.position = e.q.tolist()
         out.velocity = e.qd.tolist()
@@ -177,7 +244,8 @@ class ObserverNode(Node):
         healthy = self._last is None or self._last.healthy
         status.level = DiagnosticStatus.OK if healthy else DiagnosticStatus.ERROR
         status.message = "ok" if healthy else "estimate unhealthy (non-finite or indefinite)"
-        values = {"steps": self.est.k, "accepted": self.gate.accepted, "kernel": self.est.kernel,
+        values = {"steps": getattr(self.est, "k", self.gate.accepted), "accepted": self.gate.accepted, "kernel": getattr(self.est, "kernel", None),
+                  "scenario": self.cfg.name if self.cfg is not None else "",
                   **self.gate.rejected.as_dict()}
         if self._last is not None:
             values["nis"] = round(float(self._last.nis), 6)

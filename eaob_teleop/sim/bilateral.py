@@ -44,7 +44,7 @@ from ..config import Scenario
 from ..errors import ConfigError
 from .runner import ProgressBar, _estimator_flags, _finite, _NUMERIC_ERRORS, _Recorder, LoopResult
 
-__all__ = ["BilateralResult", "run_bilateral", "validate_bilateral", "SIDES"]
+__all__ = ["BilateralResult", "run_bilateral", "validate_bilateral", "build_side_estimator", "SIDES"]
 
 SIDES = ("master", "slave")
 
@@ -198,6 +198,32 @@ def validate_bilateral(data: dict) -> dict:
 # --------------------------------------------------------------------------------------------
 
 
+def build_side_estimator(cfg: Scenario, side: str, model=None):
+    """The estimator of one side of a bilateral scenario, from its ``estimators.<side>`` entry.
+
+    The one builder of both the offline runner (:func:`run_bilateral`) and the ``observer`` node
+    (its ``scenario`` parameter), so the graph's observers are the runner's.
+
+    Returns:
+        ``(estimator, kind, params)``: the built estimator, its ``kind`` and the constructor
+        keywords (the entry without ``kind``).
+
+    Raises:
+        ValueError: ``side`` is not master or slave, or the scenario has no such entry.
+    """
+    from ..estimation import build_estimator
+
+    if side not in SIDES:
+        raise ValueError(f"side: expected master or slave, got {side!r}")
+    entries = cfg.data.get("estimators")
+    if not isinstance(entries, dict) or side not in entries:
+        raise ValueError(f"scenario {cfg.name!r} has no estimators.{side} entry")
+    entry = entries[side]
+    params = {k: v for k, v in entry.items() if k != "kind"}
+    model = cfg.build_model() if model is None else model
+    return build_estimator(entry["kind"], model, **params), entry["kind"], params
+
+
 def _copy(a) -> np.ndarray:
     return np.array(a, dtype=float)
 
@@ -214,7 +240,6 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> Bila
         :class:`BilateralResult` with ``metrics`` filled.
     """
     from ..control import RemoteSample, build_law
-    from ..estimation import build_estimator
     from ..network import Link
     from ..network.packet import Packet
     from .environment import build_environment
@@ -250,8 +275,9 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> Bila
     laws = {side: build_law(d["controller"], model, side, delay_bounds=link.delay_bounds)
             for side in SIDES}
     entries = d["estimators"]
-    params = {side: {k: v for k, v in entries[side].items() if k != "kind"} for side in SIDES}
-    ests = {side: build_estimator(entries[side]["kind"], model, **params[side]) for side in SIDES}
+    built = {side: build_side_estimator(cfg, side, model) for side in SIDES}
+    ests = {side: built[side][0] for side in SIDES}
+    params = {side: built[side][2] for side in SIDES}
     names = {side: f"{side}_{getattr(ests[side], 'name', None) or entries[side]['kind']}" for side in SIDES}
     recs = {side: _Recorder(N, n, n_theta, truth=True) for side in SIDES}
     for side in SIDES:

@@ -43,10 +43,10 @@ def reference() -> IEAOB:
 
 
 class Harness:
-    def __init__(self, **overrides):
+    def __init__(self, base=None, **overrides):
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx)
-        params = {**PARAMS, **overrides}
+        params = {**(PARAMS if base is None else base), **overrides}
         self.node = ObserverNode(context=self.ctx, namespace="/slave",
                                  parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
         self.h = rclpy.create_node("harness", context=self.ctx)
@@ -203,3 +203,45 @@ def test_params_file_loads(tmp_path):
         node.destroy_node()
     finally:
         ctx.try_shutdown()
+
+
+def test_scenario_builds_the_runners_estimator():
+    """``scenario`` + ``role``: the estimator is the scenario's estimators.<role> entry, built by
+    the offline runner's own helper; an explicit Q with the scenario overrides it."""
+    from eaob_teleop.config import load_scenario
+    from eaob_teleop.sim.bilateral import build_side_estimator
+
+    cfg = load_scenario("thesis_5_4_3", overrides=["duration_s=0.1"])
+    rng = np.random.default_rng(7)
+    y = 0.01 * rng.standard_normal((30, 2))
+    tau = 0.01 * rng.standard_normal((30, 2))
+    for role in ("master", "slave"):
+        ref, kind, _ = build_side_estimator(cfg, role)
+        h = Harness(base={}, scenario="thesis_5_4_3", scenario_overrides=["duration_s=0.1"], role=role)
+        try:
+            assert h.node.model.name == "phantom_omni_2dof" and h.node.est.nx == 18 and kind == "ieaob"
+            np.testing.assert_array_equal(np.diag(h.node.est.Q), np.diag(ref.Q))
+            np.testing.assert_array_equal(h.node.get_parameter("x0").value, ref.x0)
+            for k in range(30):
+                msg = h.send(k, position=y[k].tolist(), effort=tau[k].tolist())
+                e = ref.step(y[k], tau[k], 1e-3)
+                np.testing.assert_array_equal(msg.external_torque, e.te)
+                np.testing.assert_array_equal(msg.theta, e.theta)
+                np.testing.assert_array_equal(msg.covariance_diagonal, e.p_diag)
+            assert msg.role == role and msg.estimator == ref.name
+        finally:
+            h.close()
+    q = list(np.diag(ref.Q))
+    q[-1] = 7.0
+    h = Harness(base={}, scenario="thesis_5_4_3", role="slave", Q=q)
+    try:
+        assert np.diag(h.node.est.Q)[-1] == 7.0
+    finally:
+        h.close()
+    with pytest.raises(ValueError, match="master or slave"):
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx)
+        try:
+            ObserverNode(context=ctx, parameter_overrides=[Parameter("scenario", value="thesis_5_4_3")])
+        finally:
+            ctx.try_shutdown()
