@@ -61,6 +61,7 @@ setup(
             "phantom_sim = eaob_teleop.nodes.phantom_sim:main",
             "controller = eaob_teleop.nodes.controller:main",
             "delay_relay = eaob_teleop.nodes.delay_relay:main",
+            "recorder = eaob_teleop.nodes.recorder:main",
         ],
     },
 )

@@ -23,6 +23,11 @@ def run_node(node_cls, args=None, executor: str = "single") -> None:
 
     The spin is a loop of ``spin_once(timeout_sec=0.1)``: in these wheels
     ``EventsExecutor.spin()`` busy-waits at 100 % of a core, a spin_once loop does not.
+
+    A stop signal (SIGINT / SIGTERM: rclpy's handler shuts the context down) that arrives inside
+    ``spin_once`` can make it raise (RCLError, RuntimeError, ...) on the already shut-down
+    context: any exception raised once ``rclpy.ok()`` is false is a clean stop (exit 0); one
+    raised while the context is still up is a real failure and propagates.
     """
     rclpy.init(args=args)
     node = None
@@ -34,6 +39,10 @@ def run_node(node_cls, args=None, executor: str = "single") -> None:
             ex.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # the context was shut down under spin_once: a stop, not a failure
     finally:
         if node is not None:
             node.destroy_node()
