@@ -22,7 +22,9 @@ Topics (relative, so ``-r __ns:=/master`` places them):
   :mod:`eaob_teleop.control`).
 - pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz of the node clock.
 
-Per estimate k (stamp t_k): the packet k goes out first (like the offline runner, which sends
+Per estimate k (stamp t_k): every inbound packet already queued is taken first (a burst the
+relay delivered at one tick is used whole, not one packet per executor wait), then the packet k
+goes out (like the offline runner, which sends
 before it reads), then T_c,k = ``law.torque(est_k, remote, t_k)`` where ``remote`` is the newest
 accepted inbound packet with age ``t_k - send_stamp``. Engagement (seed 001's start-up lesson):
 the law's remote-driven output is used only when this side's device has reported ``ready`` True
@@ -141,7 +143,7 @@ class ControllerNode(Node):
         self.out_pub = self.create_publisher(TeleopPacket, "outbound", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(EstimateMsg, "estimate", self._on_estimate, 10)
-        self.create_subscription(TeleopPacket, "inbound", self._on_inbound, 10)
+        self._inbound_sub = self.create_subscription(TeleopPacket, "inbound", self._on_inbound, 10)
         self.create_subscription(Bool, "ready", self._on_ready, READY_QOS)
         self.create_timer(1.0, self._publish_diagnostics)
 
@@ -185,6 +187,22 @@ class ControllerNode(Node):
         self._remote = msg
         self._remote_send_ns = ns
 
+    def _drain_inbound(self) -> None:
+        """Take every inbound packet already queued, before an estimate is answered.
+
+        An executor takes one message per subscription per wait, so when the relay delivers a
+        burst at one tick (FIFO holding releases several packets at once) the estimate of that
+        step could otherwise be answered between two packets of the burst, with an older
+        packet than the channel delivered (lockstep: not the offline runner's ``latest(t_k)``).
+        """
+        h = self._inbound_sub.handle
+        while True:
+            with h:
+                taken = h.take_message(TeleopPacket, False)
+            if taken is None:
+                return
+            self._on_inbound(taken[0])
+
     def _remote_sample(self, t_ns: int) -> RemoteSample | None:
         r = self._remote
         if r is None:
@@ -201,6 +219,7 @@ class ControllerNode(Node):
         if not ok:
             return                                    # no command: the device's watchdog acts
         self.counts["estimates"] += 1
+        self._drain_inbound()                         # the whole delivered burst, then answer
         self._last_est_ns = ns
         est = estimate_from_msg(msg)
         t = ns / 1e9
