@@ -87,7 +87,7 @@ def _offline(monkeypatch):
 class Graph:
     """Every node of scripts/run_all.sh --lockstep in one process and one executor."""
 
-    def __init__(self, bag_dir) -> None:
+    def __init__(self, bag_dir, **sim_params) -> None:
         from eaob_teleop.nodes.controller import ControllerNode
         from eaob_teleop.nodes.delay_relay import DelayRelayNode
         from eaob_teleop.nodes.device import DeviceNode
@@ -114,9 +114,9 @@ class Graph:
                 role=s, **scen, **sim_time))
             self.controller[s] = ControllerNode(context=c, namespace=ns, parameter_overrides=P(
                 role=s, **scen, **sim_time))
-        self.sim = PhantomSimNode(context=c, parameter_overrides=P(
-            **scen, role="both", mode="lockstep", lockstep_timeout_s=10.0,
-            lockstep_start_delay_s=1.0))
+        self.sim = PhantomSimNode(context=c, parameter_overrides=P(**{
+            **scen, "role": "both", "mode": "lockstep", "lockstep_timeout_s": 10.0,
+            "lockstep_start_delay_s": 1.0, **sim_params}))
         self.nodes = [self.recorder, self.relay, *self.device.values(), *self.observer.values(),
                       *self.controller.values(), self.sim]
         self.ex = SingleThreadedExecutor(context=c)
