@@ -43,7 +43,8 @@ def test_dead_controller_trips_the_watchdog_and_the_estop_latches(tmp_path):
         assert 1 <= t_before <= round(timeout / DT) + 2
         g.spin_until(lambda: sim.k >= k_trip + 50, 30.0, "50 more steps")
         assert sim.counts["lockstep_timeouts_slave"] == t_before
-        assert sim.counts["lockstep_timeouts_master"] == 0
+        # (the master's timeouts are not asserted: with a 50 ms wall timeout a loaded host can
+        # miss one; the keystone test asserts zero with a generous timeout)
         # e-stop: latched zero torque on every later sample, ready False
         fut = h.create_client(Trigger, "/slave/device/estop").call_async(Trigger.Request())
         g.spin_until(fut.done, 10.0, "the e-stop service")
