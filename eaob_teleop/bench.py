@@ -9,11 +9,12 @@ Jacobian for all three.
 
 from __future__ import annotations
 
+import sys
 import time
 
 import numpy as np
 
-__all__ = ["bench_observer", "observer_data"]
+__all__ = ["bench_observer", "bench_scenario", "bench_graph", "observer_data"]
 
 
 def observer_data(steps: int, seed: int = 0, noise_std: float = 1e-2) -> tuple[np.ndarray, np.ndarray]:
@@ -173,3 +174,313 @@ def bench_scenario(name: str = "phantom_3dof_delayed", duration_s: float | None 
     out.update({"wall_s_per_sim_s": wall / sim, "sim_s": sim, "wall_s": wall, "stable": res.stable,
                 "us_per_step": 1e6 * wall / max(res.t.shape[0], 1)})
     return out
+
+
+# --- graph ----------------------------------------------------------------------------------------
+
+#: the realtime control period counted late (s); DESIGN "late_periods_fraction"
+LATE_PERIOD_S = 1.5e-3
+
+
+def _proc_ticks(pid: int) -> int | None:
+    """utime + stime of ``pid`` in clock ticks (/proc/<pid>/stat), None once it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return int(fields[11]) + int(fields[12])        # fields 14 and 15 of stat(5)
+
+
+def _device_fit(scenario: str, device_yaml) -> list[str]:
+    """The ``-p`` overrides that fit a device parameter file to the scenario's joint count (what
+    scripts/_launch.sh ``_device_fit`` does)."""
+    import yaml
+
+    from .config import load_scenario
+
+    n = load_scenario(scenario).build_model().n
+    p = next(iter(yaml.safe_load(open(device_yaml, encoding="utf-8")).values()))["ros__parameters"]
+    if len(p["joint_names"]) == n:
+        return []
+    f = lambda v: "[" + ",".join([repr(float(v))] * n) + "]"  # noqa: E731
+    return ["-p", "joint_names:=[" + ",".join(f"joint{i + 1}" for i in range(n)) + "]",
+            "-p", f"torque_limits:={f(p['torque_limits'][0])}", "-p", f"damping:={f(p['damping'][0])}"]
+
+
+def _graph_commands(scenario: str, bag_dir: str, session: str, max_steps: int, config_dir) -> list:
+    """(name, fully qualified node, argv) of the separate-process graph, in scripts/run_all.sh's
+    start order (recorder, relay, master site, slave site; the simulator is started last, apart)."""
+    c = config_dir
+    out = [("recorder", "/recorder", ["recorder", "--ros-args", "-p", f"bag_dir:={bag_dir}",
+                                       "-p", f"session:={session}"]),
+           ("delay_relay", "/delay_relay", ["delay_relay", "--ros-args", "--params-file",
+                                             f"{c}/delay_relay.yaml", "-p", f"scenario:={scenario}"])]
+    for side in ("master", "slave"):
+        out += [
+            (f"{side}/device", f"/{side}/device",
+             ["device", "--ros-args", "--params-file", f"{c}/device_{side}.yaml", "-r", f"__ns:=/{side}",
+              *_device_fit(scenario, f"{c}/device_{side}.yaml")]),
+            (f"{side}/observer", f"/{side}/observer",
+             ["observer", "--ros-args", "-r", f"__ns:=/{side}", "-p", f"role:={side}",
+              "-p", f"scenario:={scenario}"]),
+            (f"{side}/controller", f"/{side}/controller",
+             ["controller", "--ros-args", "--params-file", f"{c}/controller_{side}.yaml",
+              "-r", f"__ns:=/{side}", "-p", f"scenario:={scenario}"]),
+        ]
+    out.append(("phantom_sim", "/phantom_sim",
+                ["phantom_sim", "--ros-args", "--params-file", f"{c}/phantom_sim.yaml",
+                 "-p", f"scenario:={scenario}", "-p", "mode:=realtime", "-p", f"max_steps:={max_steps}"]))
+    return out
+
+
+def _pctl(v, q: float) -> float:
+    return float(np.percentile(v, q)) if len(v) else float("nan")
+
+
+def bench_graph(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *, domain_id: int | None = None,
+                keep_dir: str | None = None, startup_timeout_s: float = 90.0, log=None) -> dict:
+    """The node suite in realtime at 1 kHz for ``seconds``, separate processes (as
+    scripts/run_all.sh --realtime starts them: both sites, the relay, the recorder, one
+    phantom_sim for both devices), measured from outside (DESIGN "Performance", ``graph``).
+
+    - ``latency_us.SIDE``: sensor-to-torque latency, ``hw/torque`` receive time (system clock)
+      minus its ``header.stamp``, which the device copies from the encoder sample it answers
+      (phantom_sim stamps ``hw/encoder`` with the system time of its publish). Received by a probe
+      node in this process (EventsExecutor), a subscriber of ``hw/torque`` beside phantom_sim,
+      i.e. the same DDS hop.
+    - ``late_periods_fraction``: phantom_sim's ``realtime_overruns / steps`` (its tick-to-tick
+      wall-clock interval > 1.5 ms), from its /diagnostics once it has finished.
+    - ``recorded_lost``: sum over the data topics of (messages the publisher sent, from its
+      /diagnostics counters) - (messages in the bag). Counted topics and counters in
+      ``recorded_lost_by_topic`` / ``sent``; ``hw/torque`` is counted against what the probe
+      received (a lower bound of what the device sent; the device has no send counter).
+    - ``cpu_percent.NODE``: (utime + stime) of each process over the run (first torque to last
+      torque) per wall second, % of one core.
+
+    The graph starts with the simulator last and only once the recorder is subscribed to every
+    topic (``truth`` has no other subscriber: the probe holds a placeholder subscription until the
+    recorder has its own), so no sample is published before the recorder could take it.
+    """
+    import os
+    import shutil
+    import signal
+    import subprocess
+    import tempfile
+    import time as _time
+    from pathlib import Path
+
+    say = log or (lambda *a: None)
+    root = Path(__file__).resolve().parents[1]
+    config_dir = root / "config" / "nodes"
+    bindir = Path(sys.executable).parent
+    dt = 1e-3
+    from .config import load_scenario
+
+    cfg = load_scenario(scenario)
+    if cfg.data.get("type") != "bilateral":
+        raise ValueError(f"graph bench: {scenario} is not a bilateral scenario")
+    dt = cfg.dt
+    max_steps = int(round(seconds / dt))
+    work = Path(keep_dir) if keep_dir else Path(tempfile.mkdtemp(prefix="eaob_graph_"))
+    work.mkdir(parents=True, exist_ok=True)
+    session = "graph"
+    if (work / session).exists():
+        shutil.rmtree(work / session)
+    if domain_id is None:
+        domain_id = int(os.environ.get("ROS_DOMAIN_ID", 0))
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED="1",
+               ROS_AUTOMATIC_DISCOVERY_RANGE=env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
+               PATH=f"{bindir}:{env.get('PATH', '')}")
+    env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)
+    cmds = _graph_commands(scenario, str(work), session, max_steps, config_dir)
+    procs: list[tuple[str, subprocess.Popen]] = []
+    logf = open(work / "graph.log", "w", encoding="utf-8")
+
+    def start(name, argv):
+        exe = shutil.which(argv[0], path=env["PATH"])
+        if exe is None:
+            raise RuntimeError(f"executable {argv[0]} not found; run: bash scripts/setup.sh")
+        p = subprocess.Popen([exe, *argv[1:]], env=env, stdout=logf, stderr=subprocess.STDOUT,
+                             start_new_session=True)
+        procs.append((name, p))
+        say(f"started {name} (pid {p.pid})")
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+
+    from .nodes._common import make_executor
+
+    prev_domain = os.environ.get("ROS_DOMAIN_ID")
+    os.environ["ROS_DOMAIN_ID"] = str(domain_id)
+    ctx = rclpy.Context()
+    rclpy.init(args=[], context=ctx)
+    if prev_domain is None:
+        os.environ.pop("ROS_DOMAIN_ID", None)
+    else:
+        os.environ["ROS_DOMAIN_ID"] = prev_domain
+    probe = rclpy.create_node("_graph_bench_probe", context=ctx)
+    ex = make_executor("events", context=ctx)
+    ex.add_node(probe)
+    sides = ("master", "slave")
+    lat: dict[str, list[int]] = {s: [] for s in sides}
+    last_torque = [0.0]
+    diags: dict[str, dict[str, str]] = {}
+
+    def on_torque(side, msg):
+        now = _time.time_ns()
+        st = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        lat[side].append(now - st)
+        last_torque[0] = _time.monotonic()
+
+    def on_diag(msg):
+        for s in msg.status:
+            diags[s.name] = {kv.key: kv.value for kv in s.values}
+
+    rel = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    subs = [probe.create_subscription(JointState, f"/{s}/hw/torque", lambda m, s=s: on_torque(s, m), rel)
+            for s in sides]
+    subs.append(probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, rel))
+    placeholders = [probe.create_subscription(JointState, f"/{s}/truth", lambda m: None, 10) for s in sides]
+
+    def spin_for(t_s: float, until=None) -> bool:
+        t_end = _time.monotonic() + t_s
+        while _time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.01)
+            if until is not None and until():
+                return True
+        return False
+
+    def graph_nodes() -> set[str]:
+        return {(ns.rstrip("/") + "/" + n) for n, ns in probe.get_node_names_and_namespaces()}
+
+    def recorder_has(topics) -> bool:
+        for t in topics:
+            if not any(i.node_name == "recorder" for i in probe.get_subscriptions_info_by_topic(t)):
+                return False
+        return True
+
+    data_topics = [f"/{s}/{t}" for s in sides for t in
+                   ("hw/encoder", "truth", "hw/torque", "joint_states", "estimate", "torque_cmd",
+                    "outbound", "inbound")]
+    result: dict = {}
+    samples: list[tuple[float, dict[int, int | None]]] = []
+    try:
+        for name, fq, argv in cmds[:-1]:
+            start(name, argv)
+        want = {fq for _, fq, _ in cmds[:-1]}
+        t0 = _time.monotonic()
+        if not spin_for(startup_timeout_s, lambda: want <= graph_nodes()):
+            raise RuntimeError(f"graph did not come up: missing {sorted(want - graph_nodes())}")
+        # every data topic but the simulator's has its publisher now; the recorder subscribes
+        # to what the graph shows (topics with subscribers only included)
+        if not spin_for(30.0, lambda: recorder_has(data_topics)):
+            missing = [t for t in data_topics if not recorder_has([t])]
+            raise RuntimeError(f"recorder did not subscribe to {missing}")
+        for p in placeholders:
+            probe.destroy_subscription(p)
+        spin_for(0.5)
+        say(f"graph up in {_time.monotonic() - t0:.1f} s; starting phantom_sim for {seconds:g} s")
+        start(cmds[-1][0], cmds[-1][2])
+        pids = {name: p.pid for name, p in procs}
+        if not spin_for(startup_timeout_s, lambda: last_torque[0] > 0):
+            raise RuntimeError("no hw/torque from the graph after phantom_sim started")
+        samples.append((_time.monotonic(), {pid: _proc_ticks(pid) for pid in pids.values()}))
+        last_sample_torque = last_torque[0]
+        # run until phantom_sim has published max_steps samples (torque stops)
+        t_run_end = _time.monotonic() + seconds * 3 + 30
+        while _time.monotonic() < t_run_end:
+            spin_for(0.1)
+            if last_torque[0] != last_sample_torque:
+                last_sample_torque = last_torque[0]
+                samples.append((_time.monotonic(), {pid: _proc_ticks(pid) for pid in pids.values()}))
+            elif _time.monotonic() - last_torque[0] > 0.5:
+                break
+        # the last 1 Hz diagnostics of every node, after the graph has drained
+        sim_done = lambda: diags.get("/phantom_sim", {}).get("finished") == "True"  # noqa: E731
+        spin_for(5.0, sim_done)
+        spin_for(2.5)
+    finally:
+        for name, p in reversed(procs):
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    say(f"{name} did not stop within 10 s: SIGKILL")
+                    os.killpg(p.pid, signal.SIGKILL)
+                    p.wait()
+        logf.close()
+        ex.shutdown()
+        probe.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+    # --- figures ---------------------------------------------------------------------------
+    hz = os.sysconf("SC_CLK_TCK")
+    (ta, ca), (tb, cb) = samples[0], samples[-1]
+    wall = max(tb - ta, 1e-9)
+    cpu = {}
+    for name, pid in pids.items():
+        if ca.get(pid) is not None and cb.get(pid) is not None:
+            cpu[name] = 100.0 * (cb[pid] - ca[pid]) / hz / wall
+        else:
+            cpu[name] = float("nan")
+    latency = {}
+    for s in sides:
+        v = np.asarray(lat[s], dtype=float) * 1e-3
+        latency[s] = {"p50": _pctl(v, 50), "p99": _pctl(v, 99), "max": float(v.max()) if len(v) else float("nan"),
+                      "n": int(len(v))}
+    sim = diags.get("/phantom_sim", {})
+    steps = int(sim.get("steps", 0))
+    overruns = int(sim.get("realtime_overruns", 0))
+    sent: dict[str, int] = {}
+    for s in sides:
+        sent[f"/{s}/hw/encoder"] = sent[f"/{s}/truth"] = steps
+        c = diags.get(f"/{s}/controller", {})
+        if "torques" in c:
+            sent[f"/{s}/torque_cmd"] = int(c["torques"])
+        if "packets_sent" in c:
+            sent[f"/{s}/outbound"] = int(c["packets_sent"])
+        sent[f"/{s}/hw/torque"] = latency[s]["n"]     # the probe's count: a lower bound
+    r = diags.get("/delay_relay", {})
+    for direction, dst in (("master_to_slave", "slave"), ("slave_to_master", "master")):
+        if f"{direction}_delivered" in r:
+            sent[f"/{dst}/inbound"] = int(r[f"{direction}_delivered"])
+    from .bag.reader import BagReader
+
+    bag_path = work / session
+    counts = dict(BagReader(bag_path).counts)
+    lost_by_topic = {t: max(0, n - int(counts.get(t, 0))) for t, n in sorted(sent.items())}
+    # stability in realtime: the slave's and master's true positions stay bounded
+    q_max = {}
+    for s in sides:
+        qs = [max(abs(x) for x in m.msg.position)
+              for m in BagReader(bag_path).decoded_messages(f"/{s}/truth")]
+        q_max[s] = float(max(qs)) if qs else float("nan")
+    result = {
+        "config": "separate",
+        "scenario": scenario,
+        "seconds": seconds,
+        "latency_us": {s: {"p50": latency[s]["p50"], "p99": latency[s]["p99"]} for s in sides},
+        "latency_max_us": {s: latency[s]["max"] for s in sides},
+        "late_periods_fraction": overruns / steps if steps else float("nan"),
+        "late_periods": overruns,
+        "periods": steps,
+        "recorded_lost": int(sum(lost_by_topic.values())),
+        "recorded_lost_by_topic": lost_by_topic,
+        "sent": sent,
+        "recorded": {t: int(counts.get(t, 0)) for t in sorted(counts)},
+        "cpu_percent": cpu,
+        "cpu_window_s": wall,
+        "q_abs_max": q_max,
+        # the realtime loop's plant stayed bounded (|q| < 10 rad on both sides)
+        "stable": bool(all(np.isfinite(v) and v < 10.0 for v in q_max.values())),
+        "exit_codes": {name: p.returncode for name, p in procs},
+        "bag": str(bag_path),
+        "log": str(work / "graph.log"),
+        "cpus": os.cpu_count(),
+    }
+    return result

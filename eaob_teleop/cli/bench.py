@@ -8,9 +8,27 @@ import sys
 
 from .. import bench
 
-_NOT_YET = {
-    "graph": "the ROS 2 node suite (node suite issue)",
-}
+_NOT_YET: dict[str, str] = {}
+
+
+def _print_graph(r: dict) -> None:
+    print(f"graph ({r['config']} processes, {r['scenario']}, {r['seconds']:g} s realtime at 1 kHz, "
+          f"{r['cpus']} CPUs):")
+    for side, v in r["latency_us"].items():
+        print(f"  latency {side:6s} p50 {v['p50']:8.0f} us  p99 {v['p99']:8.0f} us  "
+              f"max {r['latency_max_us'][side]:8.0f} us   (target p99 <= 500, composed)")
+    print(f"  late periods (> 1.5 ms): {r['late_periods']} of {r['periods']} = "
+          f"{100 * r['late_periods_fraction']:.3f} %   (target < 0.1 %)")
+    lost = {t: n for t, n in r["recorded_lost_by_topic"].items() if n}
+    print(f"  recorded lost: {r['recorded_lost']} of {sum(r['sent'].values())} counted messages"
+          + (f" ({', '.join(f'{t} {n}' for t, n in lost.items())})" if lost else "") + "   (target 0)")
+    print("  cpu % of a core: " + ", ".join(f"{k} {v:.0f}" for k, v in r["cpu_percent"].items())
+          + f"  (sum {sum(r['cpu_percent'].values()):.0f})")
+    print(f"  max |q| master {r['q_abs_max']['master']:.3g} rad, slave {r['q_abs_max']['slave']:.3g} rad "
+          f"(stable in realtime: {r['stable']})")
+    bad = {k: v for k, v in r["exit_codes"].items() if v}
+    if bad:
+        print(f"  processes that did not exit cleanly: {bad}; see {r['log']}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -25,6 +43,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenario", default="phantom_3dof_delayed", help="scenario: the bilateral file")
     parser.add_argument("--sim-s", type=float, default=4.0, help="scenario: simulated seconds")
     parser.add_argument("--profile", action="store_true", help="scenario: print a cProfile top 15")
+    parser.add_argument("--seconds", type=float, default=10.0, help="graph: realtime seconds at 1/dt")
+    parser.add_argument("--graph-scenario", default="thesis_5_4_3",
+                        help="graph: a bilateral scenario stable in realtime")
+    parser.add_argument("--domain-id", type=int, default=None,
+                        help="graph: ROS_DOMAIN_ID of the benchmarked graph (default: the environment's)")
+    parser.add_argument("--keep", metavar="DIR", help="graph: keep the bag and the nodes' log in DIR")
     args = parser.parse_args(argv)
 
     result: dict = {}
@@ -34,6 +58,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f"eaob-bench {name}: not available yet: needs {_NOT_YET[name]}", file=sys.stderr)
             if args.which != "all":
                 return 2
+            continue
+        if name == "graph":
+            r = bench.bench_graph(args.seconds, args.graph_scenario, domain_id=args.domain_id,
+                                  keep_dir=args.keep,
+                                  log=lambda m: print(f"[graph] {m}", file=sys.stderr))
+            result["graph"] = r
+            _print_graph(r)
             continue
         if name == "scenario":
             r = bench.bench_scenario(args.scenario, args.sim_s, profile=args.profile)

@@ -1,0 +1,32 @@
+"""``eaob-bench graph``: a short realtime run of the whole separate-process graph (both sites,
+relay, recorder, phantom_sim) yields every DESIGN "Performance" ``graph`` key, finite, and an
+integer count of recorded messages lost. No timing assertions: the figures depend on the
+machine and its load."""
+
+import json
+import math
+
+import pytest
+
+pytest.importorskip("rclpy")
+
+from eaob_teleop.cli.bench import main as bench_main  # noqa: E402
+
+NODES = ("recorder", "delay_relay", "phantom_sim", *(f"{s}/{n}" for s in ("master", "slave")
+                                                      for n in ("device", "observer", "controller")))
+
+
+def test_graph_bench_reports_the_design_keys(tmp_path):
+    out = tmp_path / "bench.json"
+    assert bench_main(["graph", "--seconds", "3", "--keep", str(tmp_path / "run"), "--json", str(out)]) == 0
+    g = json.loads(out.read_text())["graph"]
+    for side in ("master", "slave"):
+        for q in ("p50", "p99"):
+            v = g["latency_us"][side][q]
+            assert isinstance(v, float) and math.isfinite(v) and v > 0, (side, q, v)
+    f = g["late_periods_fraction"]
+    assert math.isfinite(f) and 0.0 <= f <= 1.0
+    assert isinstance(g["recorded_lost"], int) and g["recorded_lost"] >= 0
+    assert set(g["cpu_percent"]) == set(NODES)
+    for node, v in g["cpu_percent"].items():
+        assert math.isfinite(v) and v >= 0, (node, v)
