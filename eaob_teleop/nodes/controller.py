@@ -94,7 +94,7 @@ class ControllerNode(Node):
             description="scenario name (config/scenarios/NAME.yaml) or path; its controller "
                         "section gives the law and gains, its model the dynamics, its channel "
                         "the delay bounds of the stability checks", **ro))
-        self.declare_parameter("scenario_overrides", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+        self.declare_parameter("scenario_overrides", [""], ParameterDescriptor(  # [""] = none; set, so dump works
             description="key=value overrides applied to the scenario (as eaob-scenario --set)", **ro))
         self.declare_parameter("max_packet_age_s", 0.0, ParameterDescriptor(
             description="a remote packet older than this (s) counts as none (safe output); "
@@ -104,7 +104,7 @@ class ControllerNode(Node):
         if self.role not in ("master", "slave"):
             raise ValueError(f"role: expected master or slave, got {self.role!r}")
         try:
-            overrides = list(self.get_parameter("scenario_overrides").value or [])
+            overrides = [s for s in self.get_parameter("scenario_overrides").value if s]
         except ParameterUninitializedException:        # not given: no overrides
             overrides = []
         self.cfg = load_scenario(self.get_parameter("scenario").value, overrides=overrides)

@@ -82,7 +82,7 @@ class DelayRelayNode(Node):
         self.declare_parameter("scenario", "", ParameterDescriptor(
             description="scenario name or path whose channel section (and seed) the link uses; "
                         "empty: constant delays delay_forward_s / delay_backward_s", **ro))
-        self.declare_parameter("scenario_overrides", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+        self.declare_parameter("scenario_overrides", [""], ParameterDescriptor(  # [""] = none; set, so dump works
             description="key=value overrides applied to the scenario (as eaob-scenario --set)", **ro))
         self.declare_parameter("seed", -1, ParameterDescriptor(
             description="channel seed; -1 = the scenario's seed (0 without a scenario)",
@@ -103,7 +103,7 @@ class DelayRelayNode(Node):
         seed = int(self.get_parameter("seed").value)
         if scenario:
             try:
-                overrides = list(self.get_parameter("scenario_overrides").value or [])
+                overrides = [s for s in self.get_parameter("scenario_overrides").value if s]
             except ParameterUninitializedException:
                 overrides = []
             cfg = load_scenario(scenario, overrides=overrides)

@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -60,6 +60,11 @@ _READ_ONLY = {
     "form": ("string", "standard (3.27) | ud (5.2)", "standard"),
     "max_gap_s": ("double", "largest accepted interval between samples (s)", 0.1),
 }
+#: numeric ranges of the scalar parameters (ParameterDescriptor ranges, as `ros2 param describe` shows)
+_RANGES = {
+    "order": {"integer_range": [IntegerRange(from_value=1, to_value=10, step=1)]},
+    "max_gap_s": {"floating_point_range": [FloatingPointRange(from_value=1e-4, to_value=3600.0)]},
+}
 
 
 class ObserverNode(Node):
@@ -70,11 +75,12 @@ class ObserverNode(Node):
         self.declare_parameter("scenario", "", ParameterDescriptor(
             description="scenario name or path: model and estimator from its estimators.<role> "
                         "entry (as the offline runner); empty: the explicit parameters", read_only=True))
-        self.declare_parameter("scenario_overrides", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+        self.declare_parameter("scenario_overrides", [""], ParameterDescriptor(  # [""] = none; set, so dump works
             description="key=value overrides applied to the scenario (as eaob-scenario --set)",
             read_only=True))
         for name, (_, desc, default) in _READ_ONLY.items():
-            self.declare_parameter(name, default, ParameterDescriptor(description=desc, read_only=True))
+            self.declare_parameter(name, default, ParameterDescriptor(
+                description=desc, read_only=True, **_RANGES.get(name, {})))
         p = {name: self.get_parameter(name).value for name in _READ_ONLY}
         self.role = p["role"]
         scenario = self.get_parameter("scenario").value
@@ -96,7 +102,7 @@ class ObserverNode(Node):
         from ..sim.bilateral import build_side_estimator
 
         try:
-            overrides = list(self.get_parameter("scenario_overrides").value or [])
+            overrides = [s for s in self.get_parameter("scenario_overrides").value if s]
         except ParameterUninitializedException:        # not given: no overrides
             overrides = []
         if self.role not in ("master", "slave"):

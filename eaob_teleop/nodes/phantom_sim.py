@@ -158,7 +158,7 @@ class PhantomSimNode(Node):
         ro = dict(read_only=True)
         self.declare_parameter("scenario", "phantom_3dof_delayed", ParameterDescriptor(
             description="scenario name (config/scenarios/NAME.yaml) or path to a scenario file", **ro))
-        self.declare_parameter("scenario_overrides", Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+        self.declare_parameter("scenario_overrides", [""], ParameterDescriptor(  # [""] = none; set, so dump works
             description="key=value overrides applied to the scenario (as eaob-scenario --set)", **ro))
         self.declare_parameter("role", "both", ParameterDescriptor(
             description="master | slave | both (both: one process simulates the pair)", **ro))
@@ -179,7 +179,7 @@ class PhantomSimNode(Node):
             integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)], **ro))
         g = {k: self.get_parameter(k).value for k in ("scenario", "role", "mode", "seed", "max_steps")}
         try:
-            g["scenario_overrides"] = list(self.get_parameter("scenario_overrides").value)
+            g["scenario_overrides"] = [s for s in self.get_parameter("scenario_overrides").value if s]
         except ParameterUninitializedException:        # not given: no overrides
             g["scenario_overrides"] = []
         if g["role"] not in ("master", "slave", "both"):

@@ -20,7 +20,8 @@ import time
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -49,10 +50,13 @@ class RecorderNode(Node):
         self.declare_parameter("topics", [""], d(description="topics to record (empty: all)", read_only=True))
         self.declare_parameter("exclude", ["/rosout", "/parameter_events"],
                                d(description="topics never recorded", read_only=True))
-        self.declare_parameter("discovery_period_s", 0.2, d(description="topic discovery period (s)"))
+        rng = lambda lo, hi: [FloatingPointRange(from_value=lo, to_value=hi)]  # noqa: E731
+        self.declare_parameter("discovery_period_s", 0.2, d(description="topic discovery period (s)",
+                                                            floating_point_range=rng(0.01, 60.0),
+                                                            read_only=True))
         self.declare_parameter("chunk_interval_s", 0.5,
                                d(description="close a chunk at least this often (s of log time)",
-                                 read_only=True))
+                                 floating_point_range=rng(0.001, 3600.0), read_only=True))
         g = lambda name: self.get_parameter(name).value  # noqa: E731
         session = g("session") or time.strftime("session_%Y%m%d_%H%M%S", time.gmtime())
         self.path = Path(g("bag_dir")) / session
@@ -62,8 +66,11 @@ class RecorderNode(Node):
         self._subs: dict[str, object] = {}
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._discover()
-        self.create_timer(g("discovery_period_s"), self._discover)
-        self.create_timer(1.0, self._publish_diagnostics)
+        # wall-clock timers: under use_sim_time the sim clock stands still until the first
+        # /clock, and discovery must run before it (the messages keep their sim-time stamps)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(g("discovery_period_s"), self._discover, clock=steady)
+        self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         self.get_logger().info(f"recording to {self.path}")
 
     def _discover(self) -> None:
