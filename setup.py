@@ -62,6 +62,7 @@ setup(
             "controller = eaob_teleop.nodes.controller:main",
             "delay_relay = eaob_teleop.nodes.delay_relay:main",
             "recorder = eaob_teleop.nodes.recorder:main",
+            "site = eaob_teleop.nodes.site:main",
         ],
     },
 )

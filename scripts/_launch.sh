@@ -157,19 +157,42 @@ if len(p["joint_names"]) != n:
 PY
 }
 
-start_site() {       # start_site SIDE: device + observer + controller of one site
+_site_args() {       # _site_args SIDE: DEVICE_ARGS, OBSERVER_ARGS, CONTROLLER_ARGS (what follows --ros-args)
     # the observer's model and estimator are the scenario's estimators.SIDE entry (the offline
     # runner's builder); config/nodes/observer_SIDE.yaml is the scenario-free configuration
     local side="$1" st fit
     st="$(_sim_time)"
     fit="$(_device_fit "$side")" || { _log "FAILED: scenario $SCENARIO does not load"; stop_all; exit 1; }
-    # shellcheck disable=SC2086
-    start "$side/device" device --ros-args --params-file "$CONFIG/device_$side.yaml" -r __ns:=/$side $fit $st
-    # shellcheck disable=SC2086
-    start "$side/observer" observer --ros-args -r __ns:=/$side -p "role:=$side" -p "scenario:=$SCENARIO" $st
-    # shellcheck disable=SC2086
-    start "$side/controller" controller --ros-args --params-file "$CONFIG/controller_$side.yaml" \
-        -r __ns:=/$side -p "scenario:=$SCENARIO" $st
+    # shellcheck disable=SC2206
+    DEVICE_ARGS=(--params-file "$CONFIG/device_$side.yaml" -r __ns:=/$side $fit $st)
+    # shellcheck disable=SC2206
+    OBSERVER_ARGS=(-r __ns:=/$side -p "role:=$side" -p "scenario:=$SCENARIO" $st)
+    # shellcheck disable=SC2206
+    CONTROLLER_ARGS=(--params-file "$CONFIG/controller_$side.yaml" -r __ns:=/$side -p "scenario:=$SCENARIO" $st)
+}
+
+start_site() {       # start_site SIDE [--sim]: device + observer + controller of one site
+    # COMPOSED=1: one `site` process (one EventsExecutor) runs them, each node with the same
+    # arguments as its separate process, plus this side's realtime phantom_sim with --sim;
+    # otherwise one process per node (--sim: start_sim SIDE is the caller's)
+    local side="$1"
+    _site_args "$side"
+    if (( ${COMPOSED:-0} )); then
+        local nodes=(--node device --ros-args "${DEVICE_ARGS[@]}" --node observer --ros-args "${OBSERVER_ARGS[@]}"
+                     --node controller --ros-args "${CONTROLLER_ARGS[@]}")
+        local names=("/$side/device" "/$side/observer" "/$side/controller")
+        if [[ "${2:-}" == --sim ]]; then
+            _sim_args "$side"
+            nodes+=(--node phantom_sim --ros-args "${SIM_ARGS[@]}")
+            names+=("/$side/phantom_sim")
+        fi
+        NODE_NAME="${names[0]}" start "$side/site" site "${nodes[@]}"
+        GRAPH_NODES+=("${names[@]:1}")
+        return
+    fi
+    start "$side/device" device --ros-args "${DEVICE_ARGS[@]}"
+    start "$side/observer" observer --ros-args "${OBSERVER_ARGS[@]}"
+    start "$side/controller" controller --ros-args "${CONTROLLER_ARGS[@]}"
 }
 
 start_sim() {        # start_sim ROLE: phantom_sim of one side (realtime) or both (ROLE=both)
@@ -178,9 +201,14 @@ start_sim() {        # start_sim ROLE: phantom_sim of one side (realtime) or bot
         start phantom_sim phantom_sim --ros-args --params-file "$CONFIG/phantom_sim.yaml" \
             -p "scenario:=$SCENARIO" -p "mode:=${MODE:-realtime}"
     else
-        start "$role/phantom_sim" phantom_sim --ros-args --params-file "$CONFIG/phantom_sim.yaml" \
-            -r __ns:=/"$role" -p "role:=$role" -p "scenario:=$SCENARIO" -p "mode:=${MODE:-realtime}"
+        _sim_args "$role"
+        start "$role/phantom_sim" phantom_sim --ros-args "${SIM_ARGS[@]}"
     fi
+}
+
+_sim_args() {        # _sim_args SIDE: SIM_ARGS of this side's phantom_sim (what follows --ros-args)
+    SIM_ARGS=(--params-file "$CONFIG/phantom_sim.yaml" -r __ns:=/"$1" -p "role:=$1" -p "scenario:=$SCENARIO"
+              -p "mode:=${MODE:-realtime}")
 }
 
 start_relay() {

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import signal
+import threading
+
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
-__all__ = ["run_node", "make_executor"]
+__all__ = ["run_node", "run_nodes", "make_executor"]
 
 
 def make_executor(kind: str = "single", context=None):
@@ -19,23 +23,38 @@ def make_executor(kind: str = "single", context=None):
 
 
 def run_node(node_cls, args=None, executor: str = "single") -> None:
-    """Init, spin ``node_cls()`` until Ctrl-C or shutdown, then destroy and shut down cleanly.
+    """Init, spin ``node_cls()`` until Ctrl-C or shutdown, then destroy and shut down cleanly
+    (:func:`run_nodes` with one node)."""
+    run_nodes(lambda nodes: nodes.append(node_cls()), args, executor)
+
+
+def run_nodes(build, args=None, executor: str = "single") -> None:
+    """Init, ``build(nodes)`` (appends the nodes to the list it is given, so the ones made before
+    a failing one are still destroyed), spin them all on one executor until Ctrl-C or shutdown,
+    then destroy every node and shut down cleanly.
 
     The spin is a loop of ``spin_once(timeout_sec=0.1)``: in these wheels
     ``EventsExecutor.spin()`` busy-waits at 100 % of a core, a spin_once loop does not.
 
-    A stop signal (SIGINT / SIGTERM: rclpy's handler shuts the context down) that arrives inside
-    ``spin_once`` can make it raise (RCLError, RuntimeError, ...) on the already shut-down
-    context: any exception raised once ``rclpy.ok()`` is false is a clean stop (exit 0); one
-    raised while the context is still up is a real failure and propagates.
+    Stop signals (SIGINT / SIGTERM): with the ``"events"`` executor, called from the main thread,
+    they only set a flag that ends the loop after the current ``spin_once`` (rclpy's own handlers
+    are not installed: they shut the context down from another thread while callbacks still
+    publish, and the EventsExecutor logs each such failure as FATAL). Otherwise rclpy's handlers
+    shut the context down, and any exception raised once ``rclpy.ok()`` is false is a clean stop
+    (exit 0); one raised while the context is still up is a real failure and propagates.
     """
-    rclpy.init(args=args)
-    node = None
+    stop: list = []
+    own = executor == "events" and threading.current_thread() is threading.main_thread()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO if own else None)
+    old = {s: signal.signal(s, lambda signum, frame: stop.append(signum))
+           for s in (signal.SIGINT, signal.SIGTERM)} if own else {}
+    nodes: list = []
     try:
-        node = node_cls()
+        build(nodes)
         ex = make_executor(executor)
-        ex.add_node(node)
-        while rclpy.ok():
+        for node in nodes:
+            ex.add_node(node)
+        while rclpy.ok() and not stop:
             ex.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -44,6 +63,8 @@ def run_node(node_cls, args=None, executor: str = "single") -> None:
             raise
         # the context was shut down under spin_once: a stop, not a failure
     finally:
-        if node is not None:
+        for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
+        for s, handler in old.items():
+            signal.signal(s, handler)

@@ -1,0 +1,109 @@
+"""``site``: one site's nodes (device, observer, controller; optionally its realtime phantom_sim)
+composed in one process, on one rclpy EventsExecutor.
+
+    site [GLOBAL ROS ARGS...] --node KIND [--ros-args] ARGS... [--node KIND [--ros-args] ARGS...]...
+
+``KIND`` is ``device``, ``observer``, ``controller`` or ``phantom_sim``; the tokens after it, up to
+the next ``--node``, are that node's ROS arguments, exactly what the separate process gets after
+its ``--ros-args`` (a leading ``--ros-args`` is accepted and ignored, so a script passes the very
+same argument list either way). scripts/run_master.sh / run_slave.sh / run_all.sh ``--composed``
+start a site this way (scripts/_launch.sh ``start_site``), e.g.::
+
+    site --node device --ros-args --params-file config/nodes/device_master.yaml -r __ns:=/master \\
+         --node observer --ros-args -r __ns:=/master -p role:=master -p scenario:=thesis_5_4_3 \\
+         --node controller --ros-args --params-file config/nodes/controller_master.yaml \\
+             -r __ns:=/master -p scenario:=thesis_5_4_3
+
+How the parameters reach each node: every node is constructed with its own arguments as
+node-local ROS arguments, ``Node(cli_args=["--ros-args", *ARGS])``. rcl scopes node-local
+arguments to that one node: its ``-r __ns:=`` / ``-r __node:=`` remaps, its ``--params-file``
+(matched on the node's fully qualified name, as in a separate process: ``/master/device``,
+``/**``, ...) and its ``-p name:=value`` overrides (typed by rcl's YAML parser, the same as on a
+process command line) apply to it and to no other node of the process. So each composed node gets
+exactly the parameters, names and namespace its separate process gets, through the same rcl code
+path, with no argument parsing of our own beyond splitting at ``--node``. (Process-wide
+``--ros-args`` would apply to every node of the process, ``-p`` included; ``parameter_overrides``
+would re-implement rcl's params-file matching and value typing.) Tokens before the first
+``--node`` are the process's global ROS arguments (e.g. ``--ros-args --log-level warn``): they
+apply to every node, as the global arguments of any process do.
+
+Spinning and stopping are :func:`eaob_teleop.nodes._common.run_nodes` (the stop handling of every
+node's ``main``): an EventsExecutor driven by a ``spin_once(timeout_sec=0.1)`` loop (its
+``spin()`` busy-waits at 100 % of a core in these wheels); SIGINT / SIGTERM shut the context down,
+every node is destroyed, exit status 0.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from ._common import run_nodes
+
+__all__ = ["KINDS", "parse_site_args", "build_site", "main"]
+
+
+def _kinds():
+    from .controller import ControllerNode
+    from .device import DeviceNode
+    from .observer import ObserverNode
+    from .phantom_sim import PhantomSimNode
+
+    return {"device": DeviceNode, "observer": ObserverNode, "controller": ControllerNode,
+            "phantom_sim": PhantomSimNode}
+
+
+#: the node kinds a site composes
+KINDS = ("device", "observer", "controller", "phantom_sim")
+
+
+def parse_site_args(argv: list[str]) -> tuple[list[str], list[tuple[str, list[str]]]]:
+    """``argv`` (without the program name) -> (global ROS args, [(kind, node ROS args), ...]).
+
+    The node ROS args come back without a leading ``--ros-args``. Raises ValueError on an
+    unknown kind, a ``--node`` without a kind, or no node at all."""
+    if "--node" not in argv:
+        raise ValueError("no --node KIND given")
+    i = argv.index("--node")
+    head, rest = list(argv[:i]), argv[i:]
+    specs: list[tuple[str, list[str]]] = []
+    for tok in rest:
+        if tok == "--node":
+            specs.append(("", []))
+        elif not specs[-1][0]:
+            if tok not in KINDS:
+                raise ValueError(f"--node {tok}: unknown node kind (one of {', '.join(KINDS)})")
+            specs[-1] = (tok, [])
+        else:
+            specs[-1][1].append(tok)
+    for kind, args in specs:
+        if not kind:
+            raise ValueError("--node needs a KIND")
+        if args[:1] == ["--ros-args"]:
+            del args[0]
+    return head, specs
+
+
+def build_site(specs, nodes: list, context=None) -> list:
+    """Construct the nodes of ``specs`` ([(kind, ROS args)], as :func:`parse_site_args` returns)
+    in ``context`` (None: the default one), each with its own node-local ``--ros-args``; every
+    node is appended to ``nodes`` as soon as it exists (so a later failure can destroy it).
+    Returns ``nodes``."""
+    classes = _kinds()
+    for kind, args in specs:
+        nodes.append(classes[kind](context=context, cli_args=["--ros-args", *args]))
+    return nodes
+
+
+def main(args=None) -> None:
+    argv = list(sys.argv if args is None else args)
+    try:
+        head, specs = parse_site_args(argv[1:])
+    except ValueError as e:
+        print(f"site: {e}\nusage: site [GLOBAL ROS ARGS...] --node KIND [--ros-args] ARGS... "
+              f"[--node KIND ...]", file=sys.stderr)
+        sys.exit(2)
+    run_nodes(lambda nodes: build_site(specs, nodes), [argv[0], *head], executor="events")
+
+
+if __name__ == "__main__":
+    main()

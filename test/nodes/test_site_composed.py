@@ -1,0 +1,178 @@
+"""The composed site (`site`, eaob_teleop.nodes.site): one process, one EventsExecutor, the site's
+nodes each with the parameters its separate process gets.
+
+In-process: the nodes are built by the entry point's own builder (parse_site_args + build_site) in
+a private Context, from the argument lists scripts/_launch.sh gives the separate processes
+(_site_args); names, namespaces, parameters (params files + scoped -p), and one encoder sample
+through device -> observer -> controller -> device. Subprocess: run_all.sh --composed as users
+start it, stopped cleanly at the end of --duration with no process left behind.
+"""
+
+import math
+import os
+import re
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+import rclpy
+from sensor_msgs.msg import JointState
+
+from eaob_teleop.nodes._common import make_executor
+from eaob_teleop.nodes.site import build_site, parse_site_args
+from eaob_teleop_msgs.msg import Estimate as EstimateMsg
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIO = "thesis_5_4_3"          # 2 joints: the device params file (3 joints) is fitted by -p
+
+
+def script_args(side: str, scenario: str = SCENARIO) -> dict[str, list[str]]:
+    """The ROS arguments scripts/_launch.sh passes each node of a site (both configurations)."""
+    code = ('source scripts/_launch.sh; launch_env; SCENARIO="$1" MODE=realtime; _site_args "$2"; _sim_args "$2"; '
+            'for a in DEVICE OBSERVER CONTROLLER SIM; do echo "== $a"; '
+            'eval "printf \'%s\\n\' \\"\\${${a}_ARGS[@]}\\""; done')
+    env = dict(os.environ)
+    env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)
+    out = subprocess.run(["bash", "-c", code, "_", scenario, side], cwd=ROOT, env=env, check=True,
+                         capture_output=True, text=True, timeout=60).stdout
+    args: dict[str, list[str]] = {}
+    for line in out.splitlines():
+        if line.startswith("== "):
+            cur = args.setdefault(line[3:].lower(), [])
+        else:
+            cur.append(line)
+    return args
+
+
+def test_parse_site_args():
+    head, specs = parse_site_args(["--ros-args", "--log-level", "warn", "--node", "device", "--ros-args",
+                                   "-p", "a:=1", "--node", "observer", "-r", "__ns:=/x"])
+    assert head == ["--ros-args", "--log-level", "warn"]
+    assert specs == [("device", ["-p", "a:=1"]), ("observer", ["-r", "__ns:=/x"])]
+    for bad in ([], ["--node"], ["--node", "bogus"]):
+        with pytest.raises(ValueError):
+            parse_site_args(bad)
+
+
+@pytest.fixture
+def site():
+    a = script_args("master")
+    argv = ["--node", "device", "--ros-args", *a["device"], "--node", "observer", "--ros-args", *a["observer"],
+            "--node", "controller", "--ros-args", *a["controller"]]
+    _, specs = parse_site_args(argv)
+    ctx = rclpy.Context()
+    rclpy.init(args=[], context=ctx)
+    nodes: list = []
+    try:
+        build_site(specs, nodes, context=ctx)
+        yield ctx, {n.get_name(): n for n in nodes}
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def test_composed_nodes_have_the_separate_process_names_and_parameters(site):
+    _, nodes = site
+    assert {n.get_fully_qualified_name() for n in nodes.values()} == {
+        "/master/device", "/master/observer", "/master/controller"}
+    dev, obs, ctl = nodes["device"], nodes["observer"], nodes["controller"]
+    val = lambda node, name: node.get_parameter(name).value
+    # device: config/nodes/device_master.yaml (keyed /master/device) + the scenario's joint fit (-p)
+    assert val(dev, "role") == "master"
+    assert list(val(dev, "joint_names")) == ["joint1", "joint2"]
+    assert list(val(dev, "torque_limits")) == [1.0, 1.0]
+    assert list(val(dev, "damping")) == [0.005, 0.005]
+    assert val(dev, "watchdog_timeout_s") == 0.05
+    # observer: -p role / scenario only
+    assert val(obs, "role") == "master" and val(obs, "scenario") == SCENARIO
+    # controller: config/nodes/controller_master.yaml, its scenario overridden by -p
+    assert val(ctl, "role") == "master" and val(ctl, "scenario") == SCENARIO
+    assert val(ctl, "max_packet_age_s") == 0.0
+    # each node's -p stays its own: nothing leaked to the other nodes of the process
+    assert not dev.has_parameter("scenario")
+    assert not obs.has_parameter("joint_names") and not ctl.has_parameter("joint_names")
+
+
+def test_composed_site_exchange(site):
+    ctx, nodes = site
+    h = rclpy.create_node("harness", context=ctx)
+    got = {"joint_states": [], "estimate": [], "torque_cmd": [], "hw/torque": []}
+    for topic, typ in (("joint_states", JointState), ("estimate", EstimateMsg), ("torque_cmd", JointState),
+                       ("hw/torque", JointState)):
+        h.create_subscription(typ, f"/master/{topic}", got[topic].append, 10)
+    enc = h.create_publisher(JointState, "/master/hw/encoder", 10)
+    ex = make_executor("events", context=ctx)
+    for n in [*nodes.values(), h]:
+        ex.add_node(n)
+
+    def spin_until(cond, timeout=10.0):
+        t_end = time.monotonic() + timeout
+        while not cond() and time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.02)
+        return cond()
+
+    try:
+        assert spin_until(lambda: enc.get_subscription_count() > 0
+                          and all(h.count_publishers(f"/master/{t}") > 0 for t in got))
+        t0 = 1_000_000_000
+        for k in range(5):
+            msg = JointState()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t0 + k * 1_000_000, 1_000_000_000)
+            msg.name = ["joint1", "joint2"]
+            msg.position = [0.1, -0.2]
+            enc.publish(msg)
+            assert spin_until(lambda: len(got["hw/torque"]) > k), {t: len(v) for t, v in got.items()}
+        assert all(len(v) == 5 for v in got.values()), {t: len(v) for t, v in got.items()}
+        stamps = [m.header.stamp.nanosec for m in got["hw/torque"]]
+        assert stamps == [(t0 + k * 1_000_000) % 1_000_000_000 for k in range(5)]
+        assert all(len(m.effort) == 2 and all(math.isfinite(x) for x in m.effort) for m in got["hw/torque"])
+        assert list(got["joint_states"][0].position) == [0.1, -0.2]
+    finally:
+        ex.shutdown()
+        h.destroy_node()
+
+
+def _domain_processes(domain: str) -> list[int]:
+    """pids of live (non-zombie) processes whose environment has ROS_DOMAIN_ID=domain."""
+    found = []
+    for p in Path("/proc").iterdir():
+        if not p.name.isdigit() or int(p.name) == os.getpid():
+            continue
+        try:
+            if f"ROS_DOMAIN_ID={domain}".encode() not in (p / "environ").read_bytes().split(b"\0"):
+                continue
+            if (p / "stat").read_text().split()[2] != "Z":
+                found.append(int(p.name))
+        except OSError:
+            pass
+    return found
+
+
+@pytest.mark.skipif(not shutil.which("site", path=str(ROOT / ".venv" / "bin")),
+                    reason="site console script not installed (bash scripts/setup.sh)")
+def test_run_all_composed_realtime_stops_cleanly(tmp_path):
+    env = dict(os.environ)
+    env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)
+    env["ROS_DOMAIN_ID"] = domain = str(200 + os.getpid() % 30)      # a graph of its own (not run_all's 100-199)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    proc = subprocess.run(["bash", str(ROOT / "scripts" / "run_all.sh"), SCENARIO, "--realtime", "--composed",
+                           "--duration", "3", "--bag-dir", str(tmp_path), "--session", "s"],
+                          env=env, capture_output=True, text=True, timeout=120)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out[-4000:]
+    started = dict(re.findall(r"\[run_all\] started (\S+) \(pid (\d+)\)", out))
+    assert sorted(started) == sorted(["recorder", "delay_relay", "master/site", "slave/site", "phantom_sim"]), out[-2000:]
+    assert "all 9 nodes up; running 3 s" in out
+    assert "all processes stopped cleanly" in out
+    for bad in ("Traceback", "FATAL", "context is invalid"):
+        assert bad not in out, out[-4000:]
+    t_end = time.monotonic() + 2.0
+    while _domain_processes(domain) and time.monotonic() < t_end:
+        time.sleep(0.1)
+    assert _domain_processes(domain) == [], "orphan processes"
+    meta = (tmp_path / "s" / "metadata.yaml").read_text()
+    for topic in ("/master/estimate", "/master/torque_cmd", "/slave/hw/torque", "/slave/inbound", "/master/inbound"):
+        assert f"name: {topic}\n" in meta, topic                # the composed sites ran end to end
