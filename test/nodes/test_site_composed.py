@@ -176,3 +176,38 @@ def test_run_all_composed_realtime_stops_cleanly(tmp_path):
     meta = (tmp_path / "s" / "metadata.yaml").read_text()
     for topic in ("/master/estimate", "/master/torque_cmd", "/slave/hw/torque", "/slave/inbound", "/master/inbound"):
         assert f"name: {topic}\n" in meta, topic                # the composed sites ran end to end
+
+
+def test_run_nodes_events_stops_on_sigint_and_destroys_every_node():
+    """The composed entry point's stop: SIGINT only ends the spin_once loop (no callback on a dead
+    context), then every node is destroyed and the context shut down; the handler is restored."""
+    import signal
+
+    from rclpy.node import Node
+
+    from eaob_teleop.nodes._common import run_nodes
+
+    made, destroyed, ticks = [], [], []
+    before = signal.getsignal(signal.SIGINT)
+
+    class _N(Node):
+        def __init__(self, name):
+            super().__init__(name)
+            self.pub = self.create_publisher(JointState, "x", 10)
+            self.create_timer(0.001, self._tick)
+            made.append(self)
+
+        def _tick(self):
+            ticks.append(1)
+            self.pub.publish(JointState())       # would fail on a shut-down context
+            if len(ticks) == 20:
+                os.kill(os.getpid(), signal.SIGINT)
+
+        def destroy_node(self):
+            destroyed.append(self.get_name())
+            super().destroy_node()
+
+    run_nodes(lambda nodes: nodes.extend([_N("a"), _N("b")]), args=[], executor="events")
+    assert len(made) == 2 and sorted(destroyed) == ["a", "b"]
+    assert not rclpy.ok()
+    assert signal.getsignal(signal.SIGINT) is before
