@@ -25,6 +25,7 @@ def test_dead_controller_trips_the_watchdog_and_the_estop_latches(tmp_path):
     try:
         g.spin_until(lambda: (g.recorder._discover() or True) and sim.k >= 100, 30.0, "step 100")
         assert not dev.safety.watchdog.is_tripped
+        t_kill = sim.counts["lockstep_timeouts_slave"]   # a loaded host may have had a few already
         ctrl = g.controller.pop("slave")
         g.ex.remove_node(ctrl)
         g.nodes.remove(ctrl)
@@ -40,7 +41,8 @@ def test_dead_controller_trips_the_watchdog_and_the_estop_latches(tmp_path):
         assert dev.safety.counts.watchdog_trips == 1
         # from the trip on the device answers every sample itself: no more lockstep timeouts
         t_before = sim.counts["lockstep_timeouts_slave"]
-        assert 1 <= t_before <= round(timeout / DT) + 2
+        # at most one timeout per step between the kill and the trip (sample counts, not wall time)
+        assert 1 <= t_before - t_kill <= (k_trip - k_kill) + 2
         g.spin_until(lambda: sim.k >= k_trip + 50, 30.0, "50 more steps")
         assert sim.counts["lockstep_timeouts_slave"] == t_before
         # (the master's timeouts are not asserted: with a 50 ms wall timeout a loaded host can
