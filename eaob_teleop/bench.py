@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-__all__ = ["bench_observer", "bench_scenario", "bench_graph", "observer_data"]
+__all__ = ["bench_observer", "bench_scenario", "bench_graph", "bench_graph_config", "observer_data"]
 
 
 def observer_data(steps: int, seed: int = 0, noise_std: float = 1e-2) -> tuple[np.ndarray, np.ndarray]:
@@ -208,27 +208,50 @@ def _device_fit(scenario: str, device_yaml) -> list[str]:
             "-p", f"torque_limits:={f(p['torque_limits'][0])}", "-p", f"damping:={f(p['damping'][0])}"]
 
 
-def _graph_commands(scenario: str, bag_dir: str, session: str, max_steps: int, config_dir) -> list:
-    """(name, fully qualified node, argv) of the separate-process graph, in scripts/run_all.sh's
-    start order (recorder, relay, master site, slave site; the simulator is started last, apart)."""
+def _site_node_args(scenario: str, config_dir) -> dict:
+    """{side: [(kind, ROS args after --ros-args), ...]} of each site's device, observer and
+    controller: scripts/_launch.sh ``_site_args`` (realtime, so no ``use_sim_time``)."""
     c = config_dir
-    out = [("recorder", "/recorder", ["recorder", "--ros-args", "-p", f"bag_dir:={bag_dir}",
-                                       "-p", f"session:={session}"]),
-           ("delay_relay", "/delay_relay", ["delay_relay", "--ros-args", "--params-file",
-                                             f"{c}/delay_relay.yaml", "-p", f"scenario:={scenario}"])]
+    out = {}
     for side in ("master", "slave"):
-        out += [
-            (f"{side}/device", f"/{side}/device",
-             ["device", "--ros-args", "--params-file", f"{c}/device_{side}.yaml", "-r", f"__ns:=/{side}",
-              *_device_fit(scenario, f"{c}/device_{side}.yaml")]),
-            (f"{side}/observer", f"/{side}/observer",
-             ["observer", "--ros-args", "-r", f"__ns:=/{side}", "-p", f"role:={side}",
-              "-p", f"scenario:={scenario}"]),
-            (f"{side}/controller", f"/{side}/controller",
-             ["controller", "--ros-args", "--params-file", f"{c}/controller_{side}.yaml",
-              "-r", f"__ns:=/{side}", "-p", f"scenario:={scenario}"]),
+        out[side] = [
+            ("device", ["--params-file", f"{c}/device_{side}.yaml", "-r", f"__ns:=/{side}",
+                        *_device_fit(scenario, f"{c}/device_{side}.yaml")]),
+            ("observer", ["-r", f"__ns:=/{side}", "-p", f"role:={side}", "-p", f"scenario:={scenario}"]),
+            ("controller", ["--params-file", f"{c}/controller_{side}.yaml", "-r", f"__ns:=/{side}",
+                            "-p", f"scenario:={scenario}"]),
         ]
-    out.append(("phantom_sim", "/phantom_sim",
+    return out
+
+
+#: the graph configurations ``bench_graph`` measures
+GRAPH_CONFIGS = ("separate", "composed")
+
+
+def _graph_commands(scenario: str, bag_dir: str, session: str, max_steps: int, config_dir,
+                    config: str = "separate") -> list:
+    """(name, fully qualified nodes, argv) of the graph's processes, in scripts/run_all.sh's start
+    order (recorder, relay, master site, slave site; the simulator is started last, apart).
+    ``config`` "separate": one process per node (run_all.sh --realtime); "composed": each site's
+    device, observer and controller in one ``site`` process with the same node argument lists
+    (run_all.sh --realtime --composed, _launch.sh ``start_site`` with COMPOSED=1)."""
+    if config not in GRAPH_CONFIGS:
+        raise ValueError(f"graph config {config!r}: one of {', '.join(GRAPH_CONFIGS)}")
+    c = config_dir
+    out = [("recorder", ("/recorder",), ["recorder", "--ros-args", "-p", f"bag_dir:={bag_dir}",
+                                          "-p", f"session:={session}"]),
+           ("delay_relay", ("/delay_relay",), ["delay_relay", "--ros-args", "--params-file",
+                                                f"{c}/delay_relay.yaml", "-p", f"scenario:={scenario}"])]
+    for side, nodes in _site_node_args(scenario, config_dir).items():
+        if config == "composed":
+            argv = ["site"]
+            for kind, args in nodes:
+                argv += ["--node", kind, "--ros-args", *args]
+            out.append((f"{side}/site", tuple(f"/{side}/{kind}" for kind, _ in nodes), argv))
+        else:
+            out += [(f"{side}/{kind}", (f"/{side}/{kind}",), [kind, "--ros-args", *args])
+                    for kind, args in nodes]
+    out.append(("phantom_sim", ("/phantom_sim",),
                 ["phantom_sim", "--ros-args", "--params-file", f"{c}/phantom_sim.yaml",
                  "-p", f"scenario:={scenario}", "-p", "mode:=realtime", "-p", f"max_steps:={max_steps}"]))
     return out
@@ -238,11 +261,39 @@ def _pctl(v, q: float) -> float:
     return float(np.percentile(v, q)) if len(v) else float("nan")
 
 
-def bench_graph(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *, domain_id: int | None = None,
-                keep_dir: str | None = None, startup_timeout_s: float = 90.0, log=None) -> dict:
-    """The node suite in realtime at 1 kHz for ``seconds``, separate processes (as
-    scripts/run_all.sh --realtime starts them: both sites, the relay, the recorder, one
-    phantom_sim for both devices), measured from outside (DESIGN "Performance", ``graph``).
+def bench_graph(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *, config: str = "both",
+                domain_id: int | None = None, keep_dir: str | None = None,
+                startup_timeout_s: float = 90.0, log=None) -> dict:
+    """:func:`bench_graph_config` for ``config`` ("separate", "composed" or "both", one after the
+    other, separate first). Returns the DESIGN ``graph`` keys of the last configuration run
+    (the composed one with "both") at the top level, plus every run's full figures under its
+    configuration's name: ``{..., "separate": {...}, "composed": {...}}``. With ``keep_dir``
+    each configuration keeps its bag and log in ``keep_dir/CONFIG``."""
+    import os
+
+    configs = GRAPH_CONFIGS if config == "both" else (config,)
+    if any(c not in GRAPH_CONFIGS for c in configs):
+        raise ValueError(f"graph config {config!r}: one of {', '.join(GRAPH_CONFIGS)}, both")
+    runs: dict[str, dict] = {}
+    for i, c in enumerate(configs):
+        if i:
+            time.sleep(2.0)         # the previous graph's participants leave discovery
+        if log:
+            log(f"configuration {c}")
+        runs[c] = bench_graph_config(seconds, scenario, config=c, domain_id=domain_id,
+                                     keep_dir=None if keep_dir is None else os.path.join(keep_dir, c),
+                                     startup_timeout_s=startup_timeout_s, log=log)
+    return {**runs[configs[-1]], **runs}
+
+
+def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *, config: str = "separate",
+                       domain_id: int | None = None, keep_dir: str | None = None,
+                       startup_timeout_s: float = 90.0, log=None) -> dict:
+    """The node suite in realtime at 1 kHz for ``seconds`` in one configuration, as
+    scripts/run_all.sh --realtime starts it (both sites, the relay, the recorder, one phantom_sim
+    for both devices): "separate", one process per node, or "composed" (``--composed``), each
+    site's device, observer and controller in one ``site`` process on one EventsExecutor;
+    measured from outside (DESIGN "Performance", ``graph``).
 
     - ``latency_us.SIDE``: sensor-to-torque latency, ``hw/torque`` receive time (system clock)
       minus its ``header.stamp``, which the device copies from the encoder sample it answers
@@ -255,8 +306,8 @@ def bench_graph(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *, domain
       /diagnostics counters) - (messages in the bag). Counted topics and counters in
       ``recorded_lost_by_topic`` / ``sent``; ``hw/torque`` is counted against what the probe
       received (a lower bound of what the device sent; the device has no send counter).
-    - ``cpu_percent.NODE``: (utime + stime) of each process over the run (first torque to last
-      torque) per wall second, % of one core.
+    - ``cpu_percent.PROCESS``: (utime + stime) of each process over the run (first torque to last
+      torque) per wall second, % of one core; a composed site is one process, ``SIDE/site``.
 
     The graph starts with the simulator last and only once the recorder is subscribed to every
     topic (``truth`` has no other subscriber: the probe holds a placeholder subscription until the
@@ -294,7 +345,7 @@ def bench_graph(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *, domain
                ROS_AUTOMATIC_DISCOVERY_RANGE=env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
                PATH=f"{bindir}:{env.get('PATH', '')}")
     env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)
-    cmds = _graph_commands(scenario, str(work), session, max_steps, config_dir)
+    cmds = _graph_commands(scenario, str(work), session, max_steps, config_dir, config)
     procs: list[tuple[str, subprocess.Popen]] = []
     logf = open(work / "graph.log", "w", encoding="utf-8")
 
@@ -371,7 +422,7 @@ def bench_graph(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *, domain
     try:
         for name, fq, argv in cmds[:-1]:
             start(name, argv)
-        want = {fq for _, fq, _ in cmds[:-1]}
+        want = {fq for _, fqs, _ in cmds[:-1] for fq in fqs}
         t0 = _time.monotonic()
         if not spin_for(startup_timeout_s, lambda: want <= graph_nodes()):
             raise RuntimeError(f"graph did not come up: missing {sorted(want - graph_nodes())}")
@@ -461,7 +512,7 @@ def bench_graph(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *, domain
               for m in BagReader(bag_path).decoded_messages(f"/{s}/truth")]
         q_max[s] = float(max(qs)) if qs else float("nan")
     result = {
-        "config": "separate",
+        "config": config,
         "scenario": scenario,
         "seconds": seconds,
         "latency_us": {s: {"p50": latency[s]["p50"], "p99": latency[s]["p99"]} for s in sides},

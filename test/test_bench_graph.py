@@ -1,7 +1,7 @@
-"""``eaob-bench graph``: a short realtime run of the whole separate-process graph (both sites,
-relay, recorder, phantom_sim) yields every DESIGN "Performance" ``graph`` key, finite, and an
-integer count of recorded messages lost. No timing assertions: the figures depend on the
-machine and its load."""
+"""``eaob-bench graph``: a short realtime run of the whole graph (both sites, relay, recorder,
+phantom_sim), separate processes and composed sites, yields every DESIGN "Performance" ``graph``
+key per configuration, finite, and an integer count of recorded messages lost; the top-level keys
+are the composed run's. No timing assertions: the figures depend on the machine and its load."""
 
 import json
 import math
@@ -14,12 +14,10 @@ from eaob_teleop.cli.bench import main as bench_main  # noqa: E402
 
 NODES = ("recorder", "delay_relay", "phantom_sim", *(f"{s}/{n}" for s in ("master", "slave")
                                                       for n in ("device", "observer", "controller")))
+COMPOSED = ("recorder", "delay_relay", "phantom_sim", "master/site", "slave/site")
 
 
-def test_graph_bench_reports_the_design_keys(tmp_path):
-    out = tmp_path / "bench.json"
-    assert bench_main(["graph", "--seconds", "3", "--keep", str(tmp_path / "run"), "--json", str(out)]) == 0
-    g = json.loads(out.read_text())["graph"]
+def _check_design_keys(g, processes):
     for side in ("master", "slave"):
         for q in ("p50", "p99"):
             v = g["latency_us"][side][q]
@@ -27,6 +25,18 @@ def test_graph_bench_reports_the_design_keys(tmp_path):
     f = g["late_periods_fraction"]
     assert math.isfinite(f) and 0.0 <= f <= 1.0
     assert isinstance(g["recorded_lost"], int) and g["recorded_lost"] >= 0
-    assert set(g["cpu_percent"]) == set(NODES)
+    assert set(g["cpu_percent"]) == set(processes)
     for node, v in g["cpu_percent"].items():
         assert math.isfinite(v) and v >= 0, (node, v)
+
+
+def test_graph_bench_reports_the_design_keys(tmp_path):
+    out = tmp_path / "bench.json"
+    assert bench_main(["graph", "--seconds", "3", "--keep", str(tmp_path / "run"), "--json", str(out)]) == 0
+    g = json.loads(out.read_text())["graph"]
+    assert g["separate"]["config"] == "separate" and g["composed"]["config"] == "composed"
+    _check_design_keys(g["separate"], NODES)
+    _check_design_keys(g["composed"], COMPOSED)
+    _check_design_keys(g, COMPOSED)
+    assert g["latency_us"] == g["composed"]["latency_us"]
+    assert (tmp_path / "run" / "separate" / "graph").is_dir() and (tmp_path / "run" / "composed" / "graph").is_dir()

@@ -12,8 +12,8 @@ _NOT_YET: dict[str, str] = {}
 
 
 def _print_graph(r: dict) -> None:
-    print(f"graph ({r['config']} processes, {r['scenario']}, {r['seconds']:g} s realtime at 1 kHz, "
-          f"{r['cpus']} CPUs):")
+    print(f"graph ({r['config']}, {len(r['cpu_percent'])} processes, {r['scenario']}, "
+          f"{r['seconds']:g} s realtime at 1 kHz, {r['cpus']} CPUs):")
     for side, v in r["latency_us"].items():
         print(f"  latency {side:6s} p50 {v['p50']:8.0f} us  p99 {v['p99']:8.0f} us  "
               f"max {r['latency_max_us'][side]:8.0f} us   (target p99 <= 500, composed)")
@@ -48,7 +48,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="graph: a bilateral scenario stable in realtime")
     parser.add_argument("--domain-id", type=int, default=None,
                         help="graph: ROS_DOMAIN_ID of the benchmarked graph (default: the environment's)")
-    parser.add_argument("--keep", metavar="DIR", help="graph: keep the bag and the nodes' log in DIR")
+    parser.add_argument("--keep", metavar="DIR", help="graph: keep the bag and the nodes' log in DIR/CONFIG")
+    parser.add_argument("--config", choices=["separate", "composed", "both"], default="both",
+                        help="graph: one process per node, composed sites (one `site` process per "
+                             "side), or both one after the other (default)")
     args = parser.parse_args(argv)
 
     result: dict = {}
@@ -60,11 +63,13 @@ def main(argv: list[str] | None = None) -> int:
                 return 2
             continue
         if name == "graph":
-            r = bench.bench_graph(args.seconds, args.graph_scenario, domain_id=args.domain_id,
-                                  keep_dir=args.keep,
+            r = bench.bench_graph(args.seconds, args.graph_scenario, config=args.config,
+                                  domain_id=args.domain_id, keep_dir=args.keep,
                                   log=lambda m: print(f"[graph] {m}", file=sys.stderr))
             result["graph"] = r
-            _print_graph(r)
+            for c in bench.GRAPH_CONFIGS:
+                if c in r:
+                    _print_graph(r[c])
             continue
         if name == "scenario":
             r = bench.bench_scenario(args.scenario, args.sim_s, profile=args.profile)
