@@ -92,6 +92,7 @@ class ObserverNode(Node):
         self.add_post_set_parameters_callback(self._apply)
         self.gate = InputGate({"position": self.model.n, "effort": self.model.n}, max_gap_s=p["max_gap_s"])
         self._last = None
+        self.estimator_errors = 0
         self.pub = self.create_publisher(EstimateMsg, "estimate", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "joint_states", self._on_joint_states, 10)
@@ -220,7 +221,17 @@ class ObserverNode(Node):
         if dt is None:                       # first sample (or after a gap): re-initialize
             self.est.reset()
             dt = 0.0
-        e = self.est.step(np.asarray(msg.position, dtype=float), np.asarray(msg.effort, dtype=float), dt)
+        try:
+            e = self.est.step(np.asarray(msg.position, dtype=float), np.asarray(msg.effort, dtype=float), dt)
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+            # a diverged estimate (e.g. a non-finite state reaching the model) must not take the
+            # node down: count it, publish nothing for this sample (the device watchdog covers the
+            # gap) and restart the filter from x0/P0 on the next sample
+            self.estimator_errors += 1
+            self.get_logger().error(f"estimator step failed ({type(exc).__name__}: {exc}); "
+                                    "restarting from x0/P0", throttle_duration_sec=1.0)
+            self.gate.reset()
+            return
         self._last = e
         out = EstimateMsg()
         out.header.stamp = msg.header.stamp
@@ -252,6 +263,7 @@ class ObserverNode(Node):
         status.message = "ok" if healthy else "estimate unhealthy (non-finite or indefinite)"
         values = {"steps": getattr(self.est, "k", self.gate.accepted), "accepted": self.gate.accepted, "kernel": getattr(self.est, "kernel", None),
                   "scenario": self.cfg.name if self.cfg is not None else "",
+                  "estimator_errors": self.estimator_errors,
                   **self.gate.rejected.as_dict()}
         if self._last is not None:
             values["nis"] = round(float(self._last.nis), 6)

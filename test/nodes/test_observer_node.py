@@ -245,3 +245,19 @@ def test_scenario_builds_the_runners_estimator():
             ObserverNode(context=ctx, parameter_overrides=[Parameter("scenario", value="thesis_5_4_3")])
         finally:
             ctx.try_shutdown()
+
+
+def test_a_failing_estimator_step_is_counted_and_the_node_survives(harness):
+    for k in range(3):
+        harness.send(k)
+    real = harness.node.est.step
+
+    def boom(*a, **kw):
+        raise ValueError("math domain error")
+
+    harness.node.est.step = boom
+    harness.send(3, expect=False)                     # no estimate for that sample, no crash
+    assert harness.node.estimator_errors == 1
+    harness.node.est.step = real
+    msg = harness.send(4)                             # the next sample restarts the filter
+    np.testing.assert_allclose(msg.position, Y[4], rtol=0, atol=0)   # initialized from y
