@@ -210,8 +210,10 @@ class PhantomSimNode(Node):
         self._deadline_ns = 0
         self._start_ns = None
         self.counts = {"steps": 0, "torque_rejected": 0, "torque_late": 0, "torque_early": 0,
-                       "torque_duplicate": 0, "realtime_overruns": 0,
+                       "torque_duplicate": 0, "realtime_overruns": 0, "diverged": 0,
                        **{f"lockstep_timeouts_{s}": 0 for s in self.sides}}
+        runner = self.cfg.data.get("runner") or {}
+        self._divergence_bound = float(runner.get("divergence_bound", 50.0))
 
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         prefix = {s: (f"{s}/" if self.role == "both" else "") for s in self.sides}
@@ -309,9 +311,28 @@ class PhantomSimNode(Node):
             self.get_logger().info(f"lockstep: {k + 1} steps done (t = {self._t(k):.6f} s)")
             return
         tk = self._t(k)
-        for s in self.sides:
-            self.devices[s].step(self._got.get(s, np.zeros(self.n)), self.dt, tk)
+        if not self._step_devices({s: self._got.get(s, np.zeros(self.n)) for s in self.sides}, tk):
+            return
         self._lockstep_publish(k + 1)
+
+    def _step_devices(self, taus: dict, tk: float) -> bool:
+        """Integrate every device over [t_k, t_k+1]; a diverged plant (non-finite state or |q|
+        beyond the scenario's runner.divergence_bound) ends the simulation cleanly (reported,
+        counted; nothing more is published), as the offline runners end a diverged loop."""
+        for s in self.sides:
+            self.devices[s].step(taus[s], self.dt, tk)
+        for s in self.sides:
+            q, qd = self.devices[s].plant.q, self.devices[s].plant.qd
+            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or \
+                    float(np.max(np.abs(q))) > self._divergence_bound:
+                self.finished = True
+                self._pending = set()
+                self.counts["diverged"] += 1
+                self.get_logger().error(
+                    f"{s} plant diverged after t = {tk:.6f} s (|q| beyond "
+                    f"{self._divergence_bound:g} rad or non-finite): simulation stopped")
+                return False
+        return True
 
     def _ready_to_start(self) -> bool:
         return all(self.enc_pub[s].get_subscription_count() > 0
@@ -351,9 +372,8 @@ class PhantomSimNode(Node):
             self.finished = True
             return
         if self.k >= 0:
-            tk = self._t(self.k)
-            for s in self.sides:
-                self.devices[s].step(self.tau[s], self.dt, tk)
+            if not self._step_devices({s: self.tau[s] for s in self.sides}, self._t(self.k)):
+                return
         self._publish_sample(self.k + 1, self.get_clock().now().nanoseconds)
 
     # --- diagnostics --------------------------------------------------------------------

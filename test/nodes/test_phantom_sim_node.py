@@ -331,3 +331,23 @@ def test_lockstep_through_device_nodes_and_a_dead_controller_trips_the_watchdog(
         for node in (sim, *devs.values(), h):
             node.destroy_node()
         ctx.try_shutdown()
+
+
+def test_a_diverging_plant_stops_the_simulation_cleanly():
+    """Huge torques drive the plant beyond the scenario's divergence bound: the node reports it,
+    stops simulating and publishes nothing more, without raising."""
+    from eaob_teleop.nodes.phantom_sim import PhantomSimNode
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN_ID)
+    try:
+        node = PhantomSimNode(context=ctx, parameter_overrides=[
+            rclpy.parameter.Parameter("scenario", value="thesis_5_4_3"),
+            rclpy.parameter.Parameter("role", value="both"),
+            rclpy.parameter.Parameter("mode", value="lockstep")])
+        node.k = 0
+        ok = node._step_devices({s: np.full(node.n, 1e9) for s in node.sides}, 0.0)
+        assert not ok and node.finished and node.counts["diverged"] == 1
+        node.destroy_node()
+    finally:
+        ctx.try_shutdown()
