@@ -527,8 +527,11 @@ def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *,
         "cpu_percent": cpu,
         "cpu_window_s": wall,
         "q_abs_max": q_max,
-        # the realtime loop's plant stayed bounded (|q| < 10 rad on both sides)
-        "stable": bool(all(np.isfinite(v) and v < 10.0 for v in q_max.values())),
+        # phantom_sim's count of plants it stopped as diverged (it then ends the run early)
+        "diverged": int(sim.get("diverged", 0)),
+        # the realtime loop's plant stayed bounded (|q| < 10 rad on both sides) for every period
+        "stable": bool(all(np.isfinite(v) and v < 10.0 for v in q_max.values())
+                       and int(sim.get("diverged", 0)) == 0 and steps == max_steps),
         "exit_codes": {name: p.returncode for name, p in procs},
         "bag": str(bag_path),
         "log": str(work / "graph.log"),

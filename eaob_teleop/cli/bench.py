@@ -25,7 +25,9 @@ def _print_graph(r: dict) -> None:
     print("  cpu % of a core: " + ", ".join(f"{k} {v:.0f}" for k, v in r["cpu_percent"].items())
           + f"  (sum {sum(r['cpu_percent'].values()):.0f})")
     print(f"  max |q| master {r['q_abs_max']['master']:.3g} rad, slave {r['q_abs_max']['slave']:.3g} rad "
-          f"(stable in realtime: {r['stable']})")
+          f"(stable in realtime: {r['stable']}"
+          + (f"; phantom_sim stopped a diverged plant after {r['periods']} periods" if r["diverged"] else "")
+          + ")")
     bad = {k: v for k, v in r["exit_codes"].items() if v}
     if bad:
         print(f"  processes that did not exit cleanly: {bad}; see {r['log']}")
