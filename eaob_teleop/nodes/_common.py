@@ -9,7 +9,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ["run_node", "run_nodes", "make_executor"]
+__all__ = ["publish_diagnostics", "run_node", "run_nodes", "make_executor"]
 
 
 def make_executor(kind: str = "single", context=None):
@@ -68,3 +68,15 @@ def run_nodes(build, args=None, executor: str = "single") -> None:
         rclpy.try_shutdown()
         for s, handler in old.items():
             signal.signal(s, handler)
+
+
+def publish_diagnostics(node, publisher, status, values: dict) -> None:
+    """Fill ``status.values`` from ``values`` (key -> anything str() can show) and publish it
+    on ``publisher`` (/diagnostics) as a one-status DiagnosticArray stamped with the node's clock."""
+    from diagnostic_msgs.msg import DiagnosticArray, KeyValue
+
+    status.values = [KeyValue(key=str(k), value=str(v)) for k, v in values.items()]
+    arr = DiagnosticArray()
+    arr.header.stamp = node.get_clock().now().to_msg()
+    arr.status = [status]
+    publisher.publish(arr)

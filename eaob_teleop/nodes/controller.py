@@ -42,7 +42,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
@@ -59,7 +59,7 @@ from ..control import RemoteSample, build_law
 from ..estimation.base import Estimate
 from ..network import Link
 from ..safety import InputGate
-from ._common import run_node
+from ._common import run_node, publish_diagnostics
 
 __all__ = ["ControllerNode", "main", "estimate_from_msg", "READY_QOS"]
 
@@ -278,11 +278,7 @@ class ControllerNode(Node):
                   "max_packet_age_s": self.law.max_age_s,
                   "estimates_rejected_total": self.est_gate.rejected.total,
                   "stability_warnings": len(self.law.stability_warnings)}
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [status]
-        self.diag_pub.publish(arr)
+        publish_diagnostics(self, self.diag_pub, status, values)
 
 
 def main(args=None) -> None:

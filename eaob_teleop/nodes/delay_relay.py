@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import math
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
@@ -57,7 +57,7 @@ from eaob_teleop_msgs.msg import RelayStats, TeleopPacket
 
 from ..config import load_scenario
 from ..network import Link, Packet
-from ._common import run_node
+from ._common import run_node, publish_diagnostics
 
 __all__ = ["DelayRelayNode", "main", "DIRECTIONS"]
 
@@ -201,11 +201,7 @@ class DelayRelayNode(Node):
             s = ch.stats
             for k in ("sent", "delivered", "delivered_unique", "dropped", "in_flight"):
                 values[f"{direction}_{k}"] = getattr(s, k)
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [status]
-        self.diag_pub.publish(arr)
+        publish_diagnostics(self, self.diag_pub, status, values)
 
 
 def main(args=None) -> None:

@@ -42,7 +42,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -52,7 +52,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from ..safety import DeviceSafety, TorqueLimiter
-from ._common import run_node
+from ._common import run_node, publish_diagnostics
 
 __all__ = ["DeviceNode", "main", "READY_QOS", "stamp_s"]
 
@@ -215,11 +215,7 @@ class DeviceNode(Node):
             status.level, status.message = DiagnosticStatus.OK, "ok"
         values = {"ready": s.ready, "estopped": s.estopped, "watchdog_tripped": s.watchdog.is_tripped,
                   **s.counts.as_dict()}
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [status]
-        self.diag_pub.publish(arr)
+        publish_diagnostics(self, self.diag_pub, status, values)
 
 
 def main(args=None) -> None:

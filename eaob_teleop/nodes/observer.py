@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
@@ -47,7 +47,7 @@ from ..estimation.covariance import as_covariance, as_vector
 from ..estimation.ieaob import IEAOB
 from ..models import make_model
 from ..safety import InputGate
-from ._common import run_node
+from ._common import run_node, publish_diagnostics
 
 __all__ = ["ObserverNode", "main"]
 
@@ -267,11 +267,7 @@ class ObserverNode(Node):
                   **self.gate.rejected.as_dict()}
         if self._last is not None:
             values["nis"] = round(float(self._last.nis), 6)
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [status]
-        self.diag_pub.publish(arr)
+        publish_diagnostics(self, self.diag_pub, status, values)
 
 
 def main(args=None) -> None:

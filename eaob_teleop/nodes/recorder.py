@@ -19,14 +19,14 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..bag import BagWriter
-from ._common import run_node
+from ._common import publish_diagnostics, run_node
 
 __all__ = ["RecorderNode", "main"]
 
@@ -111,11 +111,7 @@ class RecorderNode(Node):
 
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus(name="recorder", message=str(self.path), level=DiagnosticStatus.OK)
-        status.values = [KeyValue(key=t, value=str(c)) for t, c in sorted(self.counts.items())]
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [status]
-        self._diag_pub.publish(arr)
+        publish_diagnostics(self, self._diag_pub, status, dict(sorted(self.counts.items())))
 
     def close(self) -> None:
         if not self.writer.closed:
