@@ -33,10 +33,11 @@ if [[ "$KIND" == bilateral ]]; then
     bash scripts/run_all.sh "$SCENARIO" --lockstep --duration "${DEMO_MAX_S:-900}" \
         --session "$SESSION" > "$LOG" 2>&1 &
     GRAPH=$!
-    trap 'kill -INT "$GRAPH" 2> /dev/null || true; wait "$GRAPH" 2> /dev/null || true; exit 130' INT TERM
+    trap 'kill -TERM "$GRAPH" 2> /dev/null || true; wait "$GRAPH" 2> /dev/null || true; exit 130' INT TERM
     while kill -0 "$GRAPH" 2> /dev/null; do
         if grep -q "lockstep: .* steps done" "$LOG"; then
-            kill -INT "$GRAPH" 2> /dev/null || true
+            # TERM, not INT: a background job of a non-interactive shell ignores SIGINT
+            kill -TERM "$GRAPH" 2> /dev/null || true
             break
         fi
         sleep 0.5

@@ -68,7 +68,7 @@ from __future__ import annotations
 
 import numpy as np
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
@@ -78,7 +78,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from ..config import Scenario, load_scenario
-from ._common import run_node
+from ._common import run_node, publish_diagnostics
 
 __all__ = ["PhantomSimNode", "SimDevice", "build_devices", "main", "SIDES"]
 
@@ -174,6 +174,14 @@ class PhantomSimNode(Node):
             description="lockstep: wall time to let discovery settle (recorder, /clock users) once "
                         "every hw/encoder has a subscriber and hw/torque a publisher, before step 0",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0)], **ro))
+        self.declare_parameter("lockstep_wait_graph", False, ParameterDescriptor(
+            description="lockstep: before step 0 also wait until every side's observer and "
+                        "controller publish (estimate, torque_cmd) and, with recorder, until a "
+                        "second subscriber (the recorder) listens on every hw/encoder and truth",
+            **ro))
+        self.declare_parameter("lockstep_wait_recorder", False, ParameterDescriptor(
+            description="lockstep: with lockstep_wait_graph, also wait for the recorder (see there)",
+            **ro))
         self.declare_parameter("max_steps", 0, ParameterDescriptor(
             description="samples to simulate; 0 = the scenario's duration (round(duration_s/dt) + 1)",
             integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)], **ro))
@@ -335,8 +343,21 @@ class PhantomSimNode(Node):
         return True
 
     def _ready_to_start(self) -> bool:
-        return all(self.enc_pub[s].get_subscription_count() > 0
-                   and self.count_publishers(self._subs[s].topic_name) > 0 for s in self.sides)
+        if not all(self.enc_pub[s].get_subscription_count() > 0
+                   and self.count_publishers(self._subs[s].topic_name) > 0 for s in self.sides):
+            return False
+        if not self.get_parameter("lockstep_wait_graph").value:
+            return True
+        # the whole chain of every side is up (so step 0 is answered, not timed out) ...
+        for s in self.sides:
+            ns = self._subs[s].topic_name.rsplit("/hw/torque", 1)[0]
+            if self.count_publishers(f"{ns}/estimate") == 0 or self.count_publishers(f"{ns}/torque_cmd") == 0:
+                return False
+        # ... and the recorder listens to what only the simulator publishes (nothing lost at start)
+        if self.get_parameter("lockstep_wait_recorder").value:
+            return all(self.enc_pub[s].get_subscription_count() >= 2
+                       and self.truth_pub[s].get_subscription_count() >= 1 for s in self.sides)
+        return True
 
     def _lockstep_tick(self) -> None:
         if self.finished:
@@ -388,11 +409,7 @@ class PhantomSimNode(Node):
         else:
             status.level, status.message = DiagnosticStatus.OK, "ok"
         values = {"t_s": round(self._t(max(self.k, 0)), 9), "finished": self.finished, **self.counts}
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [status]
-        self.diag_pub.publish(arr)
+        publish_diagnostics(self, self.diag_pub, status, values)
 
 
 def main(args=None) -> None:
