@@ -16,41 +16,40 @@ def as_generator(rng) -> np.random.Generator:
     return rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
 
 
-class Uniform01:
+class _Buffered:
+    """Floats drawn ``block`` at a time by ``draw(block)`` (a bound Generator method)."""
+
+    __slots__ = ("rng", "_draw", "_buf", "_i", "_block")
+
+    def __init__(self, rng: np.random.Generator, draw, block: int) -> None:
+        self.rng = rng
+        self._draw = draw
+        self._block = int(block)
+        self._buf: list[float] = []
+        self._i = 0
+
+    def __call__(self) -> float:
+        i = self._i
+        if i >= len(self._buf):
+            self._buf = self._draw(self._block).tolist()
+            i = 0
+        self._i = i + 1
+        return self._buf[i]
+
+
+class Uniform01(_Buffered):
     """Uniform [0, 1) floats drawn ``block`` at a time from ``rng``."""
 
-    __slots__ = ("rng", "_buf", "_i", "_block")
+    __slots__ = ()
 
     def __init__(self, rng: np.random.Generator, block: int = _BLOCK) -> None:
-        self.rng = rng
-        self._block = int(block)
-        self._buf: list[float] = []
-        self._i = 0
-
-    def __call__(self) -> float:
-        i = self._i
-        if i >= len(self._buf):
-            self._buf = self.rng.random(self._block).tolist()
-            i = 0
-        self._i = i + 1
-        return self._buf[i]
+        super().__init__(rng, rng.random, block)
 
 
-class StandardNormal:
+class StandardNormal(_Buffered):
     """Standard normal floats drawn ``block`` at a time from ``rng``."""
 
-    __slots__ = ("rng", "_buf", "_i", "_block")
+    __slots__ = ()
 
     def __init__(self, rng: np.random.Generator, block: int = _BLOCK) -> None:
-        self.rng = rng
-        self._block = int(block)
-        self._buf: list[float] = []
-        self._i = 0
-
-    def __call__(self) -> float:
-        i = self._i
-        if i >= len(self._buf):
-            self._buf = self.rng.standard_normal(self._block).tolist()
-            i = 0
-        self._i = i + 1
-        return self._buf[i]
+        super().__init__(rng, rng.standard_normal, block)
