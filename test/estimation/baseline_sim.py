@@ -120,6 +120,19 @@ def settling_time(out: dict, tol: float) -> float:
     return float(t[bad[-1] + 1] - T_STEP)
 
 
+def check_converges(plant: str, make, settle_tol: float, settle_bound: float, final_bound,
+                    min_first: float) -> None:
+    """The shared convergence claim of every baseline: settles to ``settle_tol`` within
+    ``settle_bound`` s, stays within ``final_bound`` over the last 0.5 s, and its late mean equals
+    the true T_e with the sign of (3.9) (a positive load is estimated positive, > ``min_first``)."""
+    out = run(plant, make)
+    assert settling_time(out, settle_tol) < settle_bound
+    np.testing.assert_array_less(final_error(out), final_bound)
+    last = out["te_hat"][-500:].mean(axis=0)
+    np.testing.assert_allclose(last, out["te_true"][-1], atol=final_bound[0])
+    assert last[0] > min_first
+
+
 def final_error(out: dict, window: float = 0.5) -> np.ndarray:
     """max |te_hat - te_true| per joint over the last ``window`` seconds."""
     sel = out["t"] >= out["t"][-1] - window

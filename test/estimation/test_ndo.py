@@ -30,12 +30,7 @@ def _make(model, vv, vc, **kw):
     [("rotary_1dof", 0.015, [5e-4]), ("planar_2dof", 0.015, [4e-3, 3e-3])],
 )
 def test_converges_to_external_torque_with_sign_of_3_9(plant, settle_bound, final_bound):
-    out = bs.run(plant, _make)
-    assert bs.settling_time(out, 0.02) < settle_bound
-    np.testing.assert_array_less(bs.final_error(out), final_bound)
-    last = out["te_hat"][-500:].mean(axis=0)
-    np.testing.assert_allclose(last, out["te_true"][-1], atol=final_bound[0])
-    assert last[0] > 0.99
+    bs.check_converges(plant, _make, 0.02, settle_bound, final_bound, min_first=0.99)
 
 
 def test_equals_the_momentum_observer_up_to_discretization():

@@ -34,13 +34,7 @@ def _make(model, vv, vc):
     [("rotary_1dof", 0.25, [4e-3]), ("planar_2dof", 1.3, [4e-2, 1e-2])],
 )
 def test_converges_to_external_torque_with_sign_of_3_9(plant, settle_bound, final_bound):
-    out = bs.run(plant, _make)
-    assert bs.settling_time(out, 0.05) < settle_bound
-    np.testing.assert_array_less(bs.final_error(out), final_bound)
-    # sign: a positive load T_e (taken away, (3.9)) is estimated positive
-    last = out["te_hat"][-500:].mean(axis=0)
-    np.testing.assert_allclose(last, out["te_true"][-1], atol=final_bound[0])
-    assert last[0] > 0.9
+    bs.check_converges(plant, _make, 0.05, settle_bound, final_bound, min_first=0.9)
 
 
 def test_printed_3_36_has_the_opposite_sign():
