@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._common import BaselineObserver, Decay, PseudoDifferentiator, gain_matrix
+from ._common import BaselineObserver, Decay, PseudoDifferentiator, gain_matrix, velocity_cutoff_matrix
 from .base import Estimate
 
 __all__ = ["MomentumObserver"]
@@ -69,11 +69,7 @@ class MomentumObserver(BaselineObserver):
     ) -> None:
         super().__init__(model, theta=theta, vv=vv, vc=vc)
         self.K0 = gain_matrix("K0", K0, self.n)
-        self.velocity_cutoff = gain_matrix(
-            "velocity_cutoff",
-            float(np.linalg.eigvalsh(self.K0).max()) if velocity_cutoff is None else velocity_cutoff,
-            self.n,
-        )
+        self.velocity_cutoff = velocity_cutoff_matrix(self.K0, velocity_cutoff, self.n)
         self._decay = Decay(self.K0)
         self.matched_torque_filter = bool(matched_torque_filter)
         self._diff = PseudoDifferentiator(self.n, self.velocity_cutoff)

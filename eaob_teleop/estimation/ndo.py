@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._common import BaselineObserver, PseudoDifferentiator, gain_matrix
+from ._common import BaselineObserver, PseudoDifferentiator, gain_matrix, velocity_cutoff_matrix
 from .base import Estimate
 
 __all__ = ["NDO"]
@@ -75,11 +75,7 @@ class NDO(BaselineObserver):
     ) -> None:
         super().__init__(model, theta=theta, vv=vv, vc=vc)
         self.L = gain_matrix("L", L, self.n)
-        self.velocity_cutoff = gain_matrix(
-            "velocity_cutoff",
-            float(np.linalg.eigvalsh(self.L).max()) if velocity_cutoff is None else velocity_cutoff,
-            self.n,
-        )
+        self.velocity_cutoff = velocity_cutoff_matrix(self.L, velocity_cutoff, self.n)
         self.matched_torque_filter = bool(matched_torque_filter)
         self._diff = PseudoDifferentiator(self.n, self.velocity_cutoff)
         self._I = np.eye(self.n)
