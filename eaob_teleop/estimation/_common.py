@@ -90,13 +90,13 @@ def gain_matrix(name: str, value, n: int, *, positive: bool = True) -> np.ndarra
     return arr.copy()
 
 
-
 def velocity_cutoff_matrix(gain: np.ndarray, velocity_cutoff, n: int) -> np.ndarray:
     """The pseudo-differentiator cut-off as an (n, n) gain; default: the observer gain's
     largest eigenvalue (so the velocity is no slower than the observer itself)."""
     if velocity_cutoff is None:
         velocity_cutoff = float(np.linalg.eigvalsh(gain).max())
     return gain_matrix("velocity_cutoff", velocity_cutoff, n)
+
 
 def per_joint(
     name: str,
