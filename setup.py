@@ -56,6 +56,8 @@ setup(
         "console_scripts": [
             "eaob-scenario = eaob_teleop.cli.scenario:main",
             "eaob-bench = eaob_teleop.cli.bench:main",
+            "eaob-replay = eaob_teleop.cli.replay:main",
+            "eaob-report = eaob_teleop.cli.report:main",
             "observer = eaob_teleop.nodes.observer:main",
             "device = eaob_teleop.nodes.device:main",
             "phantom_sim = eaob_teleop.nodes.phantom_sim:main",
