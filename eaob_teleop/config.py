@@ -824,6 +824,14 @@ class Scenario:
         """The robot model (the plant's structure; the observers assume the same structure)."""
         return _build_model(self.data)
 
+    def to_yaml(self) -> str:
+        """The resolved scenario as YAML text: ``data`` (defaults filled, overrides applied)
+        under a one-line comment naming the scenario. :func:`load_scenario` on a file with this
+        text gives the same ``data`` (what ``eaob-scenario run`` writes to DIR/scenario.yaml and
+        scripts/run_all.sh to bags/<session>/scenario.yaml)."""
+        return (f"# resolved scenario {self.name!r} (defaults filled, overrides applied)\n"
+                + yaml.safe_dump(self.data, sort_keys=False))
+
     @classmethod
     def from_dict(cls, data: dict, name: str = "<string>", overrides: Iterable[str] | None = None,
                   path: Path | None = None) -> "Scenario":

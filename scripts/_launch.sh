@@ -219,9 +219,36 @@ start_relay() {
         -p "scenario:=$SCENARIO" $(_sim_time)
 }
 
+save_scenario() {    # save_scenario BAG_DIR SESSION: the resolved $SCENARIO -> BAG_DIR/SESSION/scenario.yaml
+    # (eaob-scenario's DIR/scenario.yaml format; scripts/_save_scenario.py); refuses a session
+    # directory that already holds a bag, as the recorder would. Once per session (SCENARIO_SAVED).
+    local dir="$1/$2"
+    [[ "${SCENARIO_SAVED:-}" == "$dir" ]] && return 0
+    if [[ -e "$dir/metadata.yaml" ]] || compgen -G "$dir/*.mcap" > /dev/null; then
+        _log "FAILED: $dir already holds a bag; choose another --session or --bag-dir"
+        exit 1
+    fi
+    mkdir -p "$dir"
+    if ! python "$ROOT/scripts/_save_scenario.py" "$SCENARIO" "$dir/scenario.yaml" \
+            "$CONFIG/phantom_sim.yaml" "$CONFIG/delay_relay.yaml" "$CONFIG/controller_master.yaml" \
+            "$CONFIG/controller_slave.yaml"; then
+        _log "FAILED: cannot save scenario $SCENARIO to $dir/scenario.yaml"
+        exit 1
+    fi
+    _log "scenario saved to $dir/scenario.yaml"
+    SCENARIO_SAVED="$dir"
+}
+
 start_recorder() {   # start_recorder BAG_DIR [SESSION]
+    # with SCENARIO set (run_all.sh) the session directory first gets scenario.yaml
+    # (save_scenario), so the session name is fixed here: SESSION or the recorder's own default
+    local session="${2:-}"
+    if [[ -n "${SCENARIO:-}" ]]; then
+        session="${session:-session_$(date -u +%Y%m%d_%H%M%S)}"
+        save_scenario "$1" "$session"
+    fi
     local args=(--ros-args -p "bag_dir:=$1")
-    [[ -n "${2:-}" ]] && args+=(-p "session:=$2")
+    [[ -n "$session" ]] && args+=(-p "session:=$session")
     # shellcheck disable=SC2046
     if command -v recorder > /dev/null; then
         start recorder recorder "${args[@]}" $(_sim_time)

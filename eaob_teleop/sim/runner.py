@@ -406,7 +406,6 @@ def scenario_metrics(result: Result) -> dict:
 def write_outputs(result: Result, out_dir, plots: bool = True) -> dict:
     """Write DIR/metrics.json, DIR/timeseries.npz, DIR/scenario.yaml and (unless ``plots`` is
     False) DIR/*.png. Returns {"metrics": path, "timeseries": path, "scenario": path, "plots": [...]}."""
-    import yaml
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -424,8 +423,7 @@ def write_outputs(result: Result, out_dir, plots: bool = True) -> dict:
     np.savez_compressed(npz, **flat)
     paths["timeseries"] = npz
     spath = out / "scenario.yaml"
-    spath.write_text(f"# resolved scenario {result.scenario.name!r} (defaults filled, overrides applied)\n"
-                     + yaml.safe_dump(result.scenario.data, sort_keys=False), encoding="utf-8")
+    spath.write_text(result.scenario.to_yaml(), encoding="utf-8")
     paths["scenario"] = spath
     paths["plots"] = []
     if plots:
