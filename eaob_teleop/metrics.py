@@ -44,6 +44,8 @@ __all__ = [
     "relative_error",
     "estimator_metrics",
     "json_safe",
+    "delayed_torque_readings",
+    "pd_contact_error_terms",
 ]
 
 
@@ -196,6 +198,79 @@ def estimator_metrics(
             "false_positive_rate": float(np.mean(flag[~truth])) if (~truth).any() else None,
         }
     return out
+
+
+def _rows_at(a: np.ndarray, seq: np.ndarray) -> np.ndarray:
+    """``a[seq[k]]`` per row k (NaN rows where seq < 0, i.e. no packet yet)."""
+    a = np.asarray(a, dtype=float)
+    seq = np.asarray(seq)
+    out = np.full(a.shape, np.nan)
+    ok = seq >= 0
+    out[ok] = a[seq[ok]]
+    return out
+
+
+def delayed_torque_readings(th, te, th_hat, te_hat, contact, seq) -> dict:
+    """Other readings of (5.15b) over contact for a bilateral run (extra ``tracking`` keys).
+
+    Args:
+        th, te: (T, n) truth T_h (master) and T_e (slave), same time base.
+        th_hat, te_hat: (T, n) the master's T_h_hat and the slave's T_e_hat.
+        contact: (T,) or (T, n) the slave's truth contact (rows in contact).
+        seq: (T,) the send sample index of the slave packet the master holds at each row (the
+            master's ``remote_seq``; < 0 before the first packet).
+
+    Returns:
+        ``torque_rms_contact_delayed``: RMS of T_h(t) - T_e(t - t2) (truth; T_e when the packet
+        the master holds was sent), ``torque_rms_contact_displayed``: RMS of T_h_hat(t) -
+        T_e_hat(t - t2) (what the master side has to compare), both over the contact rows that
+        have a packet; ``torque_ms_contact``: the mean square (no root) of T_h - T_e, the reading
+        of Tables 5.6 / 5.8's "Index (MSE)" header (the printed (5.15) has the root).
+    """
+    th, te = np.asarray(th, dtype=float), np.asarray(te, dtype=float)
+    c = np.asarray(contact, dtype=bool)
+    c = c.any(axis=1) if c.ndim == 2 else c
+    seq = np.asarray(seq)
+    ok = c & (seq >= 0)
+    err = th - te
+    ms = np.mean(err[c] ** 2, axis=0) if c.any() else np.full(err.shape[1:], np.nan)
+    return {
+        "torque_rms_contact_delayed": _list(masked_rmse(np.nan_to_num(th - _rows_at(te, seq)), ok)),
+        "torque_rms_contact_displayed": _list(masked_rmse(
+            np.nan_to_num(np.asarray(th_hat, dtype=float) - _rows_at(te_hat, seq)), ok)),
+        "torque_ms_contact": _list(ms),
+    }
+
+
+def pd_contact_error_terms(err, contact, *, K_m, K_s, P_m, P_s, qd_m, qd_s, q_m, q_s,
+                           q_s_recv, q_m_recv) -> dict:
+    """Split T_h - T_e over contact for a P+d law ``T = -K qd_hat - P (q_hat - q_remote) + ...``.
+
+    Exactly, ``T_h - T_e = [M qdd + V qd + g + T_f](master + slave, truth) - T_m - T_s`` and
+    ``-T_m - T_s = K_m qd_m + K_s qd_s + P_m (q_m - q_s(t - t2)) + P_s (q_s - q_m(t - t1))
+    - (compensation terms)``, all estimates. Returned (RMS over the contact rows with packets):
+    ``damping`` = K_m qd_m + K_s qd_s, ``coupling`` = the two P terms (zero in a static contact
+    with P_m = P_s and constant positions; the delay and the slave's lag make it), ``rest`` =
+    err - damping - coupling (inertia, the gravity / friction compensation errors, the law's
+    other terms), and ``total`` (err itself).
+
+    Args:
+        err: (T, n) T_h - T_e (truth); contact (T,) bool.
+        K_m, K_s, P_m, P_s: (n, n) gains. qd_m, qd_s, q_m, q_s: (T, n) estimates used by the
+            laws; q_s_recv / q_m_recv: (T, n) the remote positions the master / slave used (NaN
+            before the first packet).
+    """
+    c = np.asarray(contact, dtype=bool)
+    c = c.any(axis=1) if c.ndim == 2 else c
+    q_s_recv, q_m_recv = np.asarray(q_s_recv, dtype=float), np.asarray(q_m_recv, dtype=float)
+    ok = c & np.isfinite(q_s_recv).all(axis=1) & np.isfinite(q_m_recv).all(axis=1)
+    damp = np.asarray(qd_m) @ np.asarray(K_m).T + np.asarray(qd_s) @ np.asarray(K_s).T
+    coup = (np.nan_to_num(np.asarray(q_m) - q_s_recv) @ np.asarray(P_m).T
+            + np.nan_to_num(np.asarray(q_s) - q_m_recv) @ np.asarray(P_s).T)
+    err = np.asarray(err, dtype=float)
+    return {"total": _list(masked_rmse(err, ok)), "damping": _list(masked_rmse(damp, ok)),
+            "coupling": _list(masked_rmse(coup, ok)),
+            "rest": _list(masked_rmse(err - damp - coup, ok))}
 
 
 def json_safe(obj):

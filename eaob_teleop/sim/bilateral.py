@@ -29,6 +29,9 @@ truth (master: the observer's te against -T_h; slave: against T_e), ``tracking``
 ``position_rms_free`` = RMS over free motion (slave not in contact) of fk(q_m) - fk(q_s) per task
 axis, ``torque_rms_contact`` = RMS over contact of T_h - T_e per joint (truth), and
 ``intervals.contact`` (slave truth contact, listed); plus ``channel`` statistics per direction.
+Other readings in ``tracking`` (extra keys): ``torque_rms_contact_delayed`` / ``_displayed`` /
+``torque_ms_contact`` (:func:`eaob_teleop.metrics.delayed_torque_readings`) and, for the delayed
+P+d law, ``contact_error_terms`` (:func:`eaob_teleop.metrics.pd_contact_error_terms`).
 """
 
 from __future__ import annotations
@@ -469,6 +472,15 @@ def bilateral_metrics(result: BilateralResult) -> dict:
         "position_space": "task (model.fk), master minus slave, truth",
         "free_fraction": float(np.mean(free)) if T else None,
     }
+    if T and "remote_seq" in a_m:
+        tracking.update(_metrics.delayed_torque_readings(
+            a_m["th"], a_s["te_env"], -a_m["est_te"], a_s["est_te"], contact_any, a_m["remote_seq"]))
+        laws = getattr(result, "laws", None) or {}
+        if d["controller"].get("type") == "delayed_force_position" and len(laws) == 2:
+            tracking["contact_error_terms"] = _metrics.pd_contact_error_terms(
+                dtorque, contact_any, K_m=laws["master"].K, K_s=laws["slave"].K,
+                P_m=laws["master"].P, P_s=laws["slave"].P, qd_m=a_m["est_qd"], qd_s=a_s["est_qd"],
+                q_m=a_m["est_q"], q_s=a_s["est_q"], q_s_recv=a_m["q_d"], q_m_recv=a_s["q_d"])
     chan = {}
     for direction, st in result.channel_log.items():
         chan[direction] = {k: st.get(k) for k in ("sent", "delivered", "delivered_unique", "dropped",

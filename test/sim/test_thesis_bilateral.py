@@ -45,19 +45,39 @@ def test_4_5_4_bounded_reaches_wall_and_tracks(name):
     free = ~a_s["contact"].any(axis=1)
     ok = free & np.isfinite(a_s["q_d"][:, 0])
     c = np.corrcoef(a_s["q"][ok, 0], a_s["q_d"][ok, 0])[0, 1]
-    assert c > 0.6           # reached: 0.80 (small), 0.68 (large); the lag is the slow coupling
+    assert c > 0.6           # reached: 0.82 (small), 0.71 (large); the lag is the slow coupling
     assert max(m["tracking"]["position_rms_free_joint"]) < 0.6
 
 
 def test_4_5_4_high_gain_reported_not_crashed():
-    # NOT MET: the thesis diverges at ~0.28 s; here the run stays bounded (overdamped: the
-    # master barely moves). The sampled-data instability needs a velocity estimate one sample
-    # older than DESIGN's causal order gives (see Findings). The runner reports, never crashes.
+    # MET: the thesis diverges at ~0.28 s; here |q| > 1 rad at 0.248 s (seed 0), reported as
+    # stable false, never a crash. Mechanism: the one-sample computational delay on the velocity
+    # the damping reads (controller.velocity_delay_steps = 1), qd_k+1 = qd_k - a qd_k-1 with
+    # a = K dt / lambda_min(M) = 1.08 > 1 (see Findings).
     r = run("thesis_4_5_4_high_gain")
     m = r.metrics
-    assert isinstance(m["stable"], bool)
+    assert m["stable"] is False
+    assert "divergence_bound" in r.failure
+    assert 0.2 < r.t_end_s < 0.32
     assert m["stability_warnings"]["master"]        # the law's own check flags the gains
-    assert np.max(np.abs(r.loops["master"].arrays["q"])) < 0.1
+    # the divergence is the sampled-data damping loop, not the operator: before it the master
+    # barely moves (T_h / K <= 0.01 rad/s), then the light mode oscillates out
+    a_m = r.loops["master"].arrays
+    assert np.max(np.abs(a_m["q"][a_m["t"] < 0.1])) < 0.01
+    assert np.max(np.abs(a_m["q"])) > 0.9
+
+
+@pytest.mark.parametrize("override", ["controller.velocity_delay_steps=0",
+                                      "controller.Km=[150,150]"])
+def test_4_5_4_high_gain_needs_the_delay_and_a_above_one(override):
+    # without the computational delay (DESIGN's causal order), or with a = 150 dt / 0.185 = 0.81
+    # < 1, the same run stays put (master max |q| 0.059 / 0.076 rad over 20 s; 2 s here)
+    over = [override, "duration_s=2"]
+    if "Km" in override:
+        over.append("controller.Ks=[150,150]")
+    r = run("thesis_4_5_4_high_gain", *over)
+    assert r.metrics["stable"] and r.t_end_s == pytest.approx(2.0)
+    assert np.max(np.abs(r.loops["master"].arrays["q"])) < 0.05
 
 
 def test_high_gain_divergence_is_reported(tmp_path):
@@ -78,6 +98,21 @@ def test_5_4_3_phantom_joints_1_3():
     assert tr["torque_rms_contact"][0] < 0.25 and tr["torque_rms_contact"][1] < 0.2
     # NOT MET: published 1.6 mm per axis; reached (10.8, 1.4, 4.5) mm
     assert max(tr["position_rms_free"]) < 0.015
+    # the other readings are not closer: slave vs the master position it received (7.6, 1.0,
+    # 3.2 mm); T_h(t) - T_e(t - t2) 0.227 / 0.160, the master's T_h_hat - received T_e_hat 0.230
+    # / 0.160; the mean square ("Index (MSE)") 3.3e-2 / 2.2e-2 N^2 m^2, 143x / 73x the table's
+    assert 0.0016 < max(tr["position_rms_free_delayed"]) < 0.01
+    for key in ("torque_rms_contact_delayed", "torque_rms_contact_displayed"):
+        assert np.all(np.array(tr[key]) > np.array(tr["torque_rms_contact"])) and max(tr[key]) < 0.3
+    assert tr["torque_ms_contact"][0] > 50 * 2.3e-4 and tr["torque_ms_contact"][1] > 50 * 3.0e-4
+    # why: T_h - T_e in contact is the P+d law's damping K (qd_m + qd_s) (0.134 / 0.107 N m: the
+    # master moves ~0.15 rad/s in contact) plus the delayed coupling (0.052 / 0.041); the rest
+    # (inertia, gravity / friction compensation, the observers) is 0.009 / 0.010 N m, itself
+    # 40x the published 2.3e-4
+    terms = tr["contact_error_terms"]
+    assert terms["total"] == pytest.approx(tr["torque_rms_contact"])
+    assert np.all(np.array(terms["damping"]) > 0.6 * np.array(terms["total"]))
+    assert np.all(np.array(terms["rest"]) < 0.02) and min(terms["rest"]) > 10 * 3.0e-4
     for c in m["channel"].values():
         assert 0.04 - 1e-9 <= c["delay_min"] and c["delay_max"] <= 0.2 + 1e-9
     assert m["estimators"]["slave_ieaob1"]["force_rmse"][0] < 0.02

@@ -67,6 +67,21 @@ def test_5_4_2_ieaob_vs_rtob():
     assert rr.metrics["tracking"]["position_rms_free"][0] < 0.004
 
 
+def test_5_4_2_table_5_5_q_converges_m_but_not_force():
+    # Table 5.5's own Q (1e-7 on qd, 1e-6 on T_e) on both sides, state order [q, qd, M, vv, vc,
+    # Te]: the contacts do make the slave's M converge (1e-2 -> 5.1e-3 by 5 s, 5.3e-3 at 14 s,
+    # truth 5e-3), but the T_e random walk cannot follow the block, so the force estimate and
+    # T_h - T_e are ~5x worse than the file's (5.1e-2 vs 1.06e-2 N m), 3x the RTOB's 1.67e-2
+    q = "[1e-7,1e-7,1e-7,1e-7,1e-7,1e-6]"
+    r = run("thesis_5_4_2", f"estimators.slave.Q={q}", f"estimators.master.Q={q}")
+    m = r.metrics
+    assert m["stable"]
+    M_hat = r.loops["slave"].arrays["est_theta"][:, 0]
+    assert abs(M_hat[5000] / 5e-3 - 1) < 0.05 and abs(M_hat[-1] / 5e-3 - 1) < 0.12
+    assert 0.035 < m["tracking"]["torque_rms_contact"][0] < 0.07
+    assert m["estimators"]["slave_ieaob1"]["te_rmse_contact"][0] > 0.035
+
+
 def test_5_4_3_nicosia_vs_ieaob():
     ri, rn = run("thesis_5_4_3"), run("thesis_5_4_3_nicosia")
     mn = rn.metrics
