@@ -1,6 +1,7 @@
 # thesis_4_5_4_high_gain: thesis 4.5.4.3 "IEAOB based teleoperation approach with larger controller
 # gains", Table 4.8, Figures 4.39-4.44: as 4.5.4.2 but Km = Ks = diag(200, 200). Published:
-# the teleoperation diverges at about 0.28 s. Expected here: stable false (a result, not a crash), SIMULATED. Two planar 2-DOF arms
+# the teleoperation diverges at about 0.28 s. Reached here: stable false, |q| > 1 rad at 0.248 s
+# (seeds 0-4: 0.235-0.265 s), a result, not a crash. SIMULATED. Two planar 2-DOF arms
 # (4.3.4.1: theta = (1.0, 2.0), l1 = l2 = 1) with friction (4.25) vc = 0.013, vv = 0.065 on both
 # joints of both devices, at rest at q = 0. Operator (force source, joint space):
 # T_h1 = sin t + |sin t|, T_h2 = 0.5 (sin t + |sin t|). Slave environment: one-sided walls
@@ -19,6 +20,19 @@
 # leaves the truth it starts from by 77 %, its vv goes to -0.67 (truth 0.065) and its force RMSE
 # is 0.81 / 0.39 N m. Here Q of the T_e states is 100 on both sides and theta/friction get
 # 1e-10 (held at their start: exact on the master, 20 % off on the slave).
+# - master P0 on theta, vv, vc = 1e-10 (Table: 1e-2): the master starts at the truth and the thesis
+#   reports its estimates "do not change and remain the same throughout the simulation"; with
+#   P0 = 1e-2 they do move here (K = 200: theta1 -48 % by 20 s; K = 0.9: theta (1.27, 1.44)), and
+#   under K = 200 they act as an adaptive gain that quenches the sampled-data oscillation below.
+# - controller.velocity_delay_steps = 1: the damping -K qd_hat (and the friction compensation)
+#   reads the observer's velocity estimate of the previous sample, the one-sample computational
+#   delay of a discrete controller (torque k from the observer output of sample k - 1). This is
+#   the mechanism of the thesis' high-gain divergence (config/scenarios/README.md "Findings"):
+#   qd_k+1 = qd_k - a qd_k-1 with a = K dt / lambda_min(M) = 200 * 1e-3 / 0.185 = 1.08 grows by
+#   sqrt(a) = 1.040 per sample (e-folding 25 ms: noise level to ~1 rad in ~0.25 s); without the
+#   delay (DESIGN's causal order) the linearized loop plant + EKF gain + law has spectral radius
+#   1.000 for K = 0.9, 2.2 and 200, with it 1.000, 1.000 and 1.040. For K = 0.9 / 2.2 it is
+#   harmless (a = 0.005 / 0.012).
 #
 # Control law: controller.variant = pd (eaob_teleop.control.delayed_force_position, default):
 # the delayed P+d of [162] with the IEAOB's estimated gravity and friction compensation. The law
@@ -35,8 +49,11 @@
 # - master measurement noise: Gaussian, variance 1e-7 rad^2 (= the master's R); no quantization;
 #   the slave encoder is exact (the thesis puts the disturbance on the slave as 20 % parameter
 #   variation). Seed 0.
-# - divergence: |q| > 3.2 rad on either device (a planar arm past half a turn) or a non-finite /
-#   unhealthy estimate stops the run; duration 20 s; RK4 with 2 substeps per period, torque held (ZOH); no torque limit.
+# - divergence: |q| > 1.0 rad on either device or a non-finite / unhealthy estimate stops the
+#   run. At K = 200 the operator's <= 2 N m moves the master at <= T_h / K = 0.01 rad/s, i.e. at
+#   most 0.2 rad in 20 s, so 1 rad is motion the operator cannot cause. (With 3.2 rad the
+#   oscillation is not flagged: it carries q2 out to ~2 rad, where lambda_min(M) > 0.2 and
+#   a < 1, and settles there.); duration 20 s; RK4 with 2 substeps per period, torque held (ZOH); no torque limit.
 description: "4.5.4.3 (simulated): high gain Km = Ks = 200 (published: diverges at ~0.28 s), delay law (P+d reading), uniform delays [0.1, 1.0] s, IEAOB-1 both sides"
 type: bilateral
 model: planar_2dof
@@ -56,6 +73,7 @@ environment:
 controller:
   type: delayed_force_position
   variant: pd
+  velocity_delay_steps: 1
   Km: [200.0, 200.0]
   Pm: [2.4, 2.0]
   Ks: [200.0, 200.0]
@@ -70,7 +88,7 @@ estimators:
     x0: [0.0, 0.0, 0.0, 0.0, 1.0, 2.0, 0.065, 0.065, 0.013, 0.013, 0.0, 0.0]
     R: [1.0e-7, 1.0e-7]
     Q: [1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 100.0, 100.0]
-    P0: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 0.5, 0.5]
+    P0: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 0.5, 0.5]
   slave:
     kind: ieaob
     order: 1
@@ -79,4 +97,4 @@ estimators:
     Q: [1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 100.0, 100.0]
     P0: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 0.5, 0.5]
 runner:
-  divergence_bound: 3.2
+  divergence_bound: 1.0

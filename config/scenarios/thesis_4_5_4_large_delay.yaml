@@ -18,6 +18,19 @@
 # leaves the truth it starts from by 77 %, its vv goes to -0.67 (truth 0.065) and its force RMSE
 # is 0.81 / 0.39 N m. Here Q of the T_e states is 100 on both sides and theta/friction get
 # 1e-10 (held at their start: exact on the master, 20 % off on the slave).
+# - master P0 on theta, vv, vc = 1e-10 (Table: 1e-2): the master starts at the truth and the thesis
+#   reports its estimates "do not change and remain the same throughout the simulation"; with
+#   P0 = 1e-2 they do move here (K = 200: theta1 -48 % by 20 s; K = 0.9: theta (1.27, 1.44)), and
+#   under K = 200 they act as an adaptive gain that quenches the sampled-data oscillation below.
+# - controller.velocity_delay_steps = 1: the damping -K qd_hat (and the friction compensation)
+#   reads the observer's velocity estimate of the previous sample, the one-sample computational
+#   delay of a discrete controller (torque k from the observer output of sample k - 1). This is
+#   the mechanism of the thesis' high-gain divergence (config/scenarios/README.md "Findings"):
+#   qd_k+1 = qd_k - a qd_k-1 with a = K dt / lambda_min(M) = 200 * 1e-3 / 0.185 = 1.08 grows by
+#   sqrt(a) = 1.040 per sample (e-folding 25 ms: noise level to ~1 rad in ~0.25 s); without the
+#   delay (DESIGN's causal order) the linearized loop plant + EKF gain + law has spectral radius
+#   1.000 for K = 0.9, 2.2 and 200, with it 1.000, 1.000 and 1.040. For K = 0.9 / 2.2 it is
+#   harmless (a = 0.005 / 0.012).
 #
 # Control law: controller.variant = pd (eaob_teleop.control.delayed_force_position, default):
 # the delayed P+d of [162] with the IEAOB's estimated gravity and friction compensation. The law
@@ -54,6 +67,7 @@ environment:
 controller:
   type: delayed_force_position
   variant: pd
+  velocity_delay_steps: 1
   Km: [2.2, 2.2]
   Pm: [2.4, 2.0]
   Ks: [2.2, 2.2]
@@ -68,7 +82,7 @@ estimators:
     x0: [0.0, 0.0, 0.0, 0.0, 1.0, 2.0, 0.065, 0.065, 0.013, 0.013, 0.0, 0.0]
     R: [1.0e-7, 1.0e-7]
     Q: [1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 100.0, 100.0]
-    P0: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 1.0e-2, 0.5, 0.5]
+    P0: [1.0e-4, 1.0e-4, 1.0e-4, 1.0e-4, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 1.0e-10, 0.5, 0.5]
   slave:
     kind: ieaob
     order: 1

@@ -78,12 +78,20 @@ lambda_min(M) = 0.185 at q_2 = 0, dt = 1 ms) has a = 1.08; in the harness it sta
 exact velocities but oscillates out to 0.4 rad within 0.5 s with a one-sample-old velocity
 (two samples: |q| > 0.05 rad at 0.15 s), which matches the thesis' "diverges at about 0.28 s"
 with an observer's lagging velocity; K = 150 with one sample of lag stays put.
+``velocity_delay_steps = 1`` puts that one-sample lag into the law (the computational delay of a
+discrete controller); the thesis_4_5_4* files use it. In the full runner (IEAOB, K = 200) the run
+then leaves 1 rad at 0.248 s, but only with the master's parameter states held: with P0 = 1e-2 on
+theta/friction the EKF moves them (theta1 1.0 -> 1.19 within 0.2 s) and quenches the oscillation.
 """
 
 from __future__ import annotations
 
+from collections import deque
+from dataclasses import replace
+
 import numpy as np
 
+from ..errors import ConfigError
 from ._common import BilateralLaw, RemoteSample, _choice, _number, fmt, min_inertia_eigenvalue
 
 __all__ = ["DelayedForcePosition", "VARIANTS"]
@@ -106,6 +114,11 @@ class DelayedForcePosition(BilateralLaw):
             none).
         reflection_gain: scale of the master's ``-T_e_hat(t - t2)`` in ``"pd_reflection"`` (1).
         dt: the control period for the sampled-data check (default 1e-3 s).
+        velocity_delay_steps: samples of computational delay on the velocity estimate that the
+            damping ``-K qd_hat`` (and the friction compensation, the brake's sgn) reads: 0
+            (default, DESIGN's causal order) or d >= 1, the estimate of d samples earlier (zero
+            before there is one). Models a controller that computes torque k from the
+            observer output of sample k - d; the sampled-data check below uses it.
         delay_bounds: (t1max, t2max) etc., see :func:`~._common.parse_delay_bounds`.
         max_age_s, safe_damping, tau_max, prefix: see :class:`BilateralLaw`; the safe damping
             defaults to K.
@@ -119,7 +132,8 @@ class DelayedForcePosition(BilateralLaw):
 
     def __init__(self, model, side: str, K, P, *, variant: str = "pd", eps: float = 1e-3,
                  compensate_friction: bool = True, reflection_gain: float = 1.0,
-                 dt: float = 1e-3, delay_bounds=None, max_age_s=None, safe_damping=None,
+                 dt: float = 1e-3, velocity_delay_steps: int = 0, delay_bounds=None,
+                 max_age_s=None, safe_damping=None,
                  tau_max=None, prefix: str = "") -> None:
         super().__init__(model, side, delay_bounds=delay_bounds, max_age_s=max_age_s,
                          safe_damping=safe_damping, tau_max=tau_max, prefix=prefix)
@@ -131,7 +145,15 @@ class DelayedForcePosition(BilateralLaw):
         self.compensate_friction = bool(compensate_friction)
         self.reflection_gain = _number("reflection_gain", reflection_gain, prefix=prefix)
         self.dt = _number("dt", dt, prefix=prefix, minimum=0.0, strict=True)
+        d = _number("velocity_delay_steps", velocity_delay_steps, prefix=prefix, minimum=0.0)
+        if d != int(d):
+            raise ConfigError(f"{prefix}velocity_delay_steps", "expected an integer >= 0", d)
+        self.velocity_delay_steps = int(d)
         self._finish()
+
+    def reset(self) -> None:
+        d = getattr(self, "velocity_delay_steps", 0)
+        self._qd_hist = deque([np.zeros(self.n)] * d, maxlen=d) if d else None
 
     def default_safe_damping(self) -> np.ndarray:
         return self.K.copy()
@@ -152,8 +174,18 @@ class DelayedForcePosition(BilateralLaw):
             out.append(f"sampled-data damping bound (not in the thesis): {name} dt / lambda_min(M) "
                        f"= {k_max:.6g} * {self.dt:.6g} / {m_min:.6g} = {a:.4g} >= 1 (lambda_min at "
                        f"q = {fmt(q_at)}); with a velocity estimate one sample old the damping "
-                       f"loop qd_k+1 = qd_k - a qd_k-1 is unstable")
+                       f"loop qd_k+1 = qd_k - a qd_k-1 is unstable (velocity_delay_steps = "
+                       f"{self.velocity_delay_steps})")
         return out
+
+    def torque(self, est, remote: RemoteSample | None, t: float) -> np.ndarray:
+        if self._qd_hist is not None:                 # computational delay on qd_hat
+            old = self._qd_hist[0]
+            self._qd_hist.append(np.array(est.qd, dtype=float))
+            est = replace(est, qd=old, tf=est.vc * np.sign(old) + est.vv * old)
+        return super().torque(est, remote, t)
+
+    __call__ = torque
 
     def _torque(self, est, remote: RemoteSample, t: float) -> np.ndarray:
         tau = (-self.K @ est.qd - self.P @ (est.q - remote.q)                # (4.27a/b) P+d

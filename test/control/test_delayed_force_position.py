@@ -227,3 +227,20 @@ def test_build_law_reads_the_thesis_flat_gain_names(planar):
         build_law({"type": "delayed_force_position", "Ks": 1.0}, planar, "slave")
     with pytest.raises(ConfigError, match=r"controller\.Kq"):
         build_law(dict(spec, Kq=1.0), planar, "slave")
+
+
+def test_velocity_delay_steps_reads_the_previous_velocity_estimate(planar):
+    # controller.velocity_delay_steps = 1 (thesis_4_5_4*): torque k damps the qd estimate of
+    # sample k - 1 (zero at the first sample); the friction compensation uses the same qd
+    law = DelayedForcePosition(planar, "master", SMALL["K"], SMALL["P"], velocity_delay_steps=1)
+    e1 = make_estimate(planar, q=[0.2, -0.1], qd=[0.3, -0.4], tf=[0.0, 0.0])
+    e2 = make_estimate(planar, q=[0.2, -0.1], qd=[-0.5, 0.1], tf=[0.0, 0.0])
+    np.testing.assert_allclose(law.torque(e1, None, 0.0), [0.0, 0.0], atol=1e-15)
+    tf1 = e2.vc * np.sign(e1.qd) + e2.vv * e1.qd
+    np.testing.assert_allclose(law.torque(e2, PACKET_FROM_SLAVE, 1e-3),
+                               -0.9 * e1.qd - np.array([1.4, 0.9]) * (e2.q - PACKET_FROM_SLAVE.q)
+                               + tf1, rtol=0, atol=1e-12)
+    law.reset()
+    np.testing.assert_allclose(law.torque(e2, None, 0.0), [0.0, 0.0], atol=1e-15)
+    with pytest.raises(ConfigError, match="velocity_delay_steps"):
+        DelayedForcePosition(planar, "master", SMALL["K"], SMALL["P"], velocity_delay_steps=0.5)
