@@ -113,21 +113,6 @@ def test_5_4_3_phantom_joints_1_3():
     assert terms["total"] == pytest.approx(tr["torque_rms_contact"])
     assert np.all(np.array(terms["damping"]) > 0.6 * np.array(terms["total"]))
     assert np.all(np.array(terms["rest"]) < 0.02) and min(terms["rest"]) > 10 * 3.0e-4
-    # the other readings are not closer: slave vs the master position it received (7.6, 1.0,
-    # 3.2 mm); T_h(t) - T_e(t - t2) 0.227 / 0.160, the master's T_h_hat - received T_e_hat 0.230
-    # / 0.160; the mean square ("Index (MSE)") 3.3e-2 / 2.2e-2 N^2 m^2, 143x / 73x the table's
-    assert 0.0016 < max(tr["position_rms_free_delayed"]) < 0.01
-    for key in ("torque_rms_contact_delayed", "torque_rms_contact_displayed"):
-        assert np.all(np.array(tr[key]) > np.array(tr["torque_rms_contact"])) and max(tr[key]) < 0.3
-    assert tr["torque_ms_contact"][0] > 50 * 2.3e-4 and tr["torque_ms_contact"][1] > 50 * 3.0e-4
-    # why: T_h - T_e in contact is the P+d law's damping K (qd_m + qd_s) (0.134 / 0.107 N m: the
-    # master moves ~0.15 rad/s in contact) plus the delayed coupling (0.052 / 0.041); the rest
-    # (inertia, gravity / friction compensation, the observers) is 0.009 / 0.010 N m, itself
-    # 40x the published 2.3e-4
-    terms = tr["contact_error_terms"]
-    assert terms["total"] == pytest.approx(tr["torque_rms_contact"])
-    assert np.all(np.array(terms["damping"]) > 0.6 * np.array(terms["total"]))
-    assert np.all(np.array(terms["rest"]) < 0.02) and min(terms["rest"]) > 10 * 3.0e-4
     for c in m["channel"].values():
         assert 0.04 - 1e-9 <= c["delay_min"] and c["delay_max"] <= 0.2 + 1e-9
     assert m["estimators"]["slave_ieaob1"]["force_rmse"][0] < 0.02
