@@ -26,7 +26,7 @@ from .errors import BagMetadataError, BagWriteError
 __all__ = [
     "METADATA_VERSION", "METADATA_FILE", "INFINITE_DURATION", "DEFAULT_QOS", "qos_profiles",
     "serialize_qos", "parse_qos", "bag_info", "dump_metadata", "load_metadata",
-    "write_metadata",
+    "write_metadata", "yaml_problem",
 ]
 
 METADATA_VERSION = 9
@@ -135,7 +135,7 @@ def qos_profiles(qos: Any, where: str = "qos") -> list[dict[str, Any]]:
         try:
             qos = yaml.safe_load(qos) if qos.strip() else []
         except yaml.YAMLError as exc:
-            raise BagWriteError(f"{where}: not valid YAML ({exc})") from None
+            raise BagWriteError(f"{where}: not valid YAML ({yaml_problem(exc)})") from None
         if qos is None:
             qos = []
     if isinstance(qos, Mapping):
@@ -216,6 +216,15 @@ def write_metadata(bag_dir: str | os.PathLike, info: Mapping[str, Any]) -> Path:
 _REQUIRED = ("version", "storage_identifier", "relative_file_paths", "topics_with_message_count")
 
 
+def yaml_problem(exc: yaml.YAMLError) -> str:
+    """A YAML error in one line: the problem and where (``line L, column C``), for messages that
+    end up as one line on a command line's stderr (PyYAML's own text spans several lines)."""
+    problem = getattr(exc, "problem", None) or str(exc)
+    mark = getattr(exc, "problem_mark", None)
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    return " ".join(f"{problem}{where}".split())
+
+
 def load_metadata(bag_dir: str | os.PathLike) -> dict[str, Any]:
     """Read and check ``bag_dir/metadata.yaml``; returns the inner mapping.
 
@@ -224,11 +233,14 @@ def load_metadata(bag_dir: str | os.PathLike) -> dict[str, Any]:
         FileNotFoundError: no metadata.yaml (callers turn it into their own error).
     """
     path = Path(bag_dir) / METADATA_FILE
-    text = path.read_text(encoding="utf-8")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise BagMetadataError(f"{path}: not a text file (byte {exc.start} is not UTF-8)") from None
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise BagMetadataError(f"{path}: not valid YAML ({exc})") from None
+        raise BagMetadataError(f"{path}: not valid YAML ({yaml_problem(exc)})") from None
     info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
     if not isinstance(info, dict):
         raise BagMetadataError(f"{path}: no 'rosbag2_bagfile_information' mapping")
