@@ -15,6 +15,7 @@ __all__ = ["Estimate", "Estimator", "build_estimator", "ESTIMATOR_KINDS"]
 #: kind -> (module, class). Modules are imported on first use.
 ESTIMATOR_KINDS: dict[str, tuple[str, str]] = {
     "ieaob": (".ieaob", "IEAOB"),            # (3.15)-(3.17), (3.27); form: standard | ud (5.2)
+    "ieaob_zoh": (".ieaob_zoh", "IEAOBZoh"),  # the same with the Ts^2/2 qdd position prediction
     "nicosia": (".nicosia", "NicosiaObserver"),  # (3.35)-(3.36)
     "rtob": (".rtob", "RTOB"),               # (3.37)
     "ndo": (".ndo", "NDO"),                  # (3.38)
