@@ -9,12 +9,14 @@ Jacobian for all three.
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
 import numpy as np
 
-__all__ = ["bench_observer", "bench_scenario", "bench_graph", "bench_graph_config", "observer_data"]
+__all__ = ["bench_observer", "bench_scenario", "bench_graph", "bench_graph_config", "graph_configs",
+           "observer_data"]
 
 
 def observer_data(steps: int, seed: int = 0, noise_std: float = 1e-2) -> tuple[np.ndarray, np.ndarray]:
@@ -224,25 +226,77 @@ def _site_node_args(scenario: str, config_dir) -> dict:
     return out
 
 
-#: the graph configurations ``bench_graph`` measures
-GRAPH_CONFIGS = ("separate", "composed")
+#: the graph configurations ``bench_graph`` measures: one process per node; each site composed
+#: (5 processes); every node in one process; two processes pinned to one CPU each
+GRAPH_CONFIGS = ("separate", "composed", "all", "split")
+#: ``--config`` words that name several configurations (run one after the other, in this order)
+GRAPH_CONFIG_SETS = {"both": ("separate", "composed"), "every": GRAPH_CONFIGS}
+#: configurations whose phantom_sim shares a process with other nodes: it cannot be started
+#: last, so it waits for the graph itself (``realtime_wait_graph``) before its first sample
+SELF_GATED = ("all", "split")
+
+
+def graph_configs(config: str) -> tuple[str, ...]:
+    """``--config`` value -> the configurations it names: one of :data:`GRAPH_CONFIGS`, a word
+    of :data:`GRAPH_CONFIG_SETS`, or a comma-separated list of them. Raises ValueError."""
+    out: list[str] = []
+    for word in (w.strip() for w in str(config).split(",")):
+        names = GRAPH_CONFIG_SETS.get(word, (word,))
+        for c in names:
+            if c not in GRAPH_CONFIGS:
+                raise ValueError(f"graph config {word!r}: one of {', '.join(GRAPH_CONFIGS)}, "
+                                 f"{', '.join(GRAPH_CONFIG_SETS)}, or a comma-separated list")
+            if c not in out:
+                out.append(c)
+    return tuple(out)
 
 
 def _graph_commands(scenario: str, bag_dir: str, session: str, max_steps: int, config_dir,
                     config: str = "separate") -> list:
     """(name, fully qualified nodes, argv) of the graph's processes, in scripts/run_all.sh's start
-    order (recorder, relay, master site, slave site; the simulator is started last, apart).
-    ``config`` "separate": one process per node (run_all.sh --realtime); "composed": each site's
-    device, observer and controller in one ``site`` process with the same node argument lists
-    (run_all.sh --realtime --composed, _launch.sh ``start_site`` with COMPOSED=1)."""
+    order (recorder, relay, master site, slave site; the simulator last). ``config``:
+
+    - "separate": one process per node (run_all.sh --realtime); the simulator is started last,
+      apart, once the recorder is subscribed;
+    - "composed": each site's device, observer and controller in one ``site`` process with the
+      same node argument lists (run_all.sh --realtime --composed, _launch.sh ``start_site``);
+    - "all": every node in one ``site`` process (run_all.sh --composed all, scripts/_composed.sh);
+    - "split": ``recorder+relay`` pinned to CPU 1, then ``sim+sites`` (phantom_sim and both
+      sites) pinned to CPU 0 (run_all.sh --composed split).
+
+    In "all" and "split" phantom_sim shares the last process and waits for the graph itself
+    (``realtime_wait_graph``, ``lockstep_wait_graph``, ``lockstep_wait_recorder``)."""
     if config not in GRAPH_CONFIGS:
         raise ValueError(f"graph config {config!r}: one of {', '.join(GRAPH_CONFIGS)}")
     c = config_dir
-    out = [("recorder", ("/recorder",), ["recorder", "--ros-args", "-p", f"bag_dir:={bag_dir}",
-                                          "-p", f"session:={session}"]),
-           ("delay_relay", ("/delay_relay",), ["delay_relay", "--ros-args", "--params-file",
-                                                f"{c}/delay_relay.yaml", "-p", f"scenario:={scenario}"])]
-    for side, nodes in _site_node_args(scenario, config_dir).items():
+    recorder = ["-p", f"bag_dir:={bag_dir}", "-p", f"session:={session}"]
+    relay = ["--params-file", f"{c}/delay_relay.yaml", "-p", f"scenario:={scenario}"]
+    sim = ["--params-file", f"{c}/phantom_sim.yaml", "-p", f"scenario:={scenario}", "-p", "mode:=realtime",
+           "-p", f"max_steps:={max_steps}"]
+    sites = _site_node_args(scenario, config_dir)
+    if config in SELF_GATED:
+        sim = [*sim, "-p", "realtime_wait_graph:=true", "-p", "lockstep_wait_graph:=true",
+               "-p", "lockstep_wait_recorder:=true"]
+        io = [("recorder", recorder), ("delay_relay", relay)]
+        ctl = [*sites["master"], *sites["slave"], ("phantom_sim", sim)]
+
+        def site(name, nodes, cpus=None):
+            argv = ["site", *([] if cpus is None else ["--cpus", cpus])]
+            fqs = []
+            for kind, args in nodes:
+                argv += ["--node", kind, "--ros-args", *args]
+                ns = next((a.split(":=", 1)[1] for a in args if a.startswith("__ns:=")), "")
+                fqs.append(f"{ns}/{kind}")
+            return (name, tuple(fqs), argv)
+
+        if config == "all":
+            return [site("all", [*io, *ctl])]
+        pin = (os.cpu_count() or 1) >= 2
+        return [site("recorder+relay", io, "1" if pin else None),
+                site("sim+sites", ctl, "0" if pin else None)]
+    out = [("recorder", ("/recorder",), ["recorder", "--ros-args", *recorder]),
+           ("delay_relay", ("/delay_relay",), ["delay_relay", "--ros-args", *relay])]
+    for side, nodes in sites.items():
         if config == "composed":
             argv = ["site"]
             for kind, args in nodes:
@@ -251,9 +305,7 @@ def _graph_commands(scenario: str, bag_dir: str, session: str, max_steps: int, c
         else:
             out += [(f"{side}/{kind}", (f"/{side}/{kind}",), [kind, "--ros-args", *args])
                     for kind, args in nodes]
-    out.append(("phantom_sim", ("/phantom_sim",),
-                ["phantom_sim", "--ros-args", "--params-file", f"{c}/phantom_sim.yaml",
-                 "-p", f"scenario:={scenario}", "-p", "mode:=realtime", "-p", f"max_steps:={max_steps}"]))
+    out.append(("phantom_sim", ("/phantom_sim",), ["phantom_sim", "--ros-args", *sim]))
     return out
 
 
@@ -264,16 +316,15 @@ def _pctl(v, q: float) -> float:
 def bench_graph(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *, config: str = "both",
                 domain_id: int | None = None, keep_dir: str | None = None,
                 startup_timeout_s: float = 90.0, log=None) -> dict:
-    """:func:`bench_graph_config` for ``config`` ("separate", "composed" or "both", one after the
-    other, separate first). Returns the DESIGN ``graph`` keys of the last configuration run
-    (the composed one with "both") at the top level, plus every run's full figures under its
-    configuration's name: ``{..., "separate": {...}, "composed": {...}}``. With ``keep_dir``
-    each configuration keeps its bag and log in ``keep_dir/CONFIG``."""
+    """:func:`bench_graph_config` for every configuration ``config`` names (:func:`graph_configs`:
+    "separate", "composed", "all", "split", "both" = separate then composed, "every" = all four,
+    or a comma-separated list), one after the other. Returns the DESIGN ``graph`` keys of the
+    last configuration run (the composed one with "both") at the top level, plus every run's full
+    figures under its configuration's name: ``{..., "separate": {...}, "composed": {...}}``.
+    With ``keep_dir`` each configuration keeps its bag and log in ``keep_dir/CONFIG``."""
     import os
 
-    configs = GRAPH_CONFIGS if config == "both" else (config,)
-    if any(c not in GRAPH_CONFIGS for c in configs):
-        raise ValueError(f"graph config {config!r}: one of {', '.join(GRAPH_CONFIGS)}, both")
+    configs = graph_configs(config)
     runs: dict[str, dict] = {}
     for i, c in enumerate(configs):
         if i:
@@ -291,26 +342,35 @@ def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *,
                        startup_timeout_s: float = 90.0, log=None) -> dict:
     """The node suite in realtime at 1 kHz for ``seconds`` in one configuration, as
     scripts/run_all.sh --realtime starts it (both sites, the relay, the recorder, one phantom_sim
-    for both devices): "separate", one process per node, or "composed" (``--composed``), each
-    site's device, observer and controller in one ``site`` process on one EventsExecutor;
-    measured from outside (DESIGN "Performance", ``graph``).
+    for both devices): "separate", one process per node, "composed" (``--composed``), each
+    site's device, observer and controller in one ``site`` process on one EventsExecutor, "all"
+    or "split" (below); measured from outside (DESIGN "Performance", ``graph``).
 
-    - ``latency_us.SIDE``: sensor-to-torque latency, ``hw/torque`` receive time (system clock)
-      minus its ``header.stamp``, which the device copies from the encoder sample it answers
-      (phantom_sim stamps ``hw/encoder`` with the system time of its publish). Received by a probe
-      node in this process (EventsExecutor), a subscriber of ``hw/torque`` beside phantom_sim,
-      i.e. the same DDS hop.
+    - ``latency_us.SIDE``: sensor-to-torque latency as phantom_sim measures it: ``hw/torque``
+      receive time in its ``_on_torque`` (system clock) minus the torque's ``header.stamp``, which
+      the device copies from the encoder sample it answers (phantom_sim stamps ``hw/encoder`` with
+      the system time of its publish); 5 us histogram bins, from its last /diagnostics
+      (``latency_max_us``, ``latency_n``). ``latency_probe_us``: the same difference at a probe
+      node in this process (EventsExecutor), a subscriber of ``hw/torque`` in another process than
+      the device, i.e. one inter-process hop (the simulator's own hop in "separate" and
+      "composed"; one hop more than the simulator's in "all" and "split").
     - ``late_periods_fraction``: phantom_sim's ``realtime_overruns / steps`` (its tick-to-tick
       wall-clock interval > 1.5 ms), from its /diagnostics once it has finished.
     - ``recorded_lost``: sum over the data topics of (messages the publisher sent, from its
       /diagnostics counters) - (messages in the bag). Counted topics and counters in
       ``recorded_lost_by_topic`` / ``sent``; ``hw/torque`` is counted against what the probe
-      received (a lower bound of what the device sent; the device has no send counter).
+      or phantom_sim received, the larger (a lower bound of what the device sent; the device has
+      no send counter).
     - ``cpu_percent.PROCESS``: (utime + stime) of each process over the run (first torque to last
-      torque) per wall second, % of one core; a composed site is one process, ``SIDE/site``.
+      torque) per wall second, % of one core; a composed site is one process, ``SIDE/site``; "all"
+      is ``all``, "split" ``sim+sites`` and ``recorder+relay``.
 
-    The graph starts with the simulator last and only once the recorder is subscribed to every
-    topic (``truth`` has no other subscriber: the probe holds a placeholder subscription until the
+    "all" (``run_all.sh --composed all``): every node in one ``site`` process; "split"
+    (``--composed split``): phantom_sim and both sites in one process pinned to CPU 0, recorder
+    and relay in one pinned to CPU 1. In these phantom_sim shares a process and waits for the
+    graph itself (``realtime_wait_graph``: the recorder subscribed to its topics) before its first
+    sample. Otherwise the graph starts with the simulator last and only once the recorder is
+    subscribed to every topic (``truth`` has no other subscriber: the probe holds a placeholder subscription until the
     recorder has its own), so no sample is published before the recorder could take it.
     """
     import os
@@ -395,7 +455,10 @@ def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *,
     subs = [probe.create_subscription(JointState, f"/{s}/hw/torque", lambda m, s=s: on_torque(s, m), rel)
             for s in sides]
     subs.append(probe.create_subscription(DiagnosticArray, "/diagnostics", on_diag, rel))
-    placeholders = [probe.create_subscription(JointState, f"/{s}/truth", lambda m: None, 10) for s in sides]
+    # (not with a self-gated simulator: it counts truth subscribers to know the recorder is in)
+    gated = config in SELF_GATED
+    placeholders = [] if gated else [probe.create_subscription(JointState, f"/{s}/truth", lambda m: None, 10)
+                                     for s in sides]
 
     def spin_for(t_s: float, until=None) -> bool:
         t_end = _time.monotonic() + t_s
@@ -420,22 +483,33 @@ def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *,
     result: dict = {}
     samples: list[tuple[float, dict[int, int | None]]] = []
     try:
-        for name, fq, argv in cmds[:-1]:
-            start(name, argv)
-        want = {fq for _, fqs, _ in cmds[:-1] for fq in fqs}
-        t0 = _time.monotonic()
-        if not spin_for(startup_timeout_s, lambda: want <= graph_nodes()):
-            raise RuntimeError(f"graph did not come up: missing {sorted(want - graph_nodes())}")
-        # every data topic but the simulator's has its publisher now; the recorder subscribes
-        # to what the graph shows (topics with subscribers only included)
-        if not spin_for(30.0, lambda: recorder_has(data_topics)):
-            missing = [t for t in data_topics if not recorder_has([t])]
-            raise RuntimeError(f"recorder did not subscribe to {missing}")
-        for p in placeholders:
-            probe.destroy_subscription(p)
-        spin_for(0.5)
-        say(f"graph up in {_time.monotonic() - t0:.1f} s; starting phantom_sim for {seconds:g} s")
-        start(cmds[-1][0], cmds[-1][2])
+        if gated:
+            # phantom_sim shares the last process and waits for the graph (recorder included)
+            # itself before its first sample; every process starts at once
+            for name, fq, argv in cmds:
+                start(name, argv)
+            want = {fq for _, fqs, _ in cmds for fq in fqs}
+            t0 = _time.monotonic()
+            if not spin_for(startup_timeout_s, lambda: want <= graph_nodes()):
+                raise RuntimeError(f"graph did not come up: missing {sorted(want - graph_nodes())}")
+            say(f"graph up in {_time.monotonic() - t0:.1f} s; phantom_sim starts itself for {seconds:g} s")
+        else:
+            for name, fq, argv in cmds[:-1]:
+                start(name, argv)
+            want = {fq for _, fqs, _ in cmds[:-1] for fq in fqs}
+            t0 = _time.monotonic()
+            if not spin_for(startup_timeout_s, lambda: want <= graph_nodes()):
+                raise RuntimeError(f"graph did not come up: missing {sorted(want - graph_nodes())}")
+            # every data topic but the simulator's has its publisher now; the recorder subscribes
+            # to what the graph shows (topics with subscribers only included)
+            if not spin_for(30.0, lambda: recorder_has(data_topics)):
+                missing = [t for t in data_topics if not recorder_has([t])]
+                raise RuntimeError(f"recorder did not subscribe to {missing}")
+            for p in placeholders:
+                probe.destroy_subscription(p)
+            spin_for(0.5)
+            say(f"graph up in {_time.monotonic() - t0:.1f} s; starting phantom_sim for {seconds:g} s")
+            start(cmds[-1][0], cmds[-1][2])
         pids = {name: p.pid for name, p in procs}
         if not spin_for(startup_timeout_s, lambda: last_torque[0] > 0):
             raise RuntimeError("no hw/torque from the graph after phantom_sim started")
@@ -485,6 +559,14 @@ def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *,
         latency[s] = {"p50": _pctl(v, 50), "p99": _pctl(v, 99), "max": float(v.max()) if len(v) else float("nan"),
                       "n": int(len(v))}
     sim = diags.get("/phantom_sim", {})
+    # the simulator's own measure (what reaches the plant); the probe's when it has none
+    sim_lat = {}
+    for s in sides:
+        try:
+            sim_lat[s] = {k: float(sim[f"torque_latency_{k}_us_{s}"]) for k in ("p50", "p99", "max")}
+            sim_lat[s]["n"] = int(sim[f"torque_latency_n_{s}"])
+        except (KeyError, ValueError):
+            sim_lat[s] = dict(latency[s])
     steps = int(sim.get("steps", 0))
     overruns = int(sim.get("realtime_overruns", 0))
     sent: dict[str, int] = {}
@@ -495,7 +577,8 @@ def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *,
             sent[f"/{s}/torque_cmd"] = int(c["torques"])
         if "packets_sent" in c:
             sent[f"/{s}/outbound"] = int(c["packets_sent"])
-        sent[f"/{s}/hw/torque"] = latency[s]["n"]     # the probe's count: a lower bound
+        # what the probe or the simulator received, the larger: a lower bound of what was sent
+        sent[f"/{s}/hw/torque"] = max(latency[s]["n"], sim_lat[s]["n"])
     r = diags.get("/delay_relay", {})
     for direction, dst in (("master_to_slave", "slave"), ("slave_to_master", "master")):
         if f"{direction}_delivered" in r:
@@ -515,8 +598,11 @@ def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *,
         "config": config,
         "scenario": scenario,
         "seconds": seconds,
-        "latency_us": {s: {"p50": latency[s]["p50"], "p99": latency[s]["p99"]} for s in sides},
-        "latency_max_us": {s: latency[s]["max"] for s in sides},
+        "latency_us": {s: {"p50": sim_lat[s]["p50"], "p99": sim_lat[s]["p99"]} for s in sides},
+        "latency_max_us": {s: sim_lat[s]["max"] for s in sides},
+        "latency_n": {s: sim_lat[s]["n"] for s in sides},
+        "latency_probe_us": {s: {"p50": latency[s]["p50"], "p99": latency[s]["p99"],
+                                 "max": latency[s]["max"], "n": latency[s]["n"]} for s in sides},
         "late_periods_fraction": overruns / steps if steps else float("nan"),
         "late_periods": overruns,
         "periods": steps,
@@ -538,3 +624,216 @@ def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *,
         "cpus": os.cpu_count(),
     }
     return result
+
+
+# --- graph budget -------------------------------------------------------------------------------
+
+#: (component, class name, method) of the node callbacks and core calls the budget times
+_BUDGET_METHODS = (
+    ("plant (RK4 substeps, both devices)", "PhantomSimNode", "_step_devices"),
+    ("simulator tick: encoders + truths", "PhantomSimNode", "_realtime_tick"),
+    ("simulator torque in", "PhantomSimNode", "_on_torque"),
+    ("device", "DeviceNode", "_on_encoder"),
+    ("device", "DeviceNode", "_on_torque_cmd"),
+    ("observer node (gate, Estimate message)", "ObserverNode", "_on_joint_states"),
+    ("controller node (gates, packet, command)", "ControllerNode", "_on_estimate"),
+    ("controller node (gates, packet, command)", "ControllerNode", "_on_inbound"),
+    ("relay", "DelayRelayNode", "_on_packet"),
+    ("relay", "DelayRelayNode", "_on_timer"),
+    ("recorder callback", "RecorderNode", "_on_message"),
+    ("1 Hz diagnostics, relay stats, recorder discovery", "*", "_publish_diagnostics"),
+    ("1 Hz diagnostics, relay stats, recorder discovery", "DelayRelayNode", "_publish_stats"),
+    ("1 Hz diagnostics, relay stats, recorder discovery", "RecorderNode", "_discover"),
+)
+#: per-instance core calls timed apart from their node's callback: (component, node class, path)
+_BUDGET_CORE = (
+    ("observer step (IEAOB)", "ObserverNode", ("est", "step")),
+    ("control law", "ControllerNode", ("law", "torque")),
+    ("bag write (MCAP, zstd chunks)", "RecorderNode", ("writer", "write")),
+)
+
+
+def _hop_cost(n: int, context_args=None) -> dict:
+    """CPU microseconds per message hop in one process on the EventsExecutor: a 2-joint
+    JointState published and taken by one subscriber (deserialized), and by a raw one (bytes),
+    one message at a time; process CPU (every thread) / messages."""
+    import rclpy
+    from rclpy.qos import QoSProfile
+    from sensor_msgs.msg import JointState
+
+    from .nodes._common import make_executor
+
+    ctx = rclpy.Context()
+    rclpy.init(args=[], context=ctx)
+    out = {}
+    try:
+        node = rclpy.create_node("_hop_bench", context=ctx)
+        ex = make_executor("events", context=ctx)
+        ex.add_node(node)
+        for raw in (False, True):
+            got = []
+            topic = f"/_hop_bench/{'raw' if raw else 'msg'}"
+            pub = node.create_publisher(JointState, topic, 10)
+            sub = node.create_subscription(JointState, topic, got.append, QoSProfile(depth=10), raw=raw)
+            t_end = time.monotonic() + 10
+            while pub.get_subscription_count() < 1 and time.monotonic() < t_end:
+                ex.spin_once(timeout_sec=0.01)
+            msg = JointState()
+            msg.name = ["joint1", "joint2"]
+            msg.position = [0.1, 0.2]
+            for phase in ("warm", "timed"):
+                got.clear()
+                c0 = time.process_time_ns()
+                for i in range(n):
+                    msg.header.stamp.nanosec = i
+                    pub.publish(msg)
+                    while len(got) <= i:
+                        ex.spin_once(timeout_sec=0.1)
+                c1 = time.process_time_ns()
+            out["hop_raw_us" if raw else "hop_us"] = (c1 - c0) / 1e3 / n
+            node.destroy_subscription(sub)
+            node.destroy_publisher(pub)
+        ex.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    return out
+
+
+def bench_graph_budget(seconds: float = 5.0, scenario: str = "thesis_5_4_3", *, hops: int = 3000,
+                       log=None) -> dict:
+    """The graph's CPU budget per control period, measured in ONE process (``--config all``:
+    every node on one EventsExecutor, realtime at 1/dt for ``seconds``), against the period.
+
+    Two runs: the plain one gives ``cpu_us_per_period`` (process CPU of every thread, DDS ones
+    included, per simulated period); the second times every node callback, the core calls inside
+    them (observer step, control law, bag write) and every ``publish`` (rclpy message conversion,
+    CDR serialization, DDS write) on the thread clock, exclusive of what they call that is timed
+    apart; what is left of the process CPU is the executor and DDS delivery (take, deserialize,
+    the callbacks' dispatch, DDS threads). ``components``: {name: {"us_per_period", "calls_per_period",
+    "us_per_call"}}; the timing itself adds ~1 us per timed call. ``hop_us`` / ``hop_raw_us``: one
+    message hop in one process (publish + take + callback) alone. A period with more CPU than
+    ``period_us`` cannot be kept by one core; two cores give at most twice that, split by process."""
+    import rclpy
+    from rclpy.publisher import Publisher
+
+    from .config import load_scenario
+    from .nodes import controller, delay_relay, device, observer, phantom_sim, recorder
+    from .nodes._common import make_executor
+    from .nodes.site import build_site, parse_site_args
+    import tempfile
+    from pathlib import Path
+
+    say = log or (lambda *a: None)
+    cfg = load_scenario(scenario)
+    steps = int(round(seconds / cfg.dt))
+    root = Path(__file__).resolve().parents[1]
+    classes = {c.__name__: c for c in (phantom_sim.PhantomSimNode, device.DeviceNode, observer.ObserverNode,
+                                       controller.ControllerNode, delay_relay.DelayRelayNode,
+                                       recorder.RecorderNode)}
+    tt = time.thread_time_ns
+    acc: dict[str, list[int]] = {}
+    stack: list[int] = []
+
+    def timed(name, f):
+        def wrapper(*a, **k):
+            t0 = tt()
+            stack.append(0)
+            try:
+                return f(*a, **k)
+            finally:
+                inner = stack.pop()
+                d = tt() - t0
+                e = acc.setdefault(name, [0, 0])
+                e[0] += d - inner
+                e[1] += 1
+                if stack:
+                    stack[-1] += d
+        return wrapper
+
+    def run(instrument: bool, work: str) -> dict:
+        (_, _, argv), = _graph_commands(scenario, work, "budget", steps, root / "config" / "nodes", "all")
+        _, specs = parse_site_args(argv[1:])
+        saved = []
+        if instrument:
+            for comp, cls_name, meth in _BUDGET_METHODS:
+                for cname, cls in classes.items():
+                    if cls_name in ("*", cname) and meth in cls.__dict__:
+                        saved.append((cls, meth, cls.__dict__[meth]))
+                        setattr(cls, meth, timed(comp, cls.__dict__[meth]))
+            orig_publish = Publisher.publish
+            saved.append((Publisher, "publish", orig_publish))
+
+            def publish(self, msg):
+                return timed(f"publish {self.topic_name.rsplit('/', 1)[-1]}", orig_publish)(self, msg)
+            Publisher.publish = publish
+        ctx = rclpy.Context()
+        rclpy.init(args=[], context=ctx)
+        nodes: list = []
+        try:
+            build_site(specs, nodes, context=ctx)
+            if instrument:
+                for node in nodes:
+                    for comp, cname, (attr, meth) in _BUDGET_CORE:
+                        if type(node).__name__ == cname:
+                            obj = getattr(node, attr)
+                            setattr(obj, meth, timed(comp, getattr(obj, meth)))
+            sim = next(n for n in nodes if isinstance(n, phantom_sim.PhantomSimNode))
+            ex = make_executor("events", context=ctx)
+            for node in nodes:
+                ex.add_node(node)
+            while sim.k < 0:                        # until the first sample (graph up)
+                ex.spin_once(timeout_sec=0.05)
+            acc.clear()
+            c0, w0 = time.process_time_ns(), time.monotonic()
+            while not sim.finished:
+                ex.spin_once(timeout_sec=0.1)
+            c1, w1 = time.process_time_ns(), time.monotonic()
+            periods = sim.counts["steps"] - 1
+            return {"periods": periods, "cpu_us": (c1 - c0) / 1e3, "wall_s": w1 - w0,
+                    "overruns": sim.counts["realtime_overruns"],
+                    "answered": sum(int(n.counts["torques"]) for n in nodes
+                                    if isinstance(n, controller.ControllerNode)) / 2}
+        finally:
+            for node in reversed(nodes):
+                node.destroy_node()
+            rclpy.try_shutdown(context=ctx)
+            for obj, meth, f in reversed(saved):
+                setattr(obj, meth, f)
+
+    with tempfile.TemporaryDirectory(prefix="eaob_budget_") as work:
+        say(f"one message hop, {hops} messages")
+        hop = _hop_cost(hops)
+        say(f"graph in one process, plain, {seconds:g} s")
+        plain = run(False, work + "/plain")
+        say(f"graph in one process, timed, {seconds:g} s")
+        timed_run = run(True, work + "/timed")
+    per = timed_run["periods"]
+    comps: dict[str, dict] = {}
+    pubs: dict[str, dict] = {}
+    for name, (ns, calls) in acc.items():
+        row = {"us_per_period": ns / 1e3 / per, "calls_per_period": calls / per,
+               "us_per_call": ns / 1e3 / max(calls, 1)}
+        (pubs if name.startswith("publish ") else comps)[name] = row
+    timed_us = sum(r["us_per_period"] for r in (*comps.values(), *pubs.values()))
+    total = timed_run["cpu_us"] / per
+    comps["publish (rclpy conversion, CDR, DDS write), all topics"] = {
+        "us_per_period": sum(r["us_per_period"] for r in pubs.values()),
+        "calls_per_period": sum(r["calls_per_period"] for r in pubs.values()),
+        "us_per_call": sum(r["us_per_period"] for r in pubs.values())
+        / max(sum(r["calls_per_period"] for r in pubs.values()), 1e-9)}
+    callbacks = sum(r["calls_per_period"] for k, r in comps.items()
+                    if not k.startswith(("publish", "observer step", "control law", "bag write", "plant")))
+    comps["executor + DDS delivery (take, deserialize, dispatch, DDS threads)"] = {
+        "us_per_period": total - timed_us, "calls_per_period": callbacks,
+        "us_per_call": (total - timed_us) / max(callbacks, 1e-9)}
+    return {
+        "scenario": scenario, "seconds": seconds, "period_us": cfg.dt * 1e6, "cpus": os.cpu_count(),
+        "cpu_us_per_period": plain["cpu_us"] / max(plain["periods"], 1),
+        "cpu_us_per_period_timed": total,
+        "periods": plain["periods"], "wall_s": plain["wall_s"], "overruns": plain["overruns"],
+        "answered_per_period": plain["answered"] / max(plain["periods"], 1),
+        "components": dict(sorted(comps.items(), key=lambda kv: -kv[1]["us_per_period"])),
+        "publish_by_topic": dict(sorted(pubs.items(), key=lambda kv: -kv[1]["us_per_period"])),
+        **hop,
+    }

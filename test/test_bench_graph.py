@@ -1,5 +1,6 @@
 """``eaob-bench graph``: a short realtime run of the whole graph (both sites, relay, recorder,
-phantom_sim), separate processes and composed sites, yields every DESIGN "Performance" ``graph``
+phantom_sim), separate processes and composed sites (and all in one process, and split over two
+pinned processes), yields every DESIGN "Performance" ``graph``
 key per configuration, finite, and an integer count of recorded messages lost; the top-level keys
 are the composed run's. No timing assertions: the figures depend on the machine and its load."""
 
@@ -40,3 +41,29 @@ def test_graph_bench_reports_the_design_keys(tmp_path):
     _check_design_keys(g, COMPOSED)
     assert g["latency_us"] == g["composed"]["latency_us"]
     assert (tmp_path / "run" / "separate" / "graph").is_dir() and (tmp_path / "run" / "composed" / "graph").is_dir()
+
+
+def test_graph_bench_all_and_split_configurations(tmp_path):
+    """--config all,split: every node in one process, and two processes pinned to one CPU each;
+    the DESIGN keys of each, the simulator's own latency (one figure per torque it received) and
+    the probe's beside it."""
+    out = tmp_path / "bench.json"
+    assert bench_main(["graph", "--seconds", "2", "--config", "all,split", "--keep", str(tmp_path / "run"),
+                       "--json", str(out)]) == 0
+    g = json.loads(out.read_text())["graph"]
+    assert g["all"]["config"] == "all" and g["split"]["config"] == "split"
+    _check_design_keys(g["all"], ("all",))
+    _check_design_keys(g["split"], ("recorder+relay", "sim+sites"))
+    assert g["latency_us"] == g["split"]["latency_us"]          # the last configuration's
+    for c in ("all", "split"):
+        for side in ("master", "slave"):
+            assert g[c]["latency_n"][side] > 0
+            assert g[c]["sent"][f"/{side}/hw/torque"] >= g[c]["latency_n"][side]
+            assert math.isfinite(g[c]["latency_probe_us"][side]["p99"])
+        assert g[c]["periods"] == 2000 or g[c]["diverged"]
+
+
+def test_graph_bench_rejects_an_unknown_configuration(capsys):
+    with pytest.raises(SystemExit) as e:
+        bench_main(["graph", "--config", "separate,bogus"])
+    assert e.value.code == 2 and "bogus" in capsys.readouterr().err

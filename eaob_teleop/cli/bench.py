@@ -1,4 +1,6 @@
-"""``eaob-bench [observer|scenario|graph|all] [--json FILE]``: the DESIGN "Performance" figures."""
+"""``eaob-bench [observer|scenario|graph|budget|all] [--json FILE]``: the DESIGN "Performance"
+figures (``all`` = observer, scenario, graph); ``budget``: the graph's CPU per control period by
+component, every node in one process (:func:`eaob_teleop.bench.bench_graph_budget`)."""
 
 from __future__ import annotations
 
@@ -15,8 +17,11 @@ def _print_graph(r: dict) -> None:
     print(f"graph ({r['config']}, {len(r['cpu_percent'])} processes, {r['scenario']}, "
           f"{r['seconds']:g} s realtime at 1 kHz, {r['cpus']} CPUs):")
     for side, v in r["latency_us"].items():
+        pr = r.get("latency_probe_us", {}).get(side)
         print(f"  latency {side:6s} p50 {v['p50']:8.0f} us  p99 {v['p99']:8.0f} us  "
-              f"max {r['latency_max_us'][side]:8.0f} us   (target p99 <= 500, composed)")
+              f"max {r['latency_max_us'][side]:8.0f} us at phantom_sim"
+              + (f"; probe p50 {pr['p50']:.0f} p99 {pr['p99']:.0f} us" if pr else "")
+              + "   (target p99 <= 500, composed)")
     print(f"  late periods (> 1.5 ms): {r['late_periods']} of {r['periods']} = "
           f"{100 * r['late_periods_fraction']:.3f} %   (target < 0.1 %)")
     lost = {t: n for t, n in r["recorded_lost_by_topic"].items() if n}
@@ -33,12 +38,30 @@ def _print_graph(r: dict) -> None:
         print(f"  processes that did not exit cleanly: {bad}; see {r['log']}")
 
 
+def _print_budget(r: dict) -> None:
+    print(f"graph CPU budget per {r['period_us']:.0f} us period ({r['scenario']}, every node in one "
+          f"process, {r['periods']} periods in {r['wall_s']:.1f} s, {r['cpus']} CPUs):")
+    print(f"  process CPU {r['cpu_us_per_period']:.0f} us per period ({r['cpu_us_per_period_timed']:.0f} "
+          f"with the callbacks timed); {r['overruns']} late periods; "
+          f"{r['answered_per_period']:.2f} of 1 samples per side answered")
+    for name, v in r["components"].items():
+        print(f"  {name:68s} {v['us_per_period']:7.1f} us/period  "
+              f"({v['calls_per_period']:5.2f} x {v['us_per_call']:6.1f} us)")
+    print("  publish by topic: " + ", ".join(f"{t.split(' ', 1)[1]} {v['us_per_call']:.0f}"
+                                             for t, v in r["publish_by_topic"].items()) + " us/call")
+    print(f"  one message hop in one process (EventsExecutor): {r['hop_us']:.1f} us, "
+          f"raw subscription {r['hop_raw_us']:.1f} us")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="eaob-bench",
         description="Measure observer step time (and, once built, scenario and graph figures).",
     )
-    parser.add_argument("which", nargs="?", default="all", choices=["observer", "scenario", "graph", "all"])
+    parser.add_argument("which", nargs="?", default="all", choices=["observer", "scenario", "graph", "budget", "all"],
+                        help="all = observer, scenario and graph; budget: the graph's CPU per "
+                             "control period by component, every node in one process "
+                             "(--seconds, --graph-scenario)")
     parser.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
     parser.add_argument("--steps", type=int, default=4000, help="observer: steps per round")
     parser.add_argument("--rounds", type=int, default=3, help="observer: interleaved rounds")
@@ -51,10 +74,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--domain-id", type=int, default=None,
                         help="graph: ROS_DOMAIN_ID of the benchmarked graph (default: the environment's)")
     parser.add_argument("--keep", metavar="DIR", help="graph: keep the bag and the nodes' log in DIR/CONFIG")
-    parser.add_argument("--config", choices=["separate", "composed", "both"], default="both",
-                        help="graph: one process per node, composed sites (one `site` process per "
-                             "side), or both one after the other (default)")
+    parser.add_argument("--config", default="both", metavar="CONFIG",
+                        help="graph: separate (one process per node), composed (one `site` "
+                             "process per side; run_all.sh --composed), all (every node in ONE "
+                             "process on one EventsExecutor; run_all.sh --composed all), split "
+                             "(phantom_sim + both sites in one process pinned to CPU 0, recorder + "
+                             "relay in one pinned to CPU 1; run_all.sh --composed split), both "
+                             "(separate then composed; the default), every (all four), or a "
+                             "comma-separated list, run one after the other")
     args = parser.parse_args(argv)
+    try:
+        bench.graph_configs(args.config)
+    except ValueError as exc:
+        parser.error(f"--config: {exc}")
 
     result: dict = {}
     wanted = ["observer", "scenario", "graph"] if args.which == "all" else [args.which]
@@ -72,6 +104,12 @@ def main(argv: list[str] | None = None) -> int:
             for c in bench.GRAPH_CONFIGS:
                 if c in r:
                     _print_graph(r[c])
+            continue
+        if name == "budget":
+            r = bench.bench_graph_budget(args.seconds, args.graph_scenario,
+                                         log=lambda m: print(f"[budget] {m}", file=sys.stderr))
+            result["budget"] = r
+            _print_budget(r)
             continue
         if name == "scenario":
             r = bench.bench_scenario(args.scenario, args.sim_s, profile=args.profile)

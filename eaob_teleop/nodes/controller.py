@@ -139,6 +139,10 @@ class ControllerNode(Node):
         self._seq = 0
         self.engaged = False
 
+        # one outgoing message per topic, refilled every estimate (publish() copies it out at once)
+        self._pkt = TeleopPacket()
+        self._pkt.header.frame_id = self.role
+        self._cmd = JointState()
         self.torque_pub = self.create_publisher(JointState, "torque_cmd", 10)
         self.out_pub = self.create_publisher(TeleopPacket, "outbound", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -224,15 +228,14 @@ class ControllerNode(Node):
         est = estimate_from_msg(msg)
         t = ns / 1e9
         # packet k out first (the offline runner sends before it reads the channel)
-        pkt = TeleopPacket()
+        pkt = self._pkt
         pkt.header.stamp = msg.header.stamp
-        pkt.header.frame_id = self.role
         pkt.seq = self._seq
         pkt.send_stamp = msg.header.stamp
-        pkt.position = list(msg.position)
-        pkt.velocity = list(msg.velocity)
-        pkt.acceleration = list(msg.acceleration)
-        pkt.torque = list(msg.external_torque)
+        pkt.position = msg.position
+        pkt.velocity = msg.velocity
+        pkt.acceleration = msg.acceleration
+        pkt.torque = msg.external_torque
         self.out_pub.publish(pkt)
         self._seq += 1
         self.counts["packets_sent"] += 1
@@ -249,10 +252,9 @@ class ControllerNode(Node):
         if not np.all(np.isfinite(tau)):
             self.counts["non_finite_torque"] = self.counts.get("non_finite_torque", 0) + 1
             return                                    # never to the device; its watchdog acts
-        cmd = JointState()
-        cmd.header.stamp = msg.header.stamp
-        cmd.header.frame_id = msg.header.frame_id
-        cmd.effort = [float(x) for x in tau]
+        cmd = self._cmd
+        cmd.header = msg.header
+        cmd.effort = np.asarray(tau, dtype=float).tolist()
         self.torque_pub.publish(cmd)
         self.counts["torques"] += 1
 

@@ -105,6 +105,11 @@ class DeviceNode(Node):
         self.create_service(Trigger, "~/estop", self._on_estop)
         self.create_service(Trigger, "~/clear_estop", self._on_clear_estop)
         self.create_timer(1.0, self._publish_diagnostics)
+        # one outgoing message per topic, refilled each time (publish() copies it out at once)
+        self._js_msg = JointState()
+        self._js_msg.name = self.joint_names
+        self._tq_msg = JointState()
+        self._tq_msg.name = self.joint_names
         self._ready = None
         self._publish_ready()
 
@@ -147,9 +152,8 @@ class DeviceNode(Node):
 
     # --- data -------------------------------------------------------------------------
     def _torque_msg(self, stamp, tau: np.ndarray) -> JointState:
-        out = JointState()
+        out = self._tq_msg
         out.header.stamp = stamp
-        out.name = self.joint_names
         out.effort = tau.tolist()
         return out
 
@@ -158,10 +162,9 @@ class DeviceNode(Node):
         ok, tau = self.safety.encoder(stamp_s(msg.header.stamp), msg.position)
         if not ok:
             return
-        js = JointState()
+        js = self._js_msg
         js.header = msg.header
-        js.name = self.joint_names
-        js.position = list(msg.position)
+        js.position = msg.position
         js.effort = applied
         self.js_pub.publish(js)
         if tau is not None:                      # blocked: e-stop zero or watchdog damping

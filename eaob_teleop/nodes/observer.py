@@ -94,6 +94,10 @@ class ObserverNode(Node):
         self._last = None
         self.estimator_errors = 0
         self.pub = self.create_publisher(EstimateMsg, "estimate", 10)
+        # one outgoing Estimate, refilled every step (publish() copies it out at once)
+        self._out = EstimateMsg()
+        self._out.estimator = getattr(self.est, "name", "") or ""
+        self._out.role = self.role
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "joint_states", self._on_joint_states, 10)
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -233,11 +237,8 @@ class ObserverNode(Node):
             self.gate.reset()
             return
         self._last = e
-        out = EstimateMsg()
-        out.header.stamp = msg.header.stamp
-        out.header.frame_id = msg.header.frame_id
-        out.estimator = getattr(self.est, "name", "") or ""
-        out.role = self.role
+        out = self._out
+        out.header = msg.header
         out.position = e.q.tolist()
         out.velocity = e.qd.tolist()
         out.acceleration = e.qdd.tolist()

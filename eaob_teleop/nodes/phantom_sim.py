@@ -26,14 +26,19 @@ Topics (relative; with ``role: both`` the node runs in the root namespace and pr
 - sub ``hw/torque`` (sensor_msgs/JointState: ``effort``), from the ``device`` node. A torque of
   the wrong size or with NaN/inf is rejected and counted (zero / the last good one is applied).
 - pub ``/clock`` (rosgraph_msgs/Clock), lockstep only.
-- pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz wall time.
+- pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz wall time: the counters; in
+  realtime also the sensor-to-torque latency of every ``hw/torque`` that reaches the simulator
+  (receive time on the system clock minus the stamp, i.e. the encoder sample's), since the start,
+  per side: ``torque_latency_{n,p50_us,p99_us,max_us}_<side>`` (5 us bins).
 
 Modes (parameter ``mode``):
 - ``realtime``: a wall-clock timer at 1/dt. Each tick integrates every plant over one period with
   the latest accepted ``hw/torque`` (held, ZOH), then publishes the new sample stamped with the
-  node's clock (system time). Late torque is simply applied from the next period on.
+  node's clock (system time). Late torque is simply applied from the next period on. With
+  ``realtime_wait_graph`` the first sample waits until the graph is up, as lockstep's step 0
+  does (below); ``realtime_overruns`` counts from the first sample.
 - ``lockstep``: the simulator owns ``/clock``. Step k (t_k = k dt, stamps t_k in integer ns):
-  1. publish ``/clock`` = t_k, then ``hw/encoder`` (and ``truth``) stamped t_k for every side;
+  1. publish ``/clock`` = t_k, then ``hw/encoder`` stamped t_k for every side, then ``truth``;
   2. wait until, for every side, a ``hw/torque`` with ``header.stamp == t_k`` has arrived (older
      stamps are counted as late and ignored, newer ones as early and ignored; a second torque for
      a side already answered is ignored);
@@ -66,6 +71,9 @@ itself never uses sim time: its pacing and timeout timers run on the steady (wal
 
 from __future__ import annotations
 
+import math
+import time
+
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -80,7 +88,7 @@ from sensor_msgs.msg import JointState
 from ..config import Scenario, load_scenario
 from ._common import run_node, publish_diagnostics
 
-__all__ = ["PhantomSimNode", "SimDevice", "build_devices", "main", "SIDES"]
+__all__ = ["PhantomSimNode", "SimDevice", "build_devices", "latency_summary", "main", "SIDES"]
 
 SIDES = ("master", "slave")
 
@@ -110,6 +118,24 @@ class SimDevice:
 
     def step(self, tau, dt: float, t: float) -> None:
         self.plant.step(tau, dt, t)
+
+
+#: realtime: the sensor-to-torque latency histogram (per side) of what reaches the simulator,
+#: 5 us bins up to 0.5 s (the last bin holds everything later)
+_LAT_BIN_NS = 5_000
+_LAT_BINS = 100_000
+
+
+def latency_summary(hist: np.ndarray) -> dict:
+    """``{"n", "p50_us", "p99_us", "max_us"}`` of a latency histogram (:data:`_LAT_BIN_NS` bins;
+    a percentile is the upper edge of the bin it falls in; NaN with no sample)."""
+    n = int(hist.sum())
+    if n == 0:
+        return {"n": 0, "p50_us": math.nan, "p99_us": math.nan, "max_us": math.nan}
+    cum = np.cumsum(hist)
+    edge = lambda i: (int(i) + 1) * _LAT_BIN_NS / 1e3  # noqa: E731
+    return {"n": n, "p50_us": edge(np.searchsorted(cum, 0.5 * n)),
+            "p99_us": edge(np.searchsorted(cum, 0.99 * n)), "max_us": edge(np.flatnonzero(hist)[-1])}
 
 
 def build_devices(cfg: Scenario, sides=SIDES, seed: int | None = None) -> dict[str, SimDevice]:
@@ -146,10 +172,6 @@ def build_devices(cfg: Scenario, sides=SIDES, seed: int | None = None) -> dict[s
     return out
 
 
-def _set_stamp(msg, ns: int) -> None:
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(ns), 1_000_000_000)
-
-
 class PhantomSimNode(Node):
     """The simulator node; ``parameter_overrides`` / ``--params-file`` configure it."""
 
@@ -181,6 +203,13 @@ class PhantomSimNode(Node):
             **ro))
         self.declare_parameter("lockstep_wait_recorder", False, ParameterDescriptor(
             description="lockstep: with lockstep_wait_graph, also wait for the recorder (see there)",
+            **ro))
+        self.declare_parameter("realtime_wait_graph", False, ParameterDescriptor(
+            description="realtime: publish the first sample only once the graph is up, as lockstep "
+                        "waits before step 0 (every hw/encoder subscribed and hw/torque published; "
+                        "what lockstep_wait_graph / lockstep_wait_recorder add; then "
+                        "lockstep_start_delay_s): nothing is lost at the start when the simulator "
+                        "is not started last (every node in one process, run_all.sh --composed all)",
             **ro))
         self.declare_parameter("max_steps", 0, ParameterDescriptor(
             description="samples to simulate; 0 = the scenario's duration (round(duration_s/dt) + 1)",
@@ -230,6 +259,10 @@ class PhantomSimNode(Node):
         self._subs = {s: self.create_subscription(JointState, f"{prefix[s]}hw/torque",
                                                   lambda m, s=s: self._on_torque(s, m), 10)
                       for s in self.sides}
+        # one outgoing message per topic, refilled every sample (publish() copies it out at once):
+        # no per-sample message construction in the 1 kHz path
+        self._enc_msg = {s: self._joint_msg() for s in self.sides}
+        self._truth_msg = {s: self._joint_msg() for s in self.sides}
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10) if self.mode == "lockstep" else None
         if self.mode == "lockstep":
@@ -238,9 +271,16 @@ class PhantomSimNode(Node):
         else:
             self.create_timer(self.dt, self._realtime_tick, clock=self._wall)
             self._last_tick_ns = None
+            self._rt_wait = bool(self.get_parameter("realtime_wait_graph").value)
+        self._lat_hist = {s: np.zeros(_LAT_BINS, dtype=np.int64) for s in self.sides}
         self.create_timer(1.0, self._publish_diagnostics, clock=self._wall)
 
     # --- common -----------------------------------------------------------------------
+    def _joint_msg(self) -> JointState:
+        msg = JointState()
+        msg.name = self.joint_names
+        return msg
+
     def _check(self, msg: JointState) -> np.ndarray | None:
         tau = np.asarray(msg.effort, dtype=float)
         if tau.shape != (self.n,) or not np.all(np.isfinite(tau)):
@@ -253,19 +293,19 @@ class PhantomSimNode(Node):
         return float(np.round(k * self.dt, 12))
 
     def _publish_sample(self, k: int, stamp_ns: int) -> None:
+        # every side's encoder first, then the truths (recording only): each side's control chain
+        # is queued before the truth work; the noise is drawn per side in the same order as ever
         tk = self._t(k)
+        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
         for s in self.sides:
-            dev = self.devices[s]
-            y = dev.measure()
-            q, qd, te = dev.truth(tk)
-            enc = JointState()
-            _set_stamp(enc, stamp_ns)
-            enc.name = self.joint_names
-            enc.position = y.tolist()
+            enc = self._enc_msg[s]
+            enc.header.stamp.sec, enc.header.stamp.nanosec = sec, nsec
+            enc.position = self.devices[s].measure().tolist()
             self.enc_pub[s].publish(enc)
-            tr = JointState()
-            _set_stamp(tr, stamp_ns)
-            tr.name = self.joint_names
+        for s in self.sides:
+            q, qd, te = self.devices[s].truth(tk)
+            tr = self._truth_msg[s]
+            tr.header.stamp.sec, tr.header.stamp.nanosec = sec, nsec
             tr.position, tr.velocity, tr.effort = q.tolist(), qd.tolist(), te.tolist()
             self.truth_pub[s].publish(tr)
             self.published[s] += 1
@@ -274,6 +314,10 @@ class PhantomSimNode(Node):
 
     def _on_torque(self, side: str, msg: JointState) -> None:
         if self.mode == "realtime":
+            # sensor-to-torque latency: now (system clock, what the encoder stamps are) minus the
+            # stamp, which the device copies from the encoder sample it answers
+            lat_ns = time.time_ns() - (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+            self._lat_hist[side][min(max(lat_ns, 0) // _LAT_BIN_NS, _LAT_BINS - 1)] += 1
             tau = self._check(msg)
             if tau is not None:
                 self.tau[side] = tau
@@ -386,6 +430,15 @@ class PhantomSimNode(Node):
         if self.finished:
             return
         now = self._wall.now().nanoseconds
+        if self._rt_wait:                           # the first sample only once the graph is up
+            if not self._ready_to_start():
+                self._start_ns = None
+                return
+            if self._start_ns is None:
+                self._start_ns = now + int(self.get_parameter("lockstep_start_delay_s").value * 1e9)
+            if now < self._start_ns:
+                return
+            self._rt_wait = False                   # overruns count from the first sample on
         if self._last_tick_ns is not None and now - self._last_tick_ns > 1.5 * self.dt_ns:
             self.counts["realtime_overruns"] += 1
         self._last_tick_ns = now
@@ -409,6 +462,9 @@ class PhantomSimNode(Node):
         else:
             status.level, status.message = DiagnosticStatus.OK, "ok"
         values = {"t_s": round(self._t(max(self.k, 0)), 9), "finished": self.finished, **self.counts}
+        if self.mode == "realtime":
+            for s in self.sides:
+                values.update({f"torque_latency_{k}_{s}": v for k, v in latency_summary(self._lat_hist[s]).items()})
         publish_diagnostics(self, self.diag_pub, status, values)
 
 

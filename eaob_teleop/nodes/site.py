@@ -1,18 +1,33 @@
-"""``site``: one site's nodes (device, observer, controller; optionally its realtime phantom_sim)
-composed in one process, on one rclpy EventsExecutor.
+"""``site``: nodes of the graph composed in one process, on one rclpy EventsExecutor: one site's
+nodes (device, observer, controller; optionally its realtime phantom_sim), or any other set, up
+to the whole graph (phantom_sim, both sites, delay_relay and recorder: ``run_all.sh --composed
+all``).
 
-    site [GLOBAL ROS ARGS...] --node KIND [--ros-args] ARGS... [--node KIND [--ros-args] ARGS...]...
+    site [--cpus LIST] [GLOBAL ROS ARGS...] --node KIND [--ros-args] ARGS... [--node KIND ...]...
 
-``KIND`` is ``device``, ``observer``, ``controller`` or ``phantom_sim``; the tokens after it, up to
-the next ``--node``, are that node's ROS arguments, exactly what the separate process gets after
-its ``--ros-args`` (a leading ``--ros-args`` is accepted and ignored, so a script passes the very
-same argument list either way). scripts/run_master.sh / run_slave.sh / run_all.sh ``--composed``
-start a site this way (scripts/_launch.sh ``start_site``), e.g.::
+``KIND`` is ``device``, ``observer``, ``controller``, ``phantom_sim``, ``delay_relay`` or
+``recorder``; the tokens after it, up to the next ``--node``, are that node's ROS arguments,
+exactly what the separate process gets after its ``--ros-args`` (a leading ``--ros-args`` is
+accepted and ignored, so a script passes the very same argument list either way).
+scripts/run_master.sh / run_slave.sh / run_all.sh ``--composed`` start a site this way
+(scripts/_launch.sh ``start_site``), e.g.::
 
     site --node device --ros-args --params-file config/nodes/device_master.yaml -r __ns:=/master \\
          --node observer --ros-args -r __ns:=/master -p role:=master -p scenario:=thesis_5_4_3 \\
          --node controller --ros-args --params-file config/nodes/controller_master.yaml \\
              -r __ns:=/master -p scenario:=thesis_5_4_3
+
+``run_all.sh --composed all`` puts every node of the session in one such process (recorder,
+delay_relay, both sites, phantom_sim for both devices, in that order), ``--composed split`` in
+two processes pinned to one CPU each: phantom_sim + both sites on CPU 0, recorder + delay_relay
+on CPU 1 (``--cpus``). In one process every message hop is an in-process DDS delivery (no
+transport, no other process to wake), and the EventsExecutor runs the callbacks in the order
+their events arrive.
+
+``--cpus LIST`` (comma-separated CPU numbers, e.g. ``0`` or ``0,1``; only before the first
+``--node``): the process pins itself to those CPUs (``os.sched_setaffinity``) before rclpy starts,
+so every thread, the DDS ones included, inherits the mask. Not a ROS argument: it is removed
+before the global arguments reach rclpy.
 
 How the parameters reach each node: every node is constructed with its own arguments as
 node-local ROS arguments, ``Node(cli_args=["--ros-args", *ARGS])``. rcl scopes node-local
@@ -30,30 +45,33 @@ apply to every node, as the global arguments of any process do.
 Spinning and stopping are :func:`eaob_teleop.nodes._common.run_nodes` (the stop handling of every
 node's ``main``): an EventsExecutor driven by a ``spin_once(timeout_sec=0.1)`` loop (its
 ``spin()`` busy-waits at 100 % of a core in these wheels); SIGINT / SIGTERM shut the context down,
-every node is destroyed, exit status 0.
+every node is destroyed (the recorder closes its bag), exit status 0.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 
 from ._common import run_nodes
 
-__all__ = ["KINDS", "parse_site_args", "build_site", "main"]
+__all__ = ["KINDS", "parse_site_args", "parse_cpus", "build_site", "main"]
 
 
 def _kinds():
     from .controller import ControllerNode
+    from .delay_relay import DelayRelayNode
     from .device import DeviceNode
     from .observer import ObserverNode
     from .phantom_sim import PhantomSimNode
+    from .recorder import RecorderNode
 
     return {"device": DeviceNode, "observer": ObserverNode, "controller": ControllerNode,
-            "phantom_sim": PhantomSimNode}
+            "phantom_sim": PhantomSimNode, "delay_relay": DelayRelayNode, "recorder": RecorderNode}
 
 
 #: the node kinds a site composes
-KINDS = ("device", "observer", "controller", "phantom_sim")
+KINDS = ("device", "observer", "controller", "phantom_sim", "delay_relay", "recorder")
 
 
 def parse_site_args(argv: list[str]) -> tuple[list[str], list[tuple[str, list[str]]]]:
@@ -83,6 +101,23 @@ def parse_site_args(argv: list[str]) -> tuple[list[str], list[tuple[str, list[st
     return head, specs
 
 
+def parse_cpus(head: list[str]) -> tuple[list[str], set[int] | None]:
+    """Take ``--cpus LIST`` out of the global arguments ``head``: (the rest, the CPU set or None).
+    Raises ValueError on a missing, malformed or empty list."""
+    if "--cpus" not in head:
+        return list(head), None
+    i = head.index("--cpus")
+    if i + 1 >= len(head):
+        raise ValueError("--cpus needs a list of CPU numbers (e.g. 0 or 0,1)")
+    try:
+        cpus = {int(c) for c in head[i + 1].split(",") if c.strip()}
+    except ValueError:
+        raise ValueError(f"--cpus {head[i + 1]}: expected comma-separated CPU numbers") from None
+    if not cpus or min(cpus) < 0:
+        raise ValueError(f"--cpus {head[i + 1]}: expected comma-separated CPU numbers >= 0")
+    return head[:i] + head[i + 2:], cpus
+
+
 def build_site(specs, nodes: list, context=None) -> list:
     """Construct the nodes of ``specs`` ([(kind, ROS args)], as :func:`parse_site_args` returns)
     in ``context`` (None: the default one), each with its own node-local ``--ros-args``; every
@@ -98,9 +133,13 @@ def main(args=None) -> None:
     argv = list(sys.argv if args is None else args)
     try:
         head, specs = parse_site_args(argv[1:])
-    except ValueError as e:
-        print(f"site: {e}\nusage: site [GLOBAL ROS ARGS...] --node KIND [--ros-args] ARGS... "
-              f"[--node KIND ...]", file=sys.stderr)
+        head, cpus = parse_cpus(head)
+        if cpus is not None:
+            # before rclpy.init: the DDS threads it starts inherit the calling thread's mask
+            os.sched_setaffinity(0, cpus)
+    except (ValueError, OSError) as e:
+        print(f"site: {e}\nusage: site [--cpus LIST] [GLOBAL ROS ARGS...] --node KIND [--ros-args] "
+              f"ARGS... [--node KIND ...]   (KIND: {', '.join(KINDS)})", file=sys.stderr)
         sys.exit(2)
     run_nodes(lambda nodes: build_site(specs, nodes), [argv[0], *head], executor="events")
 
