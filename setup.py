@@ -30,7 +30,8 @@ setup(
     packages=find_packages(exclude=["test", "test.*"]),
     # non-Python files the core reads at run time (a non-editable install needs them listed);
     # the observer's C kernel source ships too, so an installed tree can be rebuilt by setup.sh
-    package_data={"eaob_teleop.models": ["urdf/*.urdf"], "eaob_teleop.estimation": ["_ieaob_kernel.c"]},
+    package_data={"eaob_teleop.models": ["urdf/*.urdf"], "eaob_teleop.estimation": ["_ieaob_kernel.c"],
+                  "eaob_teleop.sim": ["_plant_kernel.c"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),

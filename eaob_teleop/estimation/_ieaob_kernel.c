@@ -511,3 +511,190 @@ void ieaob_ud_step(const int *lay, int m, double dt, double *x, double *U, doubl
     memcpy(x, xp, sizeof(double) * (size_t)nx);
     ud_step(nx, nx, n, U, D, x, Phi, G, qdiag, Hm, r, y, udw, out, p0, p1);
 }
+
+/* ----------------------------------------------------------------------------------------- */
+/* Fused step for the closed-form models: the model's linearization computed here instead of in
+ * Python, then the standard step above. Bit-for-bit the Python reference of the linearization:
+ * the expressions repeat phantom_omni_3dof.py (_trig, _terms, _inverse, _partials,
+ * _regressor_columns, linearization) operation by operation, and contraction into FMA is off
+ * for them, so a*b+c stays two roundings as in Python; ieaob.py checks the result against the
+ * Python model per observer and keeps the Python linearization on any difference. */
+#pragma GCC push_options
+#pragma GCC optimize("fp-contract=off")
+
+enum { MODEL_NONE = 0, MODEL_PHANTOM3 = 1 };
+
+#define HALF_PI_ 1.5707963267948966
+
+/* np.sign */
+static inline double sgn(double v) { return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : (v == 0.0 ? 0.0 : v)); }
+
+/* PhantomOmni3Dof.linearization(q, w, r, th) into lin = [u, Minv, dq, dqd, Y columns] (60) */
+__attribute__((noinline)) static void phantom3_lin(const double *q, const double *w,
+                                                   const double *r, const double *th, double *lin)
+{
+    const double q2 = q[1], q3 = q[2];
+    const double s2 = sin(q2), c2 = cos(q2), s3 = sin(q3), c3 = cos(q3);
+    const double S22 = 2.0 * s2 * c2, C22 = c2 * c2 - s2 * s2;
+    const double S23 = 2.0 * s3 * c3, C23 = c3 * c3 - s3 * s3;
+    const double sd = s2 * c3 - c2 * s3, cd = c2 * c3 + s2 * s3;
+    const double t1 = th[0], t2 = th[1], t3 = th[2], t4 = th[3], t5 = th[4];
+    const double t6 = th[5], t7 = th[6], t8 = th[7], t9 = th[8], t10 = th[9];
+    /* _terms */
+    const double m11 = t1 + t2 * C22 + t3 * C23 + t4 * c2 * s3;
+    const double m12 = t5 * s2;
+    const double m22 = t6;
+    const double m23 = -0.5 * t4 * sd;
+    const double m33 = t7;
+    const double a = -2.0 * t2 * S22 - t4 * s2 * s3;
+    const double b = -2.0 * t3 * S23 + t4 * c2 * c3;
+    const double e = t5 * c2;
+    const double f = 0.5 * t4 * cd;
+    const double g2 = t8 * c2 + t10 * (q2 - HALF_PI_);
+    const double g3 = t9 * s3;
+    const double w1 = w[0], w2 = w[1], w3 = w[2];
+    double r1 = r[0], r2 = r[1], r3 = r[2];
+    const double w11 = w1 * w1;
+    r1 -= (a * w2 + b * w3) * w1 + e * w2 * w2;
+    r2 -= -0.5 * a * w11 + f * w3 * w3 + g2;
+    r3 -= -0.5 * b * w11 - f * w2 * w2 + g3;
+    /* _inverse */
+    double k11 = m22 * m33 - m23 * m23;
+    double k12 = -m12 * m33;
+    double k13 = m12 * m23;
+    double k22 = m11 * m33;
+    double k23 = -m11 * m23;
+    double k33 = m11 * m22 - m12 * m12;
+    const double inv = 1.0 / (m11 * k11 + m12 * k12);
+    k11 = k11 * inv; k12 = k12 * inv; k13 = k13 * inv;
+    k22 = k22 * inv; k23 = k23 * inv; k33 = k33 * inv;
+    const double u1 = k11 * r1 + k12 * r2 + k13 * r3;
+    const double u2 = k12 * r1 + k22 * r2 + k23 * r3;
+    const double u3 = k13 * r1 + k23 * r2 + k33 * r3;
+    double *o = lin;
+    o[0] = u1; o[1] = u2; o[2] = u3;
+    o[3] = k11; o[4] = k12; o[5] = k13;
+    o[6] = k12; o[7] = k22; o[8] = k23;
+    o[9] = k13; o[10] = k23; o[11] = k33;
+    /* _partials (w = qd, u = qdd) */
+    const double a_2 = -4.0 * t2 * C22 - t4 * c2 * s3;
+    const double a_3 = -t4 * s2 * c3;
+    const double b_3 = -4.0 * t3 * C23 - t4 * c2 * s3;
+    const double e_2 = -t5 * s2;
+    const double f_2 = m23;
+    const double w12 = w1 * w2, w13 = w1 * w3, w22 = w2 * w2, w33 = w3 * w3;
+    double *dq = o + 12;
+    dq[0] = 0.0;
+    dq[1] = a * u1 + e * u2 + a_2 * w12 + a_3 * w13 + e_2 * w22;
+    dq[2] = b * u1 + a_3 * w12 + b_3 * w13;
+    dq[3] = 0.0;
+    dq[4] = e * u1 - f * u3 - 0.5 * a_2 * w11 + f_2 * w33 + t10 - t8 * s2;
+    dq[5] = f * u3 - 0.5 * a_3 * w11 - f_2 * w33;
+    dq[6] = 0.0;
+    dq[7] = -f * u2 - 0.5 * a_3 * w11 - f_2 * w22;
+    dq[8] = f * u2 - 0.5 * b_3 * w11 + f_2 * w22 + t9 * c3;
+    double *dqd = o + 21;
+    dqd[0] = a * w2 + b * w3; dqd[1] = a * w1 + 2.0 * e * w2; dqd[2] = b * w1;
+    dqd[3] = -a * w1; dqd[4] = 0.0; dqd[5] = 2.0 * f * w3;
+    dqd[6] = -b * w1; dqd[7] = -2.0 * f * w2; dqd[8] = 0.0;
+    /* _regressor_columns(tr, q2, w, u) */
+    double *Y = o + 30;
+    Y[0] = u1; Y[1] = 0.0; Y[2] = 0.0;
+    Y[3] = C22 * u1 - 2.0 * S22 * w12; Y[4] = S22 * w11; Y[5] = 0.0;
+    Y[6] = C23 * u1 - 2.0 * S23 * w13; Y[7] = 0.0; Y[8] = S23 * w11;
+    Y[9] = c2 * s3 * u1 - s2 * s3 * w12 + c2 * c3 * w13;
+    Y[10] = -0.5 * sd * u3 + 0.5 * s2 * s3 * w11 + 0.5 * cd * w3 * w3;
+    Y[11] = -0.5 * sd * u2 - 0.5 * c2 * c3 * w11 - 0.5 * cd * w2 * w2;
+    Y[12] = s2 * u2 + c2 * w2 * w2; Y[13] = s2 * u1; Y[14] = 0.0;
+    Y[15] = 0.0; Y[16] = u2; Y[17] = 0.0;
+    Y[18] = 0.0; Y[19] = 0.0; Y[20] = u3;
+    Y[21] = 0.0; Y[22] = c2; Y[23] = 0.0;
+    Y[24] = 0.0; Y[25] = 0.0; Y[26] = s3;
+    Y[27] = 0.0; Y[28] = q2 - HALF_PI_; Y[29] = 0.0;
+}
+
+/* IEAOB._linearize: the model's linearization at x with the net torque
+ * tau - vc sign(qd) - vv qd - te (numpy's order: ((tau - vc s) - vv qd) - te). Returns 0 for a
+ * model this file does not implement. theta_fixed / fixed = [vv, vc] when not estimated. */
+__attribute__((noinline)) static int model_lin(int model, const int *lay, const double *x,
+                                               const double *tau, const double *theta_fixed,
+                                               const double *fixed, double *lin)
+{
+    const int n = lay[L_N];
+    const double *qd = x + n;
+    const double *th = lay[L_ETHETA] ? x + lay[L_OTHETA] : theta_fixed;
+    const double *vv = lay[L_EFRIC] ? x + lay[L_OVV] : fixed;
+    const double *vc = lay[L_EFRIC] ? x + lay[L_OVC] : fixed + n;
+    const double *te = x + lay[L_OTE];
+    double net[8];
+    if (model != MODEL_PHANTOM3 || n != 3) return 0;
+    for (int i = 0; i < n; ++i) {
+        const double t1 = vc[i] * sgn(qd[i]);
+        const double t2 = vv[i] * qd[i];
+        net[i] = ((tau[i] - t1) - t2) - te[i];
+    }
+    phantom3_lin(x, qd, net, th, lin);
+    return 1;
+}
+
+/* Estimate.tf = vc sign(qd) + vv qd (3.18) of the posterior */
+__attribute__((noinline)) static void friction_est(const int *lay, const double *x,
+                                                   const double *fixed, double *tf)
+{
+    const int n = lay[L_N];
+    const double *qd = x + n;
+    const double *vv = lay[L_EFRIC] ? x + lay[L_OVV] : fixed;
+    const double *vc = lay[L_EFRIC] ? x + lay[L_OVC] : fixed + n;
+    for (int i = 0; i < n; ++i) {
+        const double t1 = vc[i] * sgn(qd[i]);
+        const double t2 = vv[i] * qd[i];
+        tf[i] = t1 + t2;
+    }
+}
+#pragma GCC pop_options
+
+/* The linearization alone (tests, and ieaob.py's check against the Python model). */
+int ieaob_model_lin(int model, const int *lay, const double *x, const double *tau,
+                    const double *theta_fixed, const double *fixed, double *lin)
+{
+    return model_lin(model, lay, x, tau, theta_fixed, fixed, lin);
+}
+
+/* Slots of the pointer table of ieaob_fused_step (one int64 address each, set once). */
+enum { F_LAY, F_X, F_P, F_Q, F_R, F_Y, F_TAU, F_THETA, F_FIXED, F_OUT, F_E, F_WORK, F_UNIT,
+       F_LIN, F_EST, F_COUNT };
+
+/*
+ * One standard-form IEAOB step with the model's linearization computed here (model: MODEL_*).
+ * ptr: the buffer table (F_*). y, tau: this step's measurement and applied torque. After the
+ * step est = [x (nx), qdd (n), tf (n), diag P (nx), e (n), S_ii (n), NIS]: everything the
+ * Estimate and the contact detector need, in one buffer. Returns ieaob_std_step's code, or -2
+ * for a model this file does not implement (nothing changed).
+ */
+int ieaob_fused_step(const long long *ptr, int model, double dt, int p0, int p1)
+{
+    const int *lay = (const int *)ptr[F_LAY];
+    const int n = lay[L_N], nx = lay[L_NX];
+    double *x = (double *)ptr[F_X], *P = (double *)ptr[F_P], *lin = (double *)ptr[F_LIN];
+    double *out = (double *)ptr[F_OUT], *e = (double *)ptr[F_E], *est = (double *)ptr[F_EST];
+    const double *fixed = (const double *)ptr[F_FIXED];
+    if (!model_lin(model, lay, x, (const double *)ptr[F_TAU], (const double *)ptr[F_THETA], fixed,
+                   lin))
+        return -2;
+    const int ok = ieaob_std_step(lay, lay[L_M], dt, x, P, (const double *)ptr[F_Q],
+                                  (const double *)ptr[F_R], (const double *)ptr[F_Y], lin, fixed,
+                                  out, e, (double *)ptr[F_WORK], (int *)ptr[F_UNIT], p0, p1);
+    double *o = est;
+    memcpy(o, x, sizeof(double) * (size_t)nx);
+    o += nx;
+    memcpy(o, lin, sizeof(double) * (size_t)n);        /* qdd at the prior */
+    o += n;
+    friction_est(lay, x, fixed, o);
+    o += n;
+    for (int i = 0; i < nx; ++i) o[i] = P[(size_t)i * nx + i];
+    o += nx;
+    memcpy(o, e, sizeof(double) * (size_t)n);
+    o += n;
+    memcpy(o, out, sizeof(double) * (size_t)(n + 1)); /* S_ii, NIS */
+    return ok;
+}

@@ -10,9 +10,12 @@ from __future__ import annotations
 import ctypes
 from pathlib import Path
 
-__all__ = ["LIB", "LIB_PATH", "load"]
+__all__ = ["LIB", "LIB_PATH", "load", "MODEL_IDS"]
 
 LIB_PATH = Path(__file__).with_name("_ieaob_kernel.so")
+
+#: the closed-form models whose linearization the fused step computes in C (MODEL_* of the .c)
+MODEL_IDS = {"phantom_omni_3dof": 1}
 
 _P = ctypes.c_void_p
 _I = ctypes.c_int
@@ -34,6 +37,12 @@ def load(path: Path | str | None = None):
     lib.ieaob_std_step.argtypes = [_P, _I, _D] + [_P] * 11 + [_I, _I]
     lib.ieaob_ud_step.restype = None
     lib.ieaob_ud_step.argtypes = [_P, _I, _D] + [_P] * 11 + [_I, _I]
+    # the fused step (the closed-form models' linearization in C); absent from older builds
+    if hasattr(lib, "ieaob_fused_step"):
+        lib.ieaob_fused_step.restype = _I
+        lib.ieaob_fused_step.argtypes = [_P, _I, _D, _I, _I]
+        lib.ieaob_model_lin.restype = _I
+        lib.ieaob_model_lin.argtypes = [_I] + [_P] * 6
     return lib
 
 

@@ -54,6 +54,15 @@ from .covariance import as_covariance, as_vector
 __all__ = ["IEAOB", "StateLayout"]
 
 
+def _model_linearization(name: str):
+    """The closed-form ``linearization`` the fused kernel step reproduces, by model name."""
+    if name == "phantom_omni_3dof":
+        from ..models.phantom_omni_3dof import PhantomOmni3Dof
+
+        return PhantomOmni3Dof.linearization
+    return None
+
+
 @dataclass(frozen=True)
 class StateLayout:
     """Index slices of the IEAOB state vector (3.15)."""
@@ -228,6 +237,7 @@ class IEAOB(Estimator):
         if kernel == "c" and _kernel.LIB is None:
             raise ValueError("kernel: the compiled IEAOB kernel is not built (run scripts/setup.sh)")
         self.kernel = kernel
+        self._fused = 0     # the fused kernel step's model id (_setup_fused), 0: not fused
         if form == "ud":
             H = np.zeros((n, nx))
             H[:, L.q] = np.eye(n)
@@ -258,11 +268,62 @@ class IEAOB(Estimator):
         self._addr_std = [addr(self._lay), m, None, addr(self.x), addr(self.P), addr(self._qbuf),
                           addr(self._Rbuf), addr(self._ybuf), addr(self._lin), addr(self._fixed),
                           addr(self._out), addr(self._ebuf), addr(self._work), addr(self._unit)]
+        if self.form == "standard":
+            self._setup_fused()
         if self.form == "ud":
             self._addr_ud = [addr(self._lay), m, None, addr(self.x), addr(self._ud.U),
                              addr(self._ud.D), addr(self._qbuf), addr(self._rdiag), addr(self._ybuf),
                              addr(self._lin), addr(self._fixed), addr(self._out), addr(self._work),
                              addr(self._unit)]
+
+    def _setup_fused(self) -> None:
+        """The fused kernel step (the model's linearization in C too) for the closed-form models
+        the kernel implements (``_kernel.MODEL_IDS``), if its linearization equals the Python
+        model's exactly at a few states; otherwise the step stays on the Python linearization."""
+        lib = _kernel.LIB
+        model_id = _kernel.MODEL_IDS.get(getattr(self.model, "name", None), 0)
+        if not model_id or not hasattr(lib, "ieaob_fused_step") or type(self.model).linearization \
+                is not _model_linearization(self.model.name):
+            return
+        n, nx, L = self.n, self.nx, self.layout
+        self._taubuf = np.zeros(n)
+        self._theta_buf = np.array(self.theta_fixed, dtype=float)
+        # est = [x (nx), qdd (n), tf (n), diag P (nx), e (n), S_ii (n), NIS], see the .c
+        self._est = np.zeros(2 * nx + 4 * n + 1)
+        o = {"x": 0, "qdd": nx, "tf": nx + n, "p": nx + 2 * n, "e": 2 * nx + 2 * n,
+             "s": 2 * nx + 3 * n, "nis": 2 * nx + 4 * n}
+        th = self._s_theta
+        self._o = (o, slice(0, n), slice(n, 2 * n),
+                   slice(th.start, th.stop) if L.estimate_theta else None,
+                   self._s_vv if L.estimate_friction else None, self._s_vc if L.estimate_friction else None,
+                   self._s_te, self._s_derivs, slice(o["qdd"], o["qdd"] + n), slice(o["tf"], o["tf"] + n),
+                   slice(o["p"], o["p"] + nx), slice(o["e"], o["e"] + n), slice(o["s"], o["s"] + n))
+        bufs = [self._lay, self.x, self.P, self._qbuf, self._Rbuf, self._ybuf, self._taubuf,
+                self._theta_buf, self._fixed, self._out, self._ebuf, self._work, self._unit,
+                self._lin, self._est]
+        self._ptr = np.array([b.ctypes.data for b in bufs], dtype=np.int64)
+        self._ptr_addr = self._ptr.ctypes.data
+        self._qkey = None
+        p = L.params
+        self._p01 = (p.start, p.stop)
+        # the C linearization against the Python model's, bit for bit, at a few states
+        rng = np.random.default_rng(2024)
+        x = np.array(self.x0, dtype=float)
+        lin = np.zeros_like(self._lin)
+        lim = np.array([1.0, 0.5, 0.5] * (n // 3 + 1))[:n]
+        for i in range(4):
+            if i:
+                x[:n] = rng.uniform(-lim, lim)
+                x[n:2 * n] = rng.uniform(-2.0, 2.0, n) * (i != 2)
+                x[self._s_te] = rng.normal(0.0, 0.05, n)
+            tau = rng.uniform(-0.1, 0.1, n)
+            ok = lib.ieaob_model_lin(model_id, self._lay.ctypes.data, x.ctypes.data, tau.ctypes.data,
+                                     self._theta_buf.ctypes.data, self._fixed.ctypes.data,
+                                     lin.ctypes.data)
+            ref = self._linearize(x, tau).flat
+            if ok != 1 or ref is None or lin.tolist() != ref.tolist():
+                return
+        self._fused = model_id
 
     # --- configuration at run time ----------------------------------------------------
     def set_noise(self, Q=None, R=None) -> None:
@@ -398,6 +459,8 @@ class IEAOB(Estimator):
 
     # --- the step -----------------------------------------------------------------------
     def step(self, y: np.ndarray, tau_applied: np.ndarray, dt: float) -> Estimate:
+        if self._fused and self._initialized and self._Q_diag is not None:
+            return self._step_fused(y, tau_applied, dt)
         y = np.asarray(y, dtype=float)
         tau = np.asarray(tau_applied, dtype=float)
         if not self._initialized:
@@ -492,6 +555,46 @@ class IEAOB(Estimator):
             ok = math.isfinite(float(self.x.sum())) and S_diag.min() > 0
         self._last_nis = float(self._out[n])
         return S_diag, e, ok
+
+    def _step_fused(self, y, tau, dt: float) -> Estimate:
+        """:meth:`step` through ``ieaob_fused_step``: linearization, (3.26)-(3.27) and the
+        Estimate's vectors in one C call (the same arithmetic as the kernel path with the model's
+        Python linearization, which is bit-for-bit the C one)."""
+        self._ybuf[:] = y
+        self._taubuf[:] = tau
+        c = self.contact
+        k = self._qkey                 # this step's diagonal Q into the kernel's buffer, if it changed
+        if c is None:
+            if k is not self._Q_diag:
+                self._qbuf[:] = self._Q_diag
+                self._qkey = self._Q_diag
+        elif (k is None or k[0] is not self._Q_diag or k[1] != c.in_contact or k[2] is not c.q_te_free
+              or k[3] is not c.q_te_contact or k[4] != c.param_q_scale_contact):
+            self._qbuf[:] = self._noise_diag()
+            self._qkey = (self._Q_diag, c.in_contact, c.q_te_free, c.q_te_contact, c.param_q_scale_contact)
+        p0, p1 = self._p01 if (c is not None and c.freeze_params and c.in_contact) else (0, 0)
+        rc = _kernel.LIB.ieaob_fused_step(self._ptr_addr, self._fused, dt, p0, p1)
+        o = self._est.copy()
+        idx, sq, sqd, sth, svv, svc, ste, sder, sqdd, stf, sp, se, ss = self._o
+        e = o[se]
+        nis = self._last_nis = float(o[idx["nis"]])
+        self.k += 1
+        qdd = self._last_qdd = o[sqdd]
+        self._last_innov = e
+        te = o[ste]
+        if c is not None:
+            c.update(e, o[ss], te, dt)
+        if rc != 1:
+            self.healthy = False
+        return Estimate(
+            q=o[sq], qd=o[sqd], qdd=qdd, te=te, tf=o[stf],
+            theta=o[sth] if sth is not None else self.theta_fixed,
+            vv=o[svv] if svv is not None else self.vv_fixed,
+            vc=o[svc] if svc is not None else self.vc_fixed,
+            te_derivs=o[sder].reshape(self.order - 1, self.n),
+            p_diag=o[sp], innovation=e, nis=nis,
+            contact=bool(c is not None and c.in_contact), healthy=self.healthy,
+        )
 
     # --- outputs ------------------------------------------------------------------------
     @property

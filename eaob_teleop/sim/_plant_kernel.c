@@ -238,3 +238,37 @@ void phantom3_acc(const double *buf, const double *par, double t, int et, const 
 void phantom3_env_te(const double *buf, double t, int et, const double *ep, double *out) {
     env_te(et, ep, t, buf, buf + 3, out);
 }
+
+/* Truth contact flag of joint i at (q, qd): the environment's _contact (Python), per type.
+ * Operators (the impedance hand) and no environment are never in contact. */
+static void env_contact(int type, const double *p, const double *q, unsigned char *c) {
+    c[0] = c[1] = c[2] = 0;
+    if (type == ENV_TASK_WALL) {  /* every joint while delta = nu . (fk(q) - p) > 0 */
+        const double *nu = p, *pt = p + 3;
+        double x[3], d[3];
+        fk3(q, x);
+        for (int i = 0; i < 3; i++) d[i] = x[i] - pt[i];
+        double delta = dot3(nu[0], nu[1], nu[2], d);
+        c[0] = c[1] = c[2] = delta > 0.0;
+    } else if (type == ENV_SPRING) {  /* rows (k, q0, b, d, active): active and d (q - q0) > 0 */
+        for (int i = 0; i < 3; i++) {
+            const double *r = p + 5 * i;
+            c[i] = r[4] != 0.0 && r[3] * (q[i] - r[1]) > 0.0;
+        }
+    } else if (type == ENV_HUNT) {  /* rows (k, q0, e, lambda, d): (k > 0 or lambda > 0) and d (q - q0) > 0 */
+        for (int i = 0; i < 3; i++) {
+            const double *r = p + 5 * i;
+            c[i] = (r[0] > 0.0 || r[3] > 0.0) && r[4] * (q[i] - r[1]) > 0.0;
+        }
+    }
+}
+
+/* T_e (rows of 3) and the truth contact flags (rows of 3 bytes, 0/1; may be NULL) at N samples
+ * (t_k, q_k, qd_k): env_te / env_contact row by row, for recording the truth after a run. */
+void phantom3_env_series(int N, const double *t, const double *q, const double *qd, int et,
+                         const double *ep, double *te, unsigned char *contact) {
+    for (int k = 0; k < N; k++) {
+        env_te(et, ep, t[k], q + 3 * k, qd + 3 * k, te + 3 * k);
+        if (contact) env_contact(et, ep, q + 3 * k, contact + 3 * k);
+    }
+}

@@ -231,6 +231,29 @@ def _copy(a) -> np.ndarray:
     return np.array(a, dtype=float)
 
 
+def _remote(latest, cls):
+    """``RemoteSample.from_latest`` for the packets :func:`run_bilateral` builds (float arrays
+    under every key, so ``from_packet``'s conversions return them unchanged)."""
+    packet, age = latest
+    if packet is None:
+        return None
+    d = packet.data
+    return cls(d["q"], d["qd"], d["qdd"], d["torque"], float(age))
+
+
+def _estimate_problem(side: str, e, bound: float, tk: float) -> str:
+    """Why the estimate ``e`` stops the run ("" if it does not): non-finite or unhealthy, or
+    |q_hat| above the divergence bound."""
+    if not (e.healthy and _finite(e.q, e.qd, e.te, e.theta)):
+        return f"{side} estimate non-finite or unhealthy at t = {tk:.4f} s"
+    q = e.q
+    big = max(map(abs, q.tolist())) if q.ndim == 1 and q.size else float(np.max(np.abs(q)))
+    if big > bound:
+        return (f"{side} estimate |q_hat| exceeded runner.divergence_bound = {bound:g} rad "
+                f"at t = {tk:.4f} s")
+    return ""
+
+
 def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> BilateralResult:
     """Run a bilateral scenario and compute its metrics.
 
@@ -298,15 +321,18 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> Bila
     obs_m, obs_s = ests["master"], ests["slave"]
     law_m, law_s = laws["master"], laws["slave"]
     fwd, bwd = link.forward, link.backward
-    # the plants' T_e (the compiled kernel's when the plant runs it, bit-identical to
-    # operator._te / env._te)
-    te_m, te_s, env_contact = pm._env_te, ps._env_te, env._contact
     tau_m_prev = np.zeros(n)
     tau_s_prev = np.zeros(n)
     failure = ""
     last = -1
     bar = ProgressBar(N, enabled=progress)
-    from_latest = RemoteSample.from_latest
+    # per-step series written row by row into the preallocated arrays; the truth that is a
+    # function of the recorded (t, q, qd) (T_e, T_h, T_f, contact) is evaluated after the loop
+    q_m, qd_m, y_mr, tau_mr = rm["q"], rm["qd"], rm["y"], rm["tau"]
+    q_s, qd_s, y_sr, tau_sr = rs["q"], rs["qd"], rs["y"], rs["tau"]
+    rec_m, rec_s = recs["master"].estimate, recs["slave"].estimate
+    remote_m = (rm["q_d"], rm["remote_age"], rm["remote_seq"])
+    remote_s = (rs["q_d"], rs["remote_age"], rs["remote_seq"])
 
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         for k in range(N):
@@ -320,15 +346,7 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> Bila
             except _NUMERIC_ERRORS as exc:
                 failure = f"estimator raised {type(exc).__name__}: {exc} at t = {tk:.4f} s"
                 break
-            bad = ""
-            for side, e in (("master", em), ("slave", es)):
-                if not (e.healthy and _finite(e.q, e.qd, e.te, e.theta)):
-                    bad = f"{side} estimate non-finite or unhealthy at t = {tk:.4f} s"
-                elif float(np.max(np.abs(e.q))) > bound:
-                    bad = (f"{side} estimate |q_hat| exceeded runner.divergence_bound = {bound:g} rad "
-                           f"at t = {tk:.4f} s")
-                if bad:
-                    break
+            bad = _estimate_problem("master", em, bound, tk) or _estimate_problem("slave", es, bound, tk)
             if bad:
                 failure = bad
                 break
@@ -339,40 +357,32 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> Bila
                                     "torque": _copy(es.te)}), tk)
             lat_m = bwd.latest(tk)
             lat_s = fwd.latest(tk)
-            r_m = from_latest(lat_m)
-            r_s = from_latest(lat_s)
+            r_m = _remote(lat_m, RemoteSample)
+            r_s = _remote(lat_s, RemoteSample)
             tau_m = law_m.torque(em, r_m, tk)
             tau_s = law_s.torque(es, r_s, tk)
             if not _finite(tau_m, tau_s):
                 failure = f"control torque non-finite at t = {tk:.4f} s"
                 break
             # --- record (truth for metrics only)
-            ql, qdl = qm.tolist(), qdm.tolist()
-            th = [-v for v in te_m(tk, ql, qdl)]       # T_h = -T_ext; -(-v) == v exactly
-            rm["q"][k] = qm
-            rm["qd"][k] = qdm
-            rm["th"][k] = th
-            rm["te"][k] = [-v for v in th]
-            rm["tf"][k] = pm.friction(qdm)
-            rm["y"][k] = y_m
-            rm["tau"][k] = tau_m
-            ql, qdl = qs.tolist(), qds.tolist()
-            te = te_s(tk, ql, qdl)
-            rs["q"][k] = qs
-            rs["qd"][k] = qds
-            rs["te"][k] = te
-            rs["te_env"][k] = te
-            rs["contact"][k] = env_contact(tk, ql, qdl)
-            rs["tf"][k] = ps.friction(qds)
-            rs["y"][k] = y_s
-            rs["tau"][k] = tau_s
-            recs["master"].estimate(k, em)
-            recs["slave"].estimate(k, es)
-            for a, lat, r in ((rm, lat_m, r_m), (rs, lat_s, r_s)):
-                if r is not None:
-                    a["q_d"][k] = r.q
-                    a["remote_age"][k] = r.age_s
-                    a["remote_seq"][k] = lat[0].seq
+            q_m[k] = qm
+            qd_m[k] = qdm
+            y_mr[k] = y_m
+            tau_mr[k] = tau_m
+            q_s[k] = qs
+            qd_s[k] = qds
+            y_sr[k] = y_s
+            tau_sr[k] = tau_s
+            rec_m(k, em)
+            rec_s(k, es)
+            if r_m is not None:
+                remote_m[0][k] = r_m.q
+                remote_m[1][k] = r_m.age_s
+                remote_m[2][k] = lat_m[0].seq
+            if r_s is not None:
+                remote_s[0][k] = r_s.q
+                remote_s[1][k] = r_s.age_s
+                remote_s[2][k] = lat_s[0].seq
             last = k
             # --- the plants over [t_k, t_k+1] with tau_k held
             if k < N - 1:
@@ -388,6 +398,19 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> Bila
             tau_m_prev, tau_s_prev = tau_m, tau_s
             if (k & 255) == 0:
                 bar.update(k, f"{tk:6.2f} s")
+        # --- the truth at the recorded samples: T_e (the plants' environment, the compiled
+        # kernel's when the plant runs it, bit-identical to operator._te / env._te), T_h = -T_ext
+        # on the master, the slave's contact, friction (3.10)
+        ns = last + 1
+        te, _ = pm.env_series(t[:ns], q_m[:ns], qd_m[:ns])
+        rm["th"][:ns] = -te                            # T_h = -T_ext; -(-v) == v exactly
+        rm["te"][:ns] = te
+        rm["tf"][:ns] = pm.friction(qd_m[:ns])
+        te, contact = ps.env_series(t[:ns], q_s[:ns], qd_s[:ns])
+        rs["te"][:ns] = te
+        rs["te_env"][:ns] = te
+        rs["contact"][:ns] = contact
+        rs["tf"][:ns] = ps.friction(qd_s[:ns])
     bar.update(N)
     bar.close()
     wall = time.perf_counter() - wall0

@@ -172,6 +172,29 @@ class Plant:
         self._qdd = None
         return self.q, self.qd
 
+    def env_series(self, t, q, qd) -> tuple[np.ndarray, np.ndarray]:
+        """T_e and the truth contact flags at every sample (t_k, q_k, qd_k), each (N, n):
+        ``environment._te`` and ``environment._contact`` row by row (the environments are
+        functions of (t, q, qd)), so a runner can record the truth once after the run instead of
+        per step. Kernel plants evaluate the rows in C (bit-identical, checked in _fast_path)."""
+        t = np.ascontiguousarray(t, dtype=float)
+        q = np.ascontiguousarray(q, dtype=float)
+        qd = np.ascontiguousarray(qd, dtype=float)
+        N = t.shape[0]
+        te = np.zeros((N, self.n))
+        contact = np.zeros((N, self.n), dtype=bool)
+        if self._kernel is not None and hasattr(_LIB, "phantom3_env_series"):
+            if N:
+                _LIB.phantom3_env_series(N, t.ctypes.data, q.ctypes.data, qd.ctypes.data,
+                                         self._kernel[4], self._kernel[5], te.ctypes.data,
+                                         contact.ctypes.data)
+            return te, contact
+        env_te, env_contact = self.environment._te, self.environment._contact
+        for k, (tk, qk, qdk) in enumerate(zip(t.tolist(), q.tolist(), qd.tolist())):
+            te[k] = env_te(tk, qk, qdk)
+            contact[k] = env_contact(tk, qk, qdk)
+        return te, contact
+
     # --- truth at the current state ------------------------------------------------------
     @property
     def te(self) -> np.ndarray:
@@ -216,6 +239,9 @@ def _load_kernel():
     lib.phantom3_acc.argtypes = [P, P, D, I, P, P]
     lib.phantom3_env_te.restype = None
     lib.phantom3_env_te.argtypes = [P, D, I, P, P]
+    if hasattr(lib, "phantom3_env_series"):  # absent from older builds: the Python loop then
+        lib.phantom3_env_series.restype = None
+        lib.phantom3_env_series.argtypes = [I, P, P, P, I, P, P, P]
     lib.blas_patterns.restype = None
     lib.blas_patterns.argtypes = [P, P, P]
     # the reference's numpy products J @ v, J.T @ v, nu @ v must round as the kernel's fma chains
@@ -305,6 +331,16 @@ def _fast_path(plant: "Plant"):
         _LIB.phantom3_env_te(plant._te_addr, 0.37, et, ep.ctypes.data, plant._te_addr + 48)
         if te[6:9].tolist() != plant.environment._te(0.37, te[0:3].tolist(), te[3:6].tolist()):
             return None
+        if hasattr(_LIB, "phantom3_env_series"):
+            c = np.zeros(3, dtype=bool)
+            t1 = np.array([0.37])
+            _LIB.phantom3_env_series(1, t1.ctypes.data, plant._te_addr,
+                                     plant._te_addr + 24, et, ep.ctypes.data, te[6:9].ctypes.data,
+                                     c.ctypes.data)
+            if te[6:9].tolist() != plant.environment._te(0.37, te[0:3].tolist(), te[3:6].tolist()) \
+                    or c.tolist() != list(plant.environment._contact(0.37, te[0:3].tolist(),
+                                                                     te[3:6].tolist())):
+                return None
     return kernel[:6] + (kernel[6:],)
 
 

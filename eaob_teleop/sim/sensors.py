@@ -32,6 +32,8 @@ class Encoder:
         self._noise_var_arg = noise_var
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         self.n = None
+        self._quantize_all = False      # set with the size (_setup)
+        self._shape = None
         sizes = {np.size(a) for a in (self._resolution_arg, noise_var) if np.ndim(a) > 0}
         if n is not None:
             self._setup(int(n))
@@ -54,6 +56,7 @@ class Encoder:
         self._res_safe = np.where(self.resolution > 0, self.resolution, 1.0)
         self._std = np.sqrt(self.noise_var)
         self._noisy = bool(np.any(self.noise_var > 0))
+        self._shape = (n,)
 
     def quantize(self, q) -> np.ndarray:
         """Round ``q`` to the nearest count (joints with resolution 0 pass unchanged)."""
@@ -68,10 +71,21 @@ class Encoder:
 
     def measure(self, q) -> np.ndarray:
         """One reading y_k of the true position ``q`` (a new array)."""
-        y = self.quantize(q)
+        if self._quantize_all and type(q) is np.ndarray and q.dtype == np.float64 \
+                and q.shape == self._shape:
+            # quantize's expression with in-place ufuncs (np.round at 0 decimals is np.rint):
+            # the same roundings, no temporaries
+            res = self._res_safe
+            y = np.divide(q, res)
+            np.rint(y, out=y)
+            y *= res
+        else:
+            y = self.quantize(q)
         if self._noisy:
             # one draw of n standard normals per sample: same sequence for every observer
-            y += self._std * self.rng.standard_normal(self.n)
+            z = self.rng.standard_normal(self.n)
+            z *= self._std
+            y += z
         return y
 
 
