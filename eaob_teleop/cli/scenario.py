@@ -1,9 +1,10 @@
 """``eaob-scenario``: run an offline scenario, or list the scenario files.
 
-    eaob-scenario run NAME|FILE [--out DIR] [--set key=value ...] [--no-plots] [--seed N]
+    eaob-scenario run NAME|FILE [--out DIR] [--set key=value ...] [--no-plots] [--no-bag] [--seed N]
     eaob-scenario list
 
-``run`` writes DIR/metrics.json, DIR/timeseries.npz, DIR/scenario.yaml (the resolved file) and
+``run`` writes DIR/metrics.json, DIR/timeseries.npz, DIR/scenario.yaml (the resolved file),
+DIR/run.mcap + DIR/metadata.yaml (the run as the node graph records it, unless --no-bag) and
 DIR/*.png (default DIR: runs/<scenario>/), then prints a short metrics table.
 Exit code: 0 on success, 1 if any closed loop was unstable, 2 on a configuration error (the
 message names the key and value; no traceback).
@@ -36,6 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="override a dotted key with a YAML value, e.g. --set duration_s=5 "
                           "--set estimators.ieaob1.R=[1e-4,1e-4] (repeatable)")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    run.add_argument("--no-bag", action="store_true",
+                     help="skip DIR/run.mcap + DIR/metadata.yaml (the run as the node graph records "
+                          "it; ~1 s per simulated second of a bilateral run)")
     run.add_argument("--seed", type=int, default=None, help="noise seed (overrides the file's seed)")
     run.add_argument("--progress", choices=("auto", "always", "never"), default="auto",
                      help="progress bar on stderr: auto = only on a terminal (default)")
@@ -109,10 +113,11 @@ def _cmd_run(args) -> int:
     else:
         result = run_scenario(cfg, progress=progress)
     out = args.out if args.out is not None else Path("runs") / cfg.name
-    paths = write_outputs(result, out, plots=not args.no_plots)
+    paths = write_outputs(result, out, plots=not args.no_plots, bag=not args.no_bag)
     if not args.quiet:
         print(format_summary(result.metrics))
-        print(f"wrote {paths['metrics']}, {paths['timeseries'].name}, {len(paths['plots'])} plots "
+        bag = f"{paths['bag'].name}, " if paths.get("bag") else ""
+        print(f"wrote {paths['metrics']}, {paths['timeseries'].name}, {bag}{len(paths['plots'])} plots "
               f"({result.wall_time_s:.1f} s)")
     if getattr(result, "failure", ""):
         print(f"eaob-scenario: unstable at t = {result.t_end_s:.3f} s: {result.failure}", file=sys.stderr)

@@ -96,7 +96,7 @@ class Result:
 TRUTH_FIELDS = ("q", "qd", "te", "tf", "contact", "y", "tau")
 #: estimate series of a loop, per sample
 EST_FIELDS = ("est_q", "est_qd", "est_qdd", "est_te", "est_tf", "est_theta", "est_vv", "est_vc",
-              "est_p_diag", "est_nis", "est_contact", "est_te_derivs")
+              "est_p_diag", "est_innovation", "est_nis", "est_contact", "est_te_derivs")
 
 
 class ProgressBar:
@@ -167,6 +167,7 @@ class _Recorder:
         self.a["est_contact"] = np.zeros(T, dtype=bool)
         self._pd = None
         self._td = None
+        self._inn = None
 
     def estimate(self, k: int, est) -> None:
         a = self.a
@@ -185,6 +186,11 @@ class _Recorder:
             self._pd = a["est_p_diag"] = np.full((self.T, len(pd)), np.nan)
         if len(pd):
             self._pd[k] = pd
+        inn = est.innovation
+        if self._inn is None:
+            self._inn = a["est_innovation"] = np.full((self.T, len(inn)), np.nan)
+        if len(inn):
+            self._inn[k] = inn
         td = est.te_derivs
         if td is not None and td.size:
             if self._td is None:
@@ -403,9 +409,12 @@ def scenario_metrics(result: Result) -> dict:
     })
 
 
-def write_outputs(result: Result, out_dir, plots: bool = True) -> dict:
-    """Write DIR/metrics.json, DIR/timeseries.npz, DIR/scenario.yaml and (unless ``plots`` is
-    False) DIR/*.png. Returns {"metrics": path, "timeseries": path, "scenario": path, "plots": [...]}."""
+def write_outputs(result: Result, out_dir, plots: bool = True, bag: bool = True) -> dict:
+    """Write DIR/metrics.json, DIR/timeseries.npz, DIR/scenario.yaml, (unless ``bag`` is False)
+    DIR/run.mcap + DIR/metadata.yaml (the run as the node graph records it,
+    :func:`eaob_teleop.bag.runs.write_run_bag`) and (unless ``plots`` is False) DIR/*.png.
+    Returns {"metrics": path, "timeseries": path, "scenario": path, "bag": path or None,
+    "plots": [...]}."""
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -425,6 +434,11 @@ def write_outputs(result: Result, out_dir, plots: bool = True) -> dict:
     spath = out / "scenario.yaml"
     spath.write_text(result.scenario.to_yaml(), encoding="utf-8")
     paths["scenario"] = spath
+    paths["bag"] = None
+    if bag:
+        from ..bag.runs import write_run_bag
+
+        paths["bag"] = write_run_bag(result, out)
     paths["plots"] = []
     if plots:
         from .. import plots as _plots
