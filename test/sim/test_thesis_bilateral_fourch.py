@@ -103,20 +103,4 @@ def test_5_4_3_nicosia_vs_ieaob():
     assert np.all(pn < 0.02) and pn[0] > np.array(ri.metrics["tracking"]["position_rms_free"])[0]
 
 
-def test_4_3_4_eaob_diverges_nicosia_balances():
-    # NOT MET: the EAOB scheme of Table 4.1 diverges within 0.2 s in simulation (reached:
-    # |q| > 50 rad at 0.134 s; the same with every Q reading tried and with theta held at the
-    # truth, see Findings); the runner reports it without crashing.
-    r = run("thesis_4_3_4")
-    assert r.metrics["stable"] is False and "divergence_bound" in r.metrics["failure"]
-    assert r.t_end_s < 0.5
-    # the Nicosia scheme (K1 = 20, K2 = 200, true theta) is stable on the same setup: the slave
-    # is pushed into both walls and the integral action brings T_h towards T_e
-    rn = run("thesis_4_3_4_nicosia")
-    mn = rn.metrics
-    assert mn["stable"] and rn.t_end_s == pytest.approx(12.0)
-    a_m, a_s = rn.loops["master"].arrays, rn.loops["slave"].arrays
-    assert np.max(a_m["q"][:, 0]) > 0.5 and np.max(a_s["q"][:, 0]) > 0.5
-    assert mn["intervals"]["contact"] and np.max(np.abs(a_s["te_env"])) > 1.0
-    np.testing.assert_allclose(a_m["q"][-1], a_s["q"][-1], atol=0.03)
-    np.testing.assert_allclose(a_m["th"][-1], a_s["te_env"][-1], atol=0.1)
+# 4.3.4 (EAOB force-position and the Nicosia comparison): test_thesis_bilateral_434.py
