@@ -36,7 +36,10 @@ if [[ "$KIND" == bilateral ]]; then
     trap 'kill -TERM "$GRAPH" 2> /dev/null || true; wait "$GRAPH" 2> /dev/null || true; exit 130' INT TERM
     while kill -0 "$GRAPH" 2> /dev/null; do
         if grep -q "lockstep: .* steps done" "$LOG"; then
-            # TERM, not INT: a background job of a non-interactive shell ignores SIGINT
+            # let the last packets and estimates reach the recorder (without this drain the
+            # sample recording lost 18 of 2840 inbound packets at the end), then TERM, not INT:
+            # a background job of a non-interactive shell ignores SIGINT
+            sleep "${DEMO_SETTLE_S:-3}"
             kill -TERM "$GRAPH" 2> /dev/null || true
             break
         fi
