@@ -68,6 +68,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenario", default="phantom_3dof_delayed", help="scenario: the bilateral file")
     parser.add_argument("--sim-s", type=float, default=4.0, help="scenario: simulated seconds")
     parser.add_argument("--profile", action="store_true", help="scenario: print a cProfile top 15")
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="scenario: runs (median), each followed by a baseline run")
+    parser.add_argument("--no-baseline", action="store_true",
+                        help="scenario: skip the in-process baseline (reference numpy/Python paths)")
+    parser.add_argument("--components", action="store_true",
+                        help="scenario: one more instrumented run, us per step per component")
     parser.add_argument("--seconds", type=float, default=10.0, help="graph: realtime seconds at 1/dt")
     parser.add_argument("--graph-scenario", default="thesis_5_4_3",
                         help="graph: a bilateral scenario stable in realtime")
@@ -112,12 +118,19 @@ def main(argv: list[str] | None = None) -> int:
             _print_budget(r)
             continue
         if name == "scenario":
-            r = bench.bench_scenario(args.scenario, args.sim_s, profile=args.profile)
+            r = bench.bench_scenario(args.scenario, args.sim_s, profile=args.profile,
+                                     repeats=args.repeats, baseline=not args.no_baseline,
+                                     components=args.components)
             prof = r.pop("profile", None)
             result["scenario"] = r
-            print(f"scenario ({r['name']}, {r['sim_s']:g} simulated s, one process): "
-                  f"{r['wall_s_per_sim_s']:.3f} wall s per simulated s ({r['us_per_step']:.0f} us/step; "
-                  f"target <= 0.1)")
+            print(f"scenario ({r['name']}, {r['sim_s']:g} simulated s, one process, median of "
+                  f"{r['runs']}): {r['wall_s_per_sim_s']:.3f} wall s per simulated s "
+                  f"({r['us_per_step']:.0f} us/step; target <= 0.1); load {r['loadavg_1min'][0]:.2f}")
+            if "speedup_vs_baseline" in r:
+                print(f"  baseline (reference paths, same process): {r['baseline_wall_s_per_sim_s']:.3f} "
+                      f"wall s per simulated s; {r['speedup_vs_baseline']:.2f} x faster")
+            for k, v in r.get("components_us_per_step", {}).items():
+                print(f"  {k:20s} {v:7.1f} us/step")
             if prof:
                 print(prof)
             continue

@@ -272,3 +272,12 @@ void phantom3_env_series(int N, const double *t, const double *q, const double *
         if (contact) env_contact(et, ep, q + 3 * k, contact + 3 * k);
     }
 }
+
+/* phantom3_step with its arguments in one table (a single ctypes argument: the call's own cost
+ * is most of a step's Python overhead). tbl = {buf, par, ep, et, substeps} (int64), buf = q(3)
+ * qd(3) tau_c(3) t dt (11 doubles; the state is updated in place as phantom3_step does). */
+void phantom3_step_tbl(const long long *tbl) {
+    double *buf = (double *)tbl[0];
+    phantom3_step(buf, (const double *)tbl[1], buf[9], buf[10], (int)tbl[4], (int)tbl[3],
+                  (const double *)tbl[2]);
+}

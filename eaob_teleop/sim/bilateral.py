@@ -201,11 +201,14 @@ def validate_bilateral(data: dict) -> dict:
 # --------------------------------------------------------------------------------------------
 
 
-def build_side_estimator(cfg: Scenario, side: str, model=None):
+def build_side_estimator(cfg: Scenario, side: str, model=None, kernel: str | None = None):
     """The estimator of one side of a bilateral scenario, from its ``estimators.<side>`` entry.
 
     The one builder of both the offline runner (:func:`run_bilateral`) and the ``observer`` node
     (its ``scenario`` parameter), so the graph's observers are the runner's.
+
+    ``kernel`` (e.g. ``"numpy"``, the reference path) is passed to estimators that take one
+    (the IEAOB kinds) unless the entry sets it; None builds the entry as written.
 
     Returns:
         ``(estimator, kind, params)``: the built estimator, its ``kind`` and the constructor
@@ -224,7 +227,18 @@ def build_side_estimator(cfg: Scenario, side: str, model=None):
     entry = entries[side]
     params = {k: v for k, v in entry.items() if k != "kind"}
     model = cfg.build_model() if model is None else model
-    return build_estimator(entry["kind"], model, **params), entry["kind"], params
+    build = params
+    if kernel is not None and "kernel" not in params:
+        import importlib
+        import inspect
+
+        from ..estimation import ESTIMATOR_KINDS
+
+        mod, name = ESTIMATOR_KINDS.get(entry["kind"], (None, None))
+        cls = getattr(importlib.import_module(mod, "eaob_teleop.estimation"), name) if mod else None
+        if cls is not None and "kernel" in inspect.signature(cls).parameters:
+            build = {**params, "kernel": kernel}
+    return build_estimator(entry["kind"], model, **build), entry["kind"], params
 
 
 def _copy(a) -> np.ndarray:
@@ -241,26 +255,58 @@ def _remote(latest, cls):
     return cls(d["q"], d["qd"], d["qdd"], d["torque"], float(age))
 
 
+def _finite2(a, b) -> bool:
+    """``_finite(a, b)`` (its sums, in its order) for two 1-D arrays, without its loop."""
+    if type(a) is np.ndarray and type(b) is np.ndarray and a.ndim == 1 and b.ndim == 1:
+        return math.isfinite(sum(a.tolist()) + sum(b.tolist()))
+    return _finite(a, b)
+
+
+def _packet(k: int, tk: float, e, Packet):
+    """The packet of sample k: float copies of the estimate's q, qd, qdd and te (one (4, n) copy,
+    one view per key; per-key copies when the shapes differ)."""
+    try:
+        b = np.array((e.q, e.qd, e.qdd, e.te), dtype=float)
+    except ValueError:
+        b = None
+    if b is None or b.ndim != 2:
+        return Packet(k, tk, {"q": _copy(e.q), "qd": _copy(e.qd), "qdd": _copy(e.qdd),
+                              "torque": _copy(e.te)})
+    return Packet(k, tk, {"q": b[0], "qd": b[1], "qdd": b[2], "torque": b[3]})
+
+
 def _estimate_problem(side: str, e, bound: float, tk: float) -> str:
     """Why the estimate ``e`` stops the run ("" if it does not): non-finite or unhealthy, or
     |q_hat| above the divergence bound."""
-    if not (e.healthy and _finite(e.q, e.qd, e.te, e.theta)):
-        return f"{side} estimate non-finite or unhealthy at t = {tk:.4f} s"
     q = e.q
-    big = max(map(abs, q.tolist())) if q.ndim == 1 and q.size else float(np.max(np.abs(q)))
+    if q.ndim == 1 and q.size and e.qd.ndim == 1 and e.te.ndim == 1 and e.theta.ndim == 1:
+        # _finite's sums on the lists (the same additions in the same order), then max |q|
+        ql = q.tolist()
+        ok = e.healthy and math.isfinite(sum(ql) + sum(e.qd.tolist()) + sum(e.te.tolist())
+                                         + sum(e.theta.tolist()))
+        big = max(map(abs, ql)) if ok else 0.0
+    else:
+        ok = e.healthy and _finite(e.q, e.qd, e.te, e.theta)
+        big = float(np.max(np.abs(q))) if ok else 0.0
+    if not ok:
+        return f"{side} estimate non-finite or unhealthy at t = {tk:.4f} s"
     if big > bound:
         return (f"{side} estimate |q_hat| exceeded runner.divergence_bound = {bound:g} rad "
                 f"at t = {tk:.4f} s")
     return ""
 
 
-def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> BilateralResult:
+def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None, *,
+                  reference: bool = False) -> BilateralResult:
     """Run a bilateral scenario and compute its metrics.
 
     Args:
         cfg: a validated bilateral :class:`~eaob_teleop.config.Scenario`.
         progress: True (bar on stderr if a TTY, for runs over ~1.5 s), "force", or False.
         seed: overrides the scenario's seed (encoders and channel).
+        reference: run the reference paths instead of the compiled ones: the plants' Python RK4
+            (``Plant(fast=False)``, bit-identical) and the IEAOBs' numpy step (``kernel="numpy"``,
+            equal to ~1e-9): the in-process baseline of ``eaob-bench scenario``.
 
     Returns:
         :class:`BilateralResult` with ``metrics`` filled.
@@ -290,9 +336,11 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> Bila
     p = d["plant"]
     plants = {
         "master": Plant(model, p["master"]["theta"], p["master"]["vv"], p["master"]["vc"],
-                        p["master"]["q0"], p["master"]["qd0"], substeps=p["substeps"], environment=operator),
+                        p["master"]["q0"], p["master"]["qd0"], substeps=p["substeps"], environment=operator,
+                        fast=not reference),
         "slave": Plant(model, p["slave"]["theta"], p["slave"]["vv"], p["slave"]["vc"],
-                       p["slave"]["q0"], p["slave"]["qd0"], substeps=p["substeps"], environment=env),
+                       p["slave"]["q0"], p["slave"]["qd0"], substeps=p["substeps"], environment=env,
+                       fast=not reference),
     }
     encs = {side: Encoder(d["sensor"][side]["resolution"], d["sensor"][side]["noise_var"],
                           rng=np.random.default_rng([seed, 2 + i]), n=n)
@@ -301,7 +349,8 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> Bila
     laws = {side: build_law(d["controller"], model, side, delay_bounds=link.delay_bounds)
             for side in SIDES}
     entries = d["estimators"]
-    built = {side: build_side_estimator(cfg, side, model) for side in SIDES}
+    built = {side: build_side_estimator(cfg, side, model, kernel="numpy" if reference else None)
+             for side in SIDES}
     ests = {side: built[side][0] for side in SIDES}
     params = {side: built[side][2] for side in SIDES}
     names = {side: f"{side}_{getattr(ests[side], 'name', None) or entries[side]['kind']}" for side in SIDES}
@@ -351,17 +400,15 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> Bila
                 failure = bad
                 break
             # --- packets out (the sender's estimates at t_k), then the latest delivered ones in
-            fwd.send(Packet(k, tk, {"q": _copy(em.q), "qd": _copy(em.qd), "qdd": _copy(em.qdd),
-                                    "torque": _copy(em.te)}), tk)
-            bwd.send(Packet(k, tk, {"q": _copy(es.q), "qd": _copy(es.qd), "qdd": _copy(es.qdd),
-                                    "torque": _copy(es.te)}), tk)
+            fwd.send(_packet(k, tk, em, Packet), tk)
+            bwd.send(_packet(k, tk, es, Packet), tk)
             lat_m = bwd.latest(tk)
             lat_s = fwd.latest(tk)
             r_m = _remote(lat_m, RemoteSample)
             r_s = _remote(lat_s, RemoteSample)
             tau_m = law_m.torque(em, r_m, tk)
             tau_s = law_s.torque(es, r_s, tk)
-            if not _finite(tau_m, tau_s):
+            if not _finite2(tau_m, tau_s):
                 failure = f"control torque non-finite at t = {tk:.4f} s"
                 break
             # --- record (truth for metrics only)
@@ -386,12 +433,14 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None) -> Bila
             last = k
             # --- the plants over [t_k, t_k+1] with tau_k held
             if k < N - 1:
-                q1m, _ = pm.step(tau_m, dt, tk)
-                q1s, _ = ps.step(tau_s, dt, tk)
-                if not _finite(pm.q, pm.qd, ps.q, ps.qd):
+                q1m, qd1m = pm.step(tau_m, dt, tk)
+                q1s, qd1s = ps.step(tau_s, dt, tk)
+                lq = q1m.tolist() + q1s.tolist()
+                # _finite(pm.q, pm.qd, ps.q, ps.qd): the same sums in the same order, on lists
+                if not math.isfinite(sum(lq[:n]) + sum(qd1m.tolist()) + sum(lq[n:]) + sum(qd1s.tolist())):
                     failure = f"plant state non-finite after t = {tk:.4f} s"
                     break
-                big = max(map(abs, q1m.tolist() + q1s.tolist()))   # finite: checked above
+                big = max(map(abs, lq))   # finite: checked above
                 if big > bound:
                     failure = f"|q| exceeded runner.divergence_bound = {bound:g} rad after t = {tk:.4f} s"
                     break

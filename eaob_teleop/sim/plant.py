@@ -74,10 +74,19 @@ class Plant:
         self._env_te = self.environment._te
         self.reset(q0, qd0, t0)
         self._kernel = None
+        self._step_tbl = None
         if fast:
             self._kernel = _fast_path(self)
             if self._kernel is not None:
                 self._env_te = self._te_kernel
+                if hasattr(_LIB, "phantom3_step_tbl"):
+                    # phantom3_step's arguments in one table: buf = q qd tau_c t dt
+                    self._sbuf = np.zeros(11)
+                    k = self._kernel
+                    self._tbl = np.array([self._sbuf.ctypes.data, k[3], k[5], k[4], self.substeps],
+                                         dtype=np.int64)
+                    self._step_tbl = (_LIB.phantom3_step_tbl, self._tbl.ctypes.data)
+        self._shape = (n,)
 
     def _te_kernel(self, t: float, q: list, qd: list) -> list:
         """``environment._te`` through the kernel (bit-identical, checked in _fast_path)."""
@@ -126,6 +135,23 @@ class Plant:
             dt: control period (s).
             t: start time of the period; defaults to the plant's own clock.
         """
+        st = self._step_tbl
+        if st is not None and type(tau_c) is np.ndarray and tau_c.shape == self._shape:
+            # the kernel path with one buffer in, one copy out (q, qd and the held tau_c are
+            # disjoint views of that copy); the same arithmetic as below
+            t = self.t if t is None else float(t)
+            buf = self._sbuf
+            buf[0:3] = self.q
+            buf[3:6] = self.qd
+            buf[6:9] = tau_c                  # float64 whatever tau_c's dtype, as np.array(.., float)
+            buf[9] = t
+            buf[10] = dt
+            st[0](st[1])
+            out = buf[0:9].copy()
+            self.q, self.qd, self.tau_c = out[0:3], out[3:6], out[6:9]
+            self.t = t + dt
+            self._qdd = None
+            return self.q, self.qd
         tau_c = np.array(tau_c, dtype=float)  # held copy (ZOH)
         if tau_c.shape != (self.n,):
             raise ValueError(f"tau_c: expected {self.n} values, got shape {tau_c.shape}")
@@ -242,6 +268,9 @@ def _load_kernel():
     if hasattr(lib, "phantom3_env_series"):  # absent from older builds: the Python loop then
         lib.phantom3_env_series.restype = None
         lib.phantom3_env_series.argtypes = [I, P, P, P, I, P, P, P]
+    if hasattr(lib, "phantom3_step_tbl"):
+        lib.phantom3_step_tbl.restype = None
+        lib.phantom3_step_tbl.argtypes = [P]
     lib.blas_patterns.restype = None
     lib.blas_patterns.argtypes = [P, P, P]
     # the reference's numpy products J @ v, J.T @ v, nu @ v must round as the kernel's fma chains
