@@ -64,6 +64,11 @@ class RecorderNode(Node):
         self.exclude = set(g("exclude"))
         self.writer = BagWriter(self.path, chunk_interval_ns=int(g("chunk_interval_s") * 1e9))
         self._subs: dict[str, object] = {}
+        # receive stamps: without sim time the node clock IS the system clock (RCL_ROS_TIME with
+        # no /clock override = CLOCK_REALTIME), read as time.time_ns() (~0.05 us instead of
+        # ~3.4 us for clock.now() per message); use_sim_time set at run time switches back
+        self._system_stamps = not self.get_parameter("use_sim_time").value
+        self.add_post_set_parameters_callback(self._on_params)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._discover()
         # wall-clock timers: under use_sim_time the sim clock stands still until the first
@@ -102,8 +107,14 @@ class RecorderNode(Node):
             self._subs[topic] = self.create_subscription(
                 cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True)
 
+    def _on_params(self, params) -> None:
+        for p in params:
+            if p.name == "use_sim_time":
+                self._system_stamps = not p.value
+
     def _on_message(self, topic: str, data: bytes) -> None:
-        self.writer.write(topic, self.get_clock().now().nanoseconds, bytes(data))
+        t = time.time_ns() if self._system_stamps else self.get_clock().now().nanoseconds
+        self.writer.write(topic, t, bytes(data))
 
     @property
     def counts(self) -> dict[str, int]:
