@@ -29,6 +29,15 @@
 #   singular pose, unstable under the force loop (joint stiffness eigenvalues -13.1, -1.9 N m/rad):
 #   the pair leaves it within ~1 s (Findings).
 # - RK4 with 2 substeps per period, torque held (ZOH); no torque limit.
+#
+# Measured (tests in test/sim/test_thesis_bilateral_434.py): the PI force loop
+# (4.9b) closes through the slave EAOB's force estimate, which (theta fixed) is a 3rd-order
+# low-pass at (Q_f / (M^2 R))^(1/6) (8.5-14 rad/s Table 4.1, 2-5 rad/s Tables 4.3/4.4); a 1-DOF
+# linearization (M = 9, joint wall stiffness k = J^T diag(5, 5) J, up to 24 N m/rad at the contact
+# pose) is stable with the TRUE forces but unstable from k ~ 3-6 N m/rad through the estimate, for
+# every scaling of Q (1e-3 .. 1e6; the unstable pole sits near (0.4 + 1j) w_o): Kf k = 12 (Kf 0.5)
+# or 48 (Kf 2) against a gain margin of ~3. The clean file stays bounded only through the theta
+# states (theta fixed at the truth it diverges at 2.54 s).
 description: "4.3.4 (simulated): planar 2-DOF pair, EAOB force-position (4.8)-(4.10), Table 4.1 (clean)"
 type: bilateral
 model: planar_2dof

@@ -30,6 +30,22 @@
 #   singular pose, unstable under the force loop (joint stiffness eigenvalues -13.1, -1.9 N m/rad):
 #   the pair leaves it within ~1 s (Findings).
 # - RK4 with 2 substeps per period, torque held (ZOH); no torque limit.
+#
+# Measured (tests in test/sim/test_thesis_bilateral_434.py): the PI force loop
+# (4.9b) closes through the slave EAOB's force estimate, which (theta fixed) is a 3rd-order
+# low-pass at (Q_f / (M^2 R))^(1/6) (8.5-14 rad/s Table 4.1, 2-5 rad/s Tables 4.3/4.4); a 1-DOF
+# linearization (M = 9, joint wall stiffness k = J^T diag(5, 5) J, up to 24 N m/rad at the contact
+# pose) is stable with the TRUE forces but unstable from k ~ 3-6 N m/rad through the estimate, for
+# every scaling of Q (1e-3 .. 1e6; the unstable pole sits near (0.4 + 1j) w_o): Kf k = 12 (Kf 0.5)
+# or 48 (Kf 2) against a gain margin of ~3. The clean file stays bounded only through the theta
+# states (theta fixed at the truth it diverges at 2.54 s).
+# R = 1e-5 is Table 4.3's own value (Table 4.1: 1e-7; 1e-5 = the stated noise variance).
+# Not reached (diverges at 0.04 s): the force estimate enters the set point with Kf and is tracked
+# at Kp through M ~ 9: Kf Kp M = 9e4 N m per N m of force-estimate error; while P(f) is near P0
+# (1 on the slave) the noise moves T_e_hat by O(1) N m (|tau| 1e3-1e4 N m within 50 ms). Slave
+# noise alone diverges (0.079 s); master alone survives (|T_h - T_e| <= 5.4 N m). Noise level
+# scan (var 1e-10 = std 1e-5, the MATLAB normrnd reading; 1e-8; 1e-7; 1e-6): diverge at 10.1 s,
+# swing 5.2 N m, diverge at 6.6 s, 8.2 s; exact encoders with this file's R and Kf: swing 5.2 N m.
 description: "4.3.4 (simulated): EAOB force-position, Table 4.3 (encoder noise N(0, 1e-5), Kf = 2)"
 type: bilateral
 model: planar_2dof
