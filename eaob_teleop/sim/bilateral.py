@@ -349,8 +349,8 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None, *,
     laws = {side: build_law(d["controller"], model, side, delay_bounds=link.delay_bounds)
             for side in SIDES}
     entries = d["estimators"]
-    built = {side: build_side_estimator(cfg, side, model, kernel="numpy" if reference else None)
-             for side in SIDES}
+    built = {side: (build_side_estimator(cfg, side, model, kernel="numpy") if reference
+                    else build_side_estimator(cfg, side, model)) for side in SIDES}
     ests = {side: built[side][0] for side in SIDES}
     params = {side: built[side][2] for side in SIDES}
     names = {side: f"{side}_{getattr(ests[side], 'name', None) or entries[side]['kind']}" for side in SIDES}
