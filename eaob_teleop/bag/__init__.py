@@ -8,6 +8,8 @@
 - :func:`repair`: a bag whose writer was killed -> every message up to the last complete chunk,
   a valid summary and metadata.yaml, and a :class:`RepairReport`.
 - :func:`write_timeseries_bag`: offline run data (dicts per topic) -> a bag in one call.
+- :mod:`.cdr`: the direct CDR encoder / decoder of the graph's own types (JointState, Estimate,
+  TeleopPacket, RelayStats, Clock), BagWriter's and load_session's fast path.
 - :mod:`.schema` (definitions and type hashes from the ament index), :mod:`.metadata`
   (metadata.yaml v9 and QoS), :mod:`.errors`.
 """

@@ -36,15 +36,14 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterator
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
 from . import write_timeseries_bag
-from .session import estimate_to_dict
+from .cdr import dicts_from_columns, encode_columns
+from .session import ESTIMATE_FIELDS
 
 __all__ = ["write_run_bag", "run_topics", "replay_channel", "joint_state_dict", "RELAY_STATS_PERIOD_S"]
 
@@ -58,46 +57,60 @@ RELAY_STATS_PERIOD_S = 0.1
 _DIRECTIONS = {"forward": ("master_to_slave", "master", "slave"),
                "backward": ("slave_to_master", "slave", "master")}
 
+# A topic is built as batches ``(log_ns (count,) int64, columns)``: the message fields as columns
+# (eaob_teleop.bag.cdr.encode_columns: one value for every message, or one row per message), which
+# write_run_bag encodes to CDR at once and run_topics turns into message dicts.
 
-def _stamp(ns: int) -> dict[str, int]:
-    sec, nanosec = divmod(int(ns), 1_000_000_000)
-    return {"sec": sec, "nanosec": nanosec}
+
+def _js(stamps: np.ndarray, names: list[str], *, position=None, velocity=None, effort=None,
+        frame_id: str = "") -> tuple[np.ndarray, dict]:
+    """JointState columns stamped ``stamps`` (fields left empty as the nodes leave them)."""
+    return stamps, {"header.stamp": stamps, "header.frame_id": frame_id, "name": names,
+                    "position": position, "velocity": velocity, "effort": effort}
 
 
 def joint_state_dict(ns: int, names: list[str], *, position=(), velocity=(), effort=(),
                      frame_id: str = "") -> dict:
     """A sensor_msgs/JointState dict stamped ``ns`` (fields left empty as the nodes leave them)."""
-    return {"header": {"stamp": _stamp(ns), "frame_id": frame_id}, "name": names,
-            "position": [float(v) for v in position], "velocity": [float(v) for v in velocity],
-            "effort": [float(v) for v in effort]}
+    stamps, cols = _js(np.array([ns], dtype=np.int64), names,
+                       **{k: np.asarray(v, dtype=float)[None] for k, v in
+                          (("position", position), ("velocity", velocity), ("effort", effort))},
+                       frame_id=frame_id)
+    return dicts_from_columns(JS, 1, cols)[0]
 
 
-def _packet(ns_header: int, frame_id: str, seq: int, ns_send: int, a: dict, k: int) -> dict:
-    return {"header": {"stamp": _stamp(ns_header), "frame_id": frame_id}, "seq": int(seq),
-            "send_stamp": _stamp(ns_send), "position": a["est_q"][k].tolist(),
-            "velocity": a["est_qd"][k].tolist(), "acceleration": a["est_qdd"][k].tolist(),
-            "torque": a["est_te"][k].tolist()}
+def _packets(header_ns: np.ndarray, frame_id: str, seq: np.ndarray, send_ns: np.ndarray,
+             a: dict, rows: Any) -> tuple[np.ndarray, dict]:
+    """TeleopPacket columns: seq, send_stamp and the sender's estimate rows ``rows``."""
+    return header_ns, {"header.stamp": header_ns, "header.frame_id": frame_id, "seq": seq,
+                       "send_stamp": send_ns, "position": a["est_q"][rows],
+                       "velocity": a["est_qd"][rows], "acceleration": a["est_qdd"][rows],
+                       "torque": a["est_te"][rows]}
 
 
-def _estimates(a: dict, stamps: list[int], estimator: str, role: str) -> Iterator[tuple[int, dict]]:
-    """The recorded estimate series (runner arrays ``est_*``) as Estimate message dicts."""
-    n = a["est_q"].shape[1]
+def _per_message(x: np.ndarray | None, T: int) -> np.ndarray:
+    """A recorded series as (T, width) rows (a (T, a, b) one row-major), (T, 0) when absent."""
+    if x is None:
+        return np.zeros((T, 0))
+    x = x[:T]
+    return x.reshape(x.shape[0], int(np.prod(x.shape[1:], dtype=int)))
+
+
+def _estimates(a: dict, stamps: np.ndarray, estimator: str, role: str) -> tuple[np.ndarray, dict]:
+    """The recorded estimate series (runner arrays ``est_*``) as Estimate columns, every field as
+    the observer fills it (:func:`eaob_teleop.bag.session.estimate_to_dict`)."""
     T = len(stamps)
-    empty = np.zeros(0)
-    td = a.get("est_te_derivs")
-    pd = a.get("est_p_diag")
-    inn = a.get("est_innovation")
-    for k in range(T):
-        e = SimpleNamespace(
-            q=a["est_q"][k], qd=a["est_qd"][k], qdd=a["est_qdd"][k], te=a["est_te"][k],
-            tf=a["est_tf"][k], theta=a["est_theta"][k], vv=a["est_vv"][k], vc=a["est_vc"][k],
-            te_derivs=td[k] if td is not None else np.zeros((0, n)),
-            p_diag=pd[k] if pd is not None and pd.shape[1] else empty,
-            innovation=inn[k] if inn is not None and inn.shape[1] else empty,
-            nis=float(a["est_nis"][k]), contact=bool(a["est_contact"][k]),
+    cols: dict[str, Any] = {"header.stamp": stamps, "header.frame_id": "", "estimator": estimator,
+                            "role": role}
+    for f, attr in ESTIMATE_FIELDS.items():
+        if f in ("nis", "contact"):
+            cols[f] = a[f"est_{attr}"][:T]
+        elif f == "healthy":
             # the runners stop a loop at its first unhealthy estimate: what is recorded was healthy
-            healthy=bool(np.all(np.isfinite(a["est_q"][k]))))
-        yield stamps[k], estimate_to_dict(e, stamps[k], estimator=estimator, role=role)
+            cols[f] = np.all(np.isfinite(a["est_q"][:T]), axis=1)
+        else:
+            cols[f] = _per_message(a.get(f"est_{attr}"), T)
+    return stamps, cols
 
 
 def replay_channel(result) -> dict[str, dict[str, Any]]:
@@ -160,41 +173,49 @@ def _nan(v) -> float:
     return math.nan if v is None else float(v)
 
 
+def _side_topics(ns_: str, a: dict, stamps: np.ndarray, names: list[str]) -> dict:
+    """hw/encoder, joint_states, hw/torque, torque_cmd and truth of a loop that drove a plant."""
+    T = len(stamps)
+    y, tau, q, qd, te = (a[k][:T] for k in ("y", "tau", "q", "qd", "te"))
+    applied = np.vstack([np.zeros((min(T, 1), tau.shape[1])), tau[:-1]])   # tau_{k-1}, 0 at k = 0
+    return {f"{ns_}/hw/encoder": (JS, [_js(stamps, names, position=y)]),
+            f"{ns_}/truth": (JS, [_js(stamps, names, position=q, velocity=qd, effort=te)]),
+            f"{ns_}/joint_states": (JS, [_js(stamps, names, position=y, effort=applied)]),
+            f"{ns_}/torque_cmd": (JS, [_js(stamps, [], effort=tau)]),
+            f"{ns_}/hw/torque": (JS, [_js(stamps, names, effort=tau)])}
+
+
 def _bilateral_topics(result, names: list[str]) -> dict:
     T = result.t.size
     dt_ns = int(round(result.scenario.dt * 1e9))
-    stamps = [k * dt_ns for k in range(T)]
-    topics: dict = {"/clock": (CLOCK, [(ns, {"clock": _stamp(ns)}) for ns in stamps])}
+    stamps = np.arange(T, dtype=np.int64) * dt_ns
+    topics: dict = {"/clock": (CLOCK, [(stamps, {"clock": stamps})])}
     arrays = {s: result.loops[s].arrays for s in ("master", "slave")}
+    k = np.arange(T, dtype=np.int64)
     for side, a in arrays.items():
-        y, tau, q, qd, te = a["y"], a["tau"], a["q"], a["qd"], a["te"]
-        zero = np.zeros(tau.shape[1])
-        enc, js, hw, cmd, tr, out = [], [], [], [], [], []
-        for k, ns in enumerate(stamps):
-            enc.append((ns, joint_state_dict(ns, names, position=y[k])))
-            js.append((ns, joint_state_dict(ns, names, position=y[k], effort=tau[k - 1] if k else zero)))
-            hw.append((ns, joint_state_dict(ns, names, effort=tau[k])))
-            cmd.append((ns, joint_state_dict(ns, [], effort=tau[k])))
-            tr.append((ns, joint_state_dict(ns, names, position=q[k], velocity=qd[k], effort=te[k])))
-            out.append((ns, _packet(ns, side, k, ns, a, k)))
+        sub = _side_topics(f"/{side}", a, stamps, names)
         estimator = result.loops[side].name.split("_", 1)[1]
-        for topic, typ, msgs in (("hw/encoder", JS, enc), ("truth", JS, tr), ("joint_states", JS, js),
-                                 ("estimate", EST, list(_estimates(a, stamps, estimator, side))),
-                                 ("torque_cmd", JS, cmd), ("outbound", PKT, out), ("hw/torque", JS, hw)):
-            topics[f"/{side}/{topic}"] = (typ, msgs)
+        # in the order the graph's recorder lists them (the bag's channel order)
+        for topic in ("hw/encoder", "truth", "joint_states", "estimate", "torque_cmd", "outbound",
+                      "hw/torque"):
+            topics[f"/{side}/{topic}"] = (
+                (EST, [_estimates(a, stamps, estimator, side)]) if topic == "estimate" else
+                (PKT, [_packets(stamps, side, k, stamps, a, slice(0, T))]) if topic == "outbound"
+                else sub[f"/{side}/{topic}"])
     relay: list = []
     for name, dl in replay_channel(result).items():
         direction, src, dst = _DIRECTIONS[name]
-        a = arrays[src]
-        topics[f"/{dst}/inbound"] = (PKT, [
-            (stamps[k], _packet(stamps[k], src, s, stamps[s], a, s))
-            for s, k in zip(dl["seq"], dl["tick"])])
-        for k, st in dl["stats"]:
-            relay.append((stamps[k], {
-                "header": {"stamp": _stamp(stamps[k]), "frame_id": ""}, "direction": direction,
-                "sent": st.sent, "delivered": st.delivered, "dropped": st.dropped,
-                "delay_min": _nan(st.delay_min), "delay_mean": _nan(st.delay_mean),
-                "delay_max": _nan(st.delay_max), "delay_last": _nan(st.delay_last)}))
+        seq, tick = np.asarray(dl["seq"], dtype=np.int64), np.asarray(dl["tick"], dtype=np.int64)
+        topics[f"/{dst}/inbound"] = (PKT, [_packets(stamps[tick], src, seq, stamps[seq],
+                                                    arrays[src], seq)])
+        at = stamps[np.array([k for k, _ in dl["stats"]], dtype=np.int64)]
+        st = [s for _, s in dl["stats"]]
+        relay.append((at, {
+            "header.stamp": at, "header.frame_id": "", "direction": direction,
+            **{f: np.array([getattr(s, f) for s in st], dtype=np.int64)
+               for f in ("sent", "delivered", "dropped")},
+            **{f: np.array([_nan(getattr(s, f)) for s in st], dtype=float)
+               for f in ("delay_min", "delay_mean", "delay_max", "delay_last")}}))
     topics["/relay/stats"] = (RELAY, relay)
     return topics
 
@@ -202,33 +223,21 @@ def _bilateral_topics(result, names: list[str]) -> dict:
 def _single_arm_topics(result, names: list[str]) -> dict:
     T = result.t.size
     dt_ns = int(round(result.scenario.dt * 1e9))
-    topics: dict = {"/clock": (CLOCK, [(k * dt_ns, {"clock": _stamp(k * dt_ns)}) for k in range(T)])}
+    clock = np.arange(T, dtype=np.int64) * dt_ns
+    topics: dict = {"/clock": (CLOCK, [(clock, {"clock": clock})])}
     for name, lp in result.loops.items():
         a = lp.arrays
-        stamps = [k * dt_ns for k in range(lp.samples)]
-        ns_ = f"/arm/{name}"
-        topics[f"{ns_}/estimate"] = (EST, list(_estimates(a, stamps, name, "arm")))
-        if "y" not in a:              # rides along another loop: no plant of its own
-            continue
-        y, tau, q, qd, te = a["y"], a["tau"], a["q"], a["qd"], a["te"]
-        zero = np.zeros(tau.shape[1])
-        topics[f"{ns_}/hw/encoder"] = (JS, [(ns, joint_state_dict(ns, names, position=y[k]))
-                                            for k, ns in enumerate(stamps)])
-        topics[f"{ns_}/joint_states"] = (JS, [
-            (ns, joint_state_dict(ns, names, position=y[k], effort=tau[k - 1] if k else zero))
-            for k, ns in enumerate(stamps)])
-        topics[f"{ns_}/hw/torque"] = (JS, [(ns, joint_state_dict(ns, names, effort=tau[k]))
-                                           for k, ns in enumerate(stamps)])
-        topics[f"{ns_}/torque_cmd"] = (JS, [(ns, joint_state_dict(ns, [], effort=tau[k]))
-                                            for k, ns in enumerate(stamps)])
-        topics[f"{ns_}/truth"] = (JS, [
-            (ns, joint_state_dict(ns, names, position=q[k], velocity=qd[k], effort=te[k]))
-            for k, ns in enumerate(stamps)])
+        stamps = np.arange(lp.samples, dtype=np.int64) * dt_ns
+        topics[f"/arm/{name}/estimate"] = (EST, [_estimates(a, stamps, name, "arm")])
+        if "y" in a:                  # else it rides along another loop: no plant of its own
+            sub = _side_topics(f"/arm/{name}", a, stamps, names)
+            for topic in ("hw/encoder", "joint_states", "hw/torque", "torque_cmd", "truth"):
+                topics[f"/arm/{name}/{topic}"] = sub[f"/arm/{name}/{topic}"]
     return topics
 
 
-def run_topics(result) -> dict:
-    """``{topic: (type, [(t_ns, message dict), ...])}`` of a run (see the module docstring)."""
+def _run_columns(result) -> dict:
+    """``{topic: (type, [(log_ns, columns), ...])}`` of a run (see the module docstring)."""
     n = result.scenario.build_model().n
     names = [f"joint{i + 1}" for i in range(n)]      # as phantom_sim and device name them
     if result.scenario.data.get("type") == "bilateral":
@@ -236,7 +245,19 @@ def run_topics(result) -> dict:
     return _single_arm_topics(result, names)
 
 
+def run_topics(result) -> dict:
+    """``{topic: (type, [(t_ns, message dict), ...])}`` of a run (see the module docstring)."""
+    return {topic: (typ, [m for log_ns, cols in batches for m in
+                          zip(log_ns.tolist(), dicts_from_columns(typ, len(log_ns), cols))])
+            for topic, (typ, batches) in _run_columns(result).items()}
+
+
 def write_run_bag(result, out_dir: str | os.PathLike) -> Path:
     """Write ``out_dir/run.mcap`` and ``out_dir/metadata.yaml`` for a run; returns the MCAP path.
-    Existing files there are replaced (a re-run writes the same place)."""
-    return write_timeseries_bag(Path(out_dir) / "run.mcap", run_topics(result))
+    Existing files there are replaced (a re-run writes the same place). The messages go in as
+    CDR encoded a topic at a time (:func:`eaob_teleop.bag.cdr.encode_columns`, the bytes the
+    message dicts of :func:`run_topics` encode to)."""
+    topics = {topic: (typ, [m for log_ns, cols in batches for m in
+                            zip(log_ns.tolist(), encode_columns(typ, len(log_ns), cols))])
+              for topic, (typ, batches) in _run_columns(result).items()}
+    return write_timeseries_bag(Path(out_dir) / "run.mcap", topics)

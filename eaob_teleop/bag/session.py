@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import os
 import re
-import struct
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -44,6 +43,7 @@ import numpy as np
 
 from ..config import Scenario, load_scenario, load_yaml, parse_value
 from ..errors import ConfigError
+from .cdr import decode as _decode_fast
 from .errors import BagError
 from .reader import BagReader
 
@@ -204,109 +204,11 @@ class Session:
 
 
 # --------------------------------------------------------------------------------------------
-# decoding: a direct little-endian CDR reader for the graph's own message types (~10x the
-# generic mcap_ros2 decoder, which a 12 s session of 200 k messages takes ~30 s with); any other
-# type, or a big-endian payload, goes through the bag's own schemas (BagReader.decoded_messages)
+# decoding: the direct little-endian CDR reader of .cdr for the graph's own message types (~10x
+# the generic mcap_ros2 decoder, which a 12 s session of 200 k messages takes ~30 s with); any
+# other type, or a big-endian payload, goes through the bag's own schemas
+# (BagReader.decoded_messages)
 # --------------------------------------------------------------------------------------------
-
-_F64 = "float64[]"
-#: type -> field list after the std_msgs/Header (the .msg order of msg/ and sensor_msgs)
-_LAYOUTS: dict[str, tuple[tuple[str, str], ...]] = {
-    "sensor_msgs/msg/JointState": (("name", "string[]"), ("position", _F64), ("velocity", _F64),
-                                   ("effort", _F64)),
-    "eaob_teleop_msgs/msg/Estimate": (("estimator", "string"), ("role", "string"),
-                                      *((f, _F64) for f in list(ESTIMATE_FIELDS)[:11]),
-                                      ("nis", "float64"), ("contact", "bool"), ("healthy", "bool")),
-    "eaob_teleop_msgs/msg/TeleopPacket": (("seq", "uint64"), ("send_stamp", "time"),
-                                          *((f, _F64) for f in _PACKET_FIELDS)),
-    "eaob_teleop_msgs/msg/RelayStats": (("direction", "string"), ("sent", "uint64"),
-                                        ("delivered", "uint64"), ("dropped", "uint64"),
-                                        *((f, "float64") for f in _RELAY_FIELDS[3:])),
-}
-
-
-class _Stamp:
-    __slots__ = ("sec", "nanosec")
-
-    def __init__(self, sec: int, nanosec: int) -> None:
-        self.sec, self.nanosec = sec, nanosec
-
-
-class _Msg:
-    """A decoded message: attributes as the mcap_ros2 objects have them (``header.stamp``)."""
-
-    def __init__(self, **kw) -> None:
-        self.__dict__.update(kw)
-
-
-def _decode_fast(type_name: str, data: bytes) -> _Msg | None:
-    """Decode one CDR payload of a known type, or None (unknown type, big-endian, or a payload
-    this reader does not parse: the caller falls back to the generic decoder)."""
-    fields = _LAYOUTS.get(type_name)
-    if fields is None and type_name != "rosgraph_msgs/msg/Clock":
-        return None
-    if len(data) < 4 or data[1] != 1:          # encapsulation CDR_LE only
-        return None
-    unpack = struct.unpack_from
-    o = 4                                       # alignment is relative to the payload start
-
-    def al(o: int, n: int) -> int:
-        return o + (-(o - 4)) % n
-
-    def string(o: int) -> tuple[str, int]:
-        o = al(o, 4)
-        (k,) = unpack("<I", data, o)
-        return data[o + 4:o + 4 + max(k - 1, 0)].decode("utf-8", "replace"), o + 4 + k
-
-    try:
-        sec, nsec = unpack("<iI", data, o)
-        o += 8
-        if fields is None:                      # rosgraph_msgs/Clock: only the Time
-            return _Msg(clock=_Stamp(sec, nsec))
-        frame_id, o = string(o)
-        out = {"header": _Msg(stamp=_Stamp(sec, nsec), frame_id=frame_id)}
-        for name, kind in fields:
-            if kind == _F64:
-                o = al(o, 4)
-                (k,) = unpack("<I", data, o)
-                o += 4
-                if k:
-                    o = al(o, 8)
-                    out[name] = unpack(f"<{k}d", data, o)
-                    o += 8 * k
-                else:
-                    out[name] = ()
-            elif kind == "string":
-                out[name], o = string(o)
-            elif kind == "string[]":
-                o = al(o, 4)
-                (k,) = unpack("<I", data, o)
-                o += 4
-                names = []
-                for _ in range(k):
-                    v, o = string(o)
-                    names.append(v)
-                out[name] = names
-            elif kind == "uint64":
-                o = al(o, 8)
-                (out[name],) = unpack("<Q", data, o)
-                o += 8
-            elif kind == "float64":
-                o = al(o, 8)
-                (out[name],) = unpack("<d", data, o)
-                o += 8
-            elif kind == "bool":
-                out[name] = data[o] != 0
-                o += 1
-            else:                               # time
-                o = al(o, 4)
-                out[name] = _Stamp(*unpack("<iI", data, o))
-                o += 8
-    except (struct.error, IndexError):
-        return None
-    if o > len(data):
-        return None
-    return _Msg(**out)
 
 
 def _read(reader: BagReader, topics: list[str]) -> dict[str, list]:

@@ -33,6 +33,7 @@ from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 
 from . import metadata as md
+from .cdr import fast_encoder
 from .errors import BagWriteError, SchemaError
 from .schema import message_definition, normalize_type_name
 from .schema import type_hash as _type_hash
@@ -123,9 +124,13 @@ def _plain(value: Any) -> Any:
 
 
 class _Encoder:
-    """dict / object -> CDR bytes for one type, with field names checked first."""
+    """dict / object -> CDR bytes for one type: the direct encoder of :mod:`.cdr` when the type
+    is one of its own and the bag's schema lays it out as its table does, for the input it takes;
+    else (and for any input it does not take) the generic serializer, field names checked first,
+    which also makes the errors for bad input."""
 
     def __init__(self, type_name: str, definition: str) -> None:
+        self._fast = fast_encoder(type_name, definition)
         from mcap_ros2._dynamic import _for_each_msgdef, serialize_dynamic
         try:
             self._encode = serialize_dynamic(type_name, definition)[type_name]
@@ -157,6 +162,10 @@ class _Encoder:
                                                                  else ""))
 
     def __call__(self, message: Any, where: str) -> bytes:
+        if self._fast is not None:
+            payload = self._fast(message)
+            if payload is not None:
+                return payload
         if isinstance(message, Mapping):
             message = _plain(message)
         self._check(message, self._type, where)
