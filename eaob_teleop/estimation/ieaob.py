@@ -293,7 +293,9 @@ class IEAOB(Estimator):
         o = {"x": 0, "qdd": nx, "tf": nx + n, "p": nx + 2 * n, "e": 2 * nx + 2 * n,
              "s": 2 * nx + 3 * n, "nis": 2 * nx + 4 * n}
         th = self._s_theta
-        self._o = (o, slice(0, n), slice(n, 2 * n),
+        self._fused_fn = lib.ieaob_fused_step
+        self._no_derivs = np.zeros((0, n))     # te_derivs of an IEAOB-1 (empty: nothing to share)
+        self._o = (o["nis"], slice(0, n), slice(n, 2 * n),
                    slice(th.start, th.stop) if L.estimate_theta else None,
                    self._s_vv if L.estimate_friction else None, self._s_vc if L.estimate_friction else None,
                    self._s_te, self._s_derivs, slice(o["qdd"], o["qdd"] + n), slice(o["tf"], o["tf"] + n),
@@ -573,11 +575,11 @@ class IEAOB(Estimator):
             self._qbuf[:] = self._noise_diag()
             self._qkey = (self._Q_diag, c.in_contact, c.q_te_free, c.q_te_contact, c.param_q_scale_contact)
         p0, p1 = self._p01 if (c is not None and c.freeze_params and c.in_contact) else (0, 0)
-        rc = _kernel.LIB.ieaob_fused_step(self._ptr_addr, self._fused, dt, p0, p1)
+        rc = self._fused_fn(self._ptr_addr, self._fused, dt, p0, p1)
         o = self._est.copy()
-        idx, sq, sqd, sth, svv, svc, ste, sder, sqdd, stf, sp, se, ss = self._o
+        inis, sq, sqd, sth, svv, svc, ste, sder, sqdd, stf, sp, se, ss = self._o
         e = o[se]
-        nis = self._last_nis = float(o[idx["nis"]])
+        nis = self._last_nis = float(o[inis])
         self.k += 1
         qdd = self._last_qdd = o[sqdd]
         self._last_innov = e
@@ -591,7 +593,7 @@ class IEAOB(Estimator):
             theta=o[sth] if sth is not None else self.theta_fixed,
             vv=o[svv] if svv is not None else self.vv_fixed,
             vc=o[svc] if svc is not None else self.vc_fixed,
-            te_derivs=o[sder].reshape(self.order - 1, self.n),
+            te_derivs=o[sder].reshape(self.order - 1, self.n) if self.order > 1 else self._no_derivs,
             p_diag=o[sp], innovation=e, nis=nis,
             contact=bool(c is not None and c.in_contact), healthy=self.healthy,
         )
