@@ -13,6 +13,12 @@
 #                               every child stopped cleanly; 1 with a message naming the process
 #                               if a child exited on its own first or did not stop cleanly.
 # A child that exits with status 0 on its own is "done" (not a failure) when SITE_DONE_OK=1.
+#   stop_when_steps_done PID LOG SETTLE_S
+#                               (for a caller that started run_all.sh --lockstep in the
+#                               background, PID, output in LOG) wait until phantom_sim logs that
+#                               every step is done, let the graph drain SETTLE_S seconds (the
+#                               relay's last deliveries reach the recorder), then TERM the graph
+#                               (a background job of a non-interactive shell ignores SIGINT).
 
 launch_env() {
     ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -258,3 +264,15 @@ start_recorder() {   # start_recorder BAG_DIR [SESSION]
 }
 
 usage_error() { _log "$1"; echo "usage: $USAGE" >&2; exit 2; }
+
+stop_when_steps_done() {   # stop_when_steps_done PID LOG SETTLE_S
+    local pid="$1" log="$2" settle="$3"
+    while kill -0 "$pid" 2> /dev/null; do
+        if grep -q "lockstep: .* steps done" "$log"; then
+            sleep "$settle"
+            kill -TERM "$pid" 2> /dev/null || true
+            return 0
+        fi
+        sleep 0.5
+    done
+}

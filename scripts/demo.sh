@@ -14,6 +14,7 @@
 # ROS_DOMAIN_ID from the environment (default 0).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
+source scripts/_launch.sh
 T0=$(date +%s)
 bash scripts/setup.sh
 SCENARIO="${1:-thesis_5_4_3}"
@@ -34,17 +35,9 @@ if [[ "$KIND" == bilateral ]]; then
         --session "$SESSION" > "$LOG" 2>&1 &
     GRAPH=$!
     trap 'kill -TERM "$GRAPH" 2> /dev/null || true; wait "$GRAPH" 2> /dev/null || true; exit 130' INT TERM
-    while kill -0 "$GRAPH" 2> /dev/null; do
-        if grep -q "lockstep: .* steps done" "$LOG"; then
-            # let the last packets and estimates reach the recorder (without this drain the
-            # sample recording lost 18 of 2840 inbound packets at the end), then TERM, not INT:
-            # a background job of a non-interactive shell ignores SIGINT
-            sleep "${DEMO_SETTLE_S:-3}"
-            kill -TERM "$GRAPH" 2> /dev/null || true
-            break
-        fi
-        sleep 0.5
-    done
+    # drain 3 s after the last step (without it the sample recording lost 18 of 2840 inbound
+    # packets at the end), then stop the graph
+    stop_when_steps_done "$GRAPH" "$LOG" "${DEMO_SETTLE_S:-3}"
     g=0
     wait "$GRAPH" || g=$?
     trap - INT TERM

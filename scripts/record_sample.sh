@@ -12,6 +12,7 @@
 # this script's own, so that another graph on the machine does not mix in).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
+source scripts/_launch.sh
 OUT="${1:-bags/sample}"
 [[ -x .venv/bin/python ]] || { echo "record_sample: .venv missing; run: bash scripts/setup.sh" >&2; exit 1; }
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( 150 + $$ % 60 ))}"
@@ -29,16 +30,8 @@ T0=$(date +%s)
 bash scripts/run_all.sh sample_session --lockstep --duration "${SAMPLE_MAX_S:-600}" \
     --session sample --bag-dir "$TMP" > "$LOG" 2>&1 &
 GRAPH=$!
-while kill -0 "$GRAPH" 2> /dev/null; do
-    if grep -q "lockstep: .* steps done" "$LOG"; then
-        # the last steps' packets are still in the relay / in flight to the recorder: let the
-        # graph drain, then TERM (a background job ignores SIGINT)
-        sleep "${SAMPLE_SETTLE_S:-3}"
-        kill -TERM "$GRAPH" 2> /dev/null || true
-        break
-    fi
-    sleep 0.5
-done
+# the last steps' packets are still in the relay / in flight to the recorder: drain 3 s
+stop_when_steps_done "$GRAPH" "$LOG" "${SAMPLE_SETTLE_S:-3}"
 g=0
 wait "$GRAPH" || g=$?
 GRAPH=""

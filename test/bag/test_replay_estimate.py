@@ -19,7 +19,7 @@ from eaob_teleop.bag.estimate import estimate_session, parse_sweep, replay, swee
 from eaob_teleop.bag.session import load_session, resolve_estimator, resolve_scenario
 from eaob_teleop.errors import ConfigError
 
-from replay_data import CONTACT, SAMPLE, replay_main, run_offline, write_session
+from replay_data import SAMPLE, replay_main, write_session
 
 TOL = 1e-9
 HAVE_SAMPLE = (SAMPLE / "metadata.yaml").is_file()
@@ -27,20 +27,6 @@ needs_sample = pytest.mark.skipif(not HAVE_SAMPLE, reason="bags/sample/ (the com
                                   "sample session) is not there yet")
 
 
-@pytest.fixture(scope="module")
-def offline():
-    return run_offline(duration_s=0.3, overrides=CONTACT)
-
-
-@pytest.fixture(scope="module")
-def bag(offline, tmp_path_factory):
-    cfg, result, kept = offline
-    return write_session(tmp_path_factory.mktemp("syn") / "session", cfg, result, kept)
-
-
-@pytest.fixture(scope="module")
-def session(bag):
-    return load_session(bag)
 
 
 @pytest.mark.parametrize("side", ["master", "slave"])

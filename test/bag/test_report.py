@@ -16,21 +16,12 @@ from eaob_teleop.bag.report import report_metrics
 from eaob_teleop.bag.session import load_session, resolve_scenario
 from eaob_teleop.cli import report as cli
 
-from replay_data import CONTACT, SAMPLE, run_offline, write_session
+from replay_data import SAMPLE, write_session
 
 TRACKING = ("position_rms_free", "torque_rms_contact", "position_rms_free_joint",
             "position_rms_free_delayed", "torque_rms_contact_estimated", "free_fraction")
 
 
-@pytest.fixture(scope="module")
-def offline():
-    return run_offline(duration_s=0.3, overrides=CONTACT)
-
-
-@pytest.fixture(scope="module")
-def bag(offline, tmp_path_factory):
-    cfg, result, kept = offline
-    return write_session(tmp_path_factory.mktemp("syn") / "session", cfg, result, kept)
 
 
 def test_report_equals_the_offline_runner(offline, bag):

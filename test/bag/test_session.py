@@ -15,31 +15,17 @@ from eaob_teleop.bag.session import (MissingTopicError, _decode_fast, load_sessi
                                      resolve_estimator, resolve_scenario)
 from eaob_teleop.errors import ConfigError
 
-from replay_data import CONTACT, ROOT, SAMPLE, run_offline, write_session
+from replay_data import ROOT, SAMPLE, write_session
 
 SIDES = ("master", "slave")
 
 
-@pytest.fixture(scope="module")
-def offline():
-    return run_offline(duration_s=0.2, overrides=CONTACT)
-
-
-@pytest.fixture(scope="module")
-def bag(offline, tmp_path_factory):
-    cfg, result, kept = offline
-    return write_session(tmp_path_factory.mktemp("syn") / "session", cfg, result, kept)
-
-
-@pytest.fixture(scope="module")
-def session(bag):
-    return load_session(bag)
 
 
 def test_series_equal_the_run_sample_by_sample(offline, session):
     cfg, result, kept = offline
-    T = result.t.size                                   # 201 samples
-    assert T == 201
+    T = result.t.size                                   # 301 samples
+    assert T == 301
     for side in SIDES:
         a, sd = result.loops[side].arrays, session.sides[side]
         assert np.array_equal(sd.truth["stamp_ns"], np.arange(T) * 1_000_000)
@@ -82,7 +68,7 @@ def test_fast_decoder_equals_the_generic_one(bag):
                     got = {"sec": got.sec, "nanosec": got.nanosec}
                 assert (list(got) if isinstance(v, list) else got) == v, (dm.topic, k)
             checked += 1
-    assert checked == expected and expected > 14 * 201    # 7 per-step topics a side + deliveries
+    assert checked == expected and expected > 14 * 301    # 7 per-step topics a side + deliveries
 
 
 def test_missing_topics_are_notes_and_a_named_error(offline, tmp_path):
@@ -92,7 +78,7 @@ def test_missing_topics_are_notes_and_a_named_error(offline, tmp_path):
     s = load_session(path)
     assert s.sides["slave"].estimate is None and s.sides["slave"].joint_states is None
     assert "topic /slave/joint_states is not in the bag" in s.notes
-    assert s.sides["master"].joint_states["stamp_ns"].size == 201
+    assert s.sides["master"].joint_states["stamp_ns"].size == 301
     with pytest.raises(MissingTopicError, match=r"/slave/joint_states is not in the bag"):
         s.require("slave", "joint_states")
 

@@ -9,17 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from eaob_teleop.config import load_scenario
-from eaob_teleop.sim.bilateral import run_bilateral
 
-_cache: dict = {}
-
-
-def run(name, *overrides):
-    key = (name,) + overrides
-    if key not in _cache:
-        _cache[key] = run_bilateral(load_scenario(name, list(overrides)), progress=False)
-    return _cache[key]
+from bilateral_runs import run
 
 
 @pytest.mark.parametrize("name", ["thesis_4_5_4_small_delay", "thesis_4_5_4_large_delay"])

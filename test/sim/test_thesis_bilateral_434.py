@@ -12,20 +12,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from eaob_teleop.config import load_scenario
 from eaob_teleop.estimation import build_estimator
 from eaob_teleop.models import make_model
-from eaob_teleop.sim.bilateral import run_bilateral
 from eaob_teleop.sim.plant import Plant
 
-_cache: dict = {}
-
-
-def run(name, *overrides):
-    key = (name,) + overrides
-    if key not in _cache:
-        _cache[key] = run_bilateral(load_scenario(name, list(overrides)), progress=False)
-    return _cache[key]
+from bilateral_runs import run
 
 
 def _last(r, seconds=2.0):

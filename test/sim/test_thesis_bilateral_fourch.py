@@ -1,4 +1,4 @@
-"""Acceptance tests of the four-channel and 4.3.4 bilateral scenarios and the observer comparisons
+"""Acceptance tests of the four-channel bilateral scenarios (4.4.3, 5.4.2) and the observer comparisons
 (issue 3, "## 5. What must hold"), full runs.
 
 Published targets that are NOT reached in simulation are marked "NOT MET"; the numbers asserted
@@ -11,17 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from eaob_teleop.config import load_scenario
-from eaob_teleop.sim.bilateral import run_bilateral
 
-_cache: dict = {}
-
-
-def run(name, *overrides):
-    key = (name,) + overrides
-    if key not in _cache:
-        _cache[key] = run_bilateral(load_scenario(name, list(overrides)), progress=False)
-    return _cache[key]
+from bilateral_runs import run
 
 
 def test_4_4_3_four_channel_slave_parameters():
