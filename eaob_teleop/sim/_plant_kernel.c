@@ -281,3 +281,9 @@ void phantom3_step_tbl(const long long *tbl) {
     phantom3_step(buf, (const double *)tbl[1], buf[9], buf[10], (int)tbl[4], (int)tbl[3],
                   (const double *)tbl[2]);
 }
+
+/* PhantomOmni3Dof.fk at N joint vectors (rows of 3) -> tool points (rows of 3): the runner's
+ * recorded x = fk(q) after a run (the same expressions as the Python fk, see fk3). */
+void phantom3_fk_series(int N, const double *q, double *x) {
+    for (int k = 0; k < N; k++) fk3(q + 3 * k, x + 3 * k);
+}

@@ -316,7 +316,7 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None, *,
     from ..network.packet import Packet
     from .environment import build_environment
     from .operator import build_operator
-    from .plant import Plant
+    from .plant import Plant, fk_series
     from .sensors import Encoder
 
     d = cfg.data
@@ -473,7 +473,9 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None, *,
         arrays = recs[side].cut(samples)
         arrays["t"] = ts
         q = arrays["q"]
-        arrays["x"] = (np.array([np.asarray(model.fk(row), dtype=float).ravel() for row in q])
+        x = fk_series(model, q) if samples else None        # the kernel's fk, bit-identical
+        arrays["x"] = (x if x is not None else
+                       np.array([np.asarray(model.fk(row), dtype=float).ravel() for row in q])
                        if samples else np.zeros((0, 0)))
         flags = _estimator_flags(entries[side]["kind"], params[side], ests[side])
         loops[side] = LoopResult(name=names[side], kind=entries[side]["kind"], loop="own",

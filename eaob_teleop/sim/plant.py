@@ -33,7 +33,7 @@ import numpy as np
 from .environment import (Environment, HuntCrossleyWall, NoEnvironment, SpringWall,
                           TaskSpaceWall)
 
-__all__ = ["Plant"]
+__all__ = ["Plant", "fk_series"]
 
 
 class Plant:
@@ -268,6 +268,9 @@ def _load_kernel():
     if hasattr(lib, "phantom3_env_series"):  # absent from older builds: the Python loop then
         lib.phantom3_env_series.restype = None
         lib.phantom3_env_series.argtypes = [I, P, P, P, I, P, P, P]
+    if hasattr(lib, "phantom3_fk_series"):
+        lib.phantom3_fk_series.restype = None
+        lib.phantom3_fk_series.argtypes = [I, P, P]
     if hasattr(lib, "phantom3_step_tbl"):
         lib.phantom3_step_tbl.restype = None
         lib.phantom3_step_tbl.argtypes = [P]
@@ -287,6 +290,41 @@ def _load_kernel():
 
 
 _LIB = _load_kernel()
+
+
+def _fk_kernel_ok() -> bool:
+    """The kernel's fk equals PhantomOmni3Dof.fk bit for bit at a few hundred joint vectors."""
+    if _LIB is None or not hasattr(_LIB, "phantom3_fk_series"):
+        return False
+    from ..models.phantom_omni_3dof import PhantomOmni3Dof
+
+    rng = np.random.default_rng(99)
+    q = np.ascontiguousarray(np.vstack([rng.uniform(-3.5, 3.5, (300, 3)), np.zeros((1, 3))]))
+    x = np.empty_like(q)
+    _LIB.phantom3_fk_series(q.shape[0], q.ctypes.data, x.ctypes.data)
+    m = PhantomOmni3Dof()
+    return x.tolist() == [m.fk(row).tolist() for row in q]
+
+
+_FK_OK = _fk_kernel_ok()
+
+
+def fk_series(model, q) -> np.ndarray | None:
+    """``model.fk`` of every row of ``q`` (N, n) as (N, 3), from the kernel for the closed-form
+    phantom_omni_3dof (bit-identical, checked at import); None where the kernel does not apply
+    (the caller then evaluates ``model.fk`` row by row)."""
+    from ..models.phantom_omni_3dof import PhantomOmni3Dof
+
+    if not _FK_OK or _LIB is None or type(model) is not PhantomOmni3Dof \
+            or type(model).fk is not PhantomOmni3Dof.fk:
+        return None
+    q = np.ascontiguousarray(q, dtype=float)
+    if q.ndim != 2 or q.shape[1] != 3:
+        return None
+    x = np.empty((q.shape[0], 3))
+    if q.shape[0]:
+        _LIB.phantom3_fk_series(q.shape[0], q.ctypes.data, x.ctypes.data)
+    return x
 
 
 def _env_spec(env: Environment, n: int) -> tuple[int, list[float]] | None:

@@ -79,3 +79,20 @@ def test_encoder_in_place_form_is_byte_identical(res, var):
         assert ya.tobytes() == yb.tobytes(), (q, ya, yb)
         assert ya is not q
     assert a.measure([0.1, 0.2, 0.3]).tobytes() == _reference_measure(b, np.array([0.1, 0.2, 0.3])).tobytes()
+
+
+def test_fk_series_equals_model_fk_bit_for_bit(monkeypatch):
+    from eaob_teleop.sim.plant import fk_series
+
+    rng = np.random.default_rng(11)
+    q = np.vstack([rng.uniform(-3.2, 3.2, (2000, 3)), rng.uniform(-0.5, 0.5, (2000, 3)), np.zeros((1, 3))])
+    x = fk_series(MODEL, q)
+    if plant_mod._LIB is not None:
+        assert x is not None
+        assert x.tolist() == [MODEL.fk(row).tolist() for row in q]
+        assert fk_series(MODEL, np.zeros((0, 3))).shape == (0, 3)
+    from eaob_teleop.models import make_model
+
+    assert fk_series(make_model("planar_2dof"), q[:, :2]) is None      # other models: row by row
+    monkeypatch.setattr(plant_mod, "_LIB", None)
+    assert fk_series(MODEL, q) is None
