@@ -121,12 +121,16 @@ class ContactAwareQ:
         alpha = 1.0 - math.exp(-dt / self.nis_tau_s) if self.nis_tau_s > 0 else 1.0
         avg = self._nis_avg
         alarm = False
+        limit = self.nis_threshold
         for i, (e, s) in enumerate(zip(innovation.tolist(), S_diag.tolist())):
             a = avg[i] + alpha * (e * e / s - avg[i])
             avg[i] = a
-            alarm = alarm or a > self.nis_threshold
-        thr = self._thr
-        above = any(abs(v) > thr[i] for i, v in enumerate(te.tolist()))
+            alarm = alarm or a > limit
+        above = False                        # any |T_e_i| above its threshold (a loop: no generator)
+        for v, th in zip(te.tolist(), self._thr):
+            if abs(v) > th:
+                above = True
+                break
         if not self.in_contact:
             if alarm:
                 self.in_contact = True

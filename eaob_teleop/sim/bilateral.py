@@ -384,8 +384,7 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None, *,
     remote_s = (rs["q_d"], rs["remote_age"], rs["remote_seq"])
 
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
-        for k in range(N):
-            tk = float(t[k])
+        for k, tk in enumerate(t.tolist()):     # tk: float(t[k])
             qm, qdm, qs, qds = pm.q, pm.qd, ps.q, ps.qd
             y_m = enc_m.measure(qm)
             y_s = enc_s.measure(qs)
