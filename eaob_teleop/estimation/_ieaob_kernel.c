@@ -698,3 +698,91 @@ int ieaob_fused_step(const long long *ptr, int model, double dt, int p0, int p1)
     memcpy(o, out, sizeof(double) * (size_t)(n + 1)); /* S_ii, NIS */
     return ok;
 }
+
+/* Slots of the pointer table of ieaob_fused_ud_step. */
+enum { U_LAY, U_X, U_U, U_D, U_Q, U_R, U_Y, U_TAU, U_THETA, U_FIXED, U_OUT, U_WORK, U_UNIT,
+       U_LIN, U_EST, U_COUNT };
+
+#pragma GCC push_options
+#pragma GCC optimize("fp-contract=off")
+/* ieaob.py's UD innovation against the prediction, y - (q + qd dt) (numpy's order) */
+__attribute__((noinline)) static void ud_innovation(int n, const double *x, const double *y,
+                                                    double dt, double *e)
+{
+    for (int i = 0; i < n; ++i) {
+        const double t = x[n + i] * dt;
+        const double p = x[i] + t;
+        e[i] = y[i] - p;
+    }
+}
+
+/* diag(U D U^T)_i = sum_j U_ij D_j U_ij (numpy's einsum("ij,j,ij->i"): (U_ij D_j) U_ij, j
+ * ascending; U is unit upper triangular, so the terms j < i are exact zeros and left out) */
+__attribute__((noinline)) static void ud_pdiag(int nx, const double *U, const double *D, double *p)
+{
+    for (int i = 0; i < nx; ++i) {
+        const double *u = U + (size_t)i * nx;
+        double s = 0.0;
+        for (int j = i; j < nx; ++j) s += (u[j] * D[j]) * u[j];
+        p[i] = s;
+    }
+}
+
+/* numpy's float64 sum of a contiguous vector (pairwise summation, 8 accumulators per block of
+ * up to 128, as numpy's pairwise_sum): the UD kernel path's health test sums x this way */
+static double np_sum(const double *a, int n)
+{
+    if (n < 8) {
+        double res = 0.0;
+        for (int i = 0; i < n; ++i) res += a[i];
+        return res;
+    }
+    if (n <= 128) {
+        double r[8];
+        int i;
+        for (int j = 0; j < 8; ++j) r[j] = a[j];
+        for (i = 8; i < n - (n % 8); i += 8)
+            for (int j = 0; j < 8; ++j) r[j] += a[i + j];
+        double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (; i < n; ++i) res += a[i];
+        return res;
+    }
+    int n2 = n / 2;
+    n2 -= n2 % 8;
+    return np_sum(a, n2) + np_sum(a + n2, n - n2);
+}
+#pragma GCC pop_options
+
+double ieaob_np_sum(const double *a, int n) { return np_sum(a, n); }
+
+/*
+ * One UD-form IEAOB step with the model's linearization computed here: the innovation against
+ * the prediction, model_lin into lin, then ieaob_ud_step on the table's buffers (x, U, D in
+ * place; out = [S_ii (n), NIS]). est as ieaob_fused_step's, with diag P = diag(U D U^T).
+ * Returns 1 if healthy (the kernel path's test: numpy's sum of x finite and every S_ii > 0),
+ * 0 if not, or -2 for a model this file does not implement (nothing changed).
+ */
+int ieaob_fused_ud_step(const long long *ptr, int model, double dt, int p0, int p1)
+{
+    const int *lay = (const int *)ptr[U_LAY];
+    const int n = lay[L_N], nx = lay[L_NX];
+    double *x = (double *)ptr[U_X], *lin = (double *)ptr[U_LIN], *est = (double *)ptr[U_EST];
+    double *U = (double *)ptr[U_U], *D = (double *)ptr[U_D], *out = (double *)ptr[U_OUT];
+    const double *fixed = (const double *)ptr[U_FIXED], *y = (const double *)ptr[U_Y];
+    if (!model_lin(model, lay, x, (const double *)ptr[U_TAU], (const double *)ptr[U_THETA], fixed,
+                   lin))
+        return -2;
+    double *e = est + 2 * nx + 2 * n;
+    ud_innovation(n, x, y, dt, e);
+    ieaob_ud_step(lay, lay[L_M], dt, x, U, D, (const double *)ptr[U_Q], (const double *)ptr[U_R],
+                  y, lin, fixed, out, (double *)ptr[U_WORK], (int *)ptr[U_UNIT], p0, p1);
+    memcpy(est, x, sizeof(double) * (size_t)nx);
+    memcpy(est + nx, lin, sizeof(double) * (size_t)n);
+    friction_est(lay, x, fixed, est + nx + n);
+    ud_pdiag(nx, U, D, est + nx + 2 * n);
+    memcpy(est + 2 * nx + 3 * n, out, sizeof(double) * (size_t)(n + 1));
+    int ok = isfinite(np_sum(x, nx));
+    for (int i = 0; i < n; ++i)
+        if (!(out[i] > 0.0)) ok = 0;               /* S.min() > 0 (a NaN fails it too) */
+    return ok;
+}

@@ -41,6 +41,11 @@ def load(path: Path | str | None = None):
     if hasattr(lib, "ieaob_fused_step"):
         lib.ieaob_fused_step.restype = _I
         lib.ieaob_fused_step.argtypes = [_P, _I, _D, _I, _I]
+        if hasattr(lib, "ieaob_fused_ud_step"):
+            lib.ieaob_fused_ud_step.restype = _I
+            lib.ieaob_fused_ud_step.argtypes = [_P, _I, _D, _I, _I]
+            lib.ieaob_np_sum.restype = _D
+            lib.ieaob_np_sum.argtypes = [_P, _I]
         lib.ieaob_model_lin.restype = _I
         lib.ieaob_model_lin.argtypes = [_I] + [_P] * 6
     return lib

@@ -268,13 +268,12 @@ class IEAOB(Estimator):
         self._addr_std = [addr(self._lay), m, None, addr(self.x), addr(self.P), addr(self._qbuf),
                           addr(self._Rbuf), addr(self._ybuf), addr(self._lin), addr(self._fixed),
                           addr(self._out), addr(self._ebuf), addr(self._work), addr(self._unit)]
-        if self.form == "standard":
-            self._setup_fused()
         if self.form == "ud":
             self._addr_ud = [addr(self._lay), m, None, addr(self.x), addr(self._ud.U),
                              addr(self._ud.D), addr(self._qbuf), addr(self._rdiag), addr(self._ybuf),
                              addr(self._lin), addr(self._fixed), addr(self._out), addr(self._work),
                              addr(self._unit)]
+        self._setup_fused()
 
     def _setup_fused(self) -> None:
         """The fused kernel step (the model's linearization in C too) for the closed-form models
@@ -282,7 +281,8 @@ class IEAOB(Estimator):
         model's exactly at a few states; otherwise the step stays on the Python linearization."""
         lib = _kernel.LIB
         model_id = _kernel.MODEL_IDS.get(getattr(self.model, "name", None), 0)
-        if not model_id or not hasattr(lib, "ieaob_fused_step") or type(self.model).linearization \
+        entry = "ieaob_fused_step" if self.form == "standard" else "ieaob_fused_ud_step"
+        if not model_id or not hasattr(lib, entry) or type(self.model).linearization \
                 is not _model_linearization(self.model.name):
             return
         n, nx, L = self.n, self.nx, self.layout
@@ -293,16 +293,21 @@ class IEAOB(Estimator):
         o = {"x": 0, "qdd": nx, "tf": nx + n, "p": nx + 2 * n, "e": 2 * nx + 2 * n,
              "s": 2 * nx + 3 * n, "nis": 2 * nx + 4 * n}
         th = self._s_theta
-        self._fused_fn = lib.ieaob_fused_step
+        self._fused_fn = getattr(lib, entry)
         self._no_derivs = np.zeros((0, n))     # te_derivs of an IEAOB-1 (empty: nothing to share)
         self._o = (o["nis"], slice(0, n), slice(n, 2 * n),
                    slice(th.start, th.stop) if L.estimate_theta else None,
                    self._s_vv if L.estimate_friction else None, self._s_vc if L.estimate_friction else None,
                    self._s_te, self._s_derivs, slice(o["qdd"], o["qdd"] + n), slice(o["tf"], o["tf"] + n),
                    slice(o["p"], o["p"] + nx), slice(o["e"], o["e"] + n), slice(o["s"], o["s"] + n))
-        bufs = [self._lay, self.x, self.P, self._qbuf, self._Rbuf, self._ybuf, self._taubuf,
-                self._theta_buf, self._fixed, self._out, self._ebuf, self._work, self._unit,
-                self._lin, self._est]
+        if self.form == "standard":
+            bufs = [self._lay, self.x, self.P, self._qbuf, self._Rbuf, self._ybuf, self._taubuf,
+                    self._theta_buf, self._fixed, self._out, self._ebuf, self._work, self._unit,
+                    self._lin, self._est]
+        else:   # the table of ieaob_fused_ud_step (U_* in the .c)
+            bufs = [self._lay, self.x, self._ud.U, self._ud.D, self._qbuf, self._rdiag, self._ybuf,
+                    self._taubuf, self._theta_buf, self._fixed, self._out, self._work, self._unit,
+                    self._lin, self._est]
         self._ptr = np.array([b.ctypes.data for b in bufs], dtype=np.int64)
         self._ptr_addr = self._ptr.ctypes.data
         self._qkey = None
@@ -462,7 +467,8 @@ class IEAOB(Estimator):
     # --- the step -----------------------------------------------------------------------
     def step(self, y: np.ndarray, tau_applied: np.ndarray, dt: float) -> Estimate:
         if self._fused and self._initialized and self._Q_diag is not None:
-            return self._step_fused(y, tau_applied, dt)
+            if self.form == "standard" or self._R_diagonal:
+                return self._step_fused(y, tau_applied, dt)
         y = np.asarray(y, dtype=float)
         tau = np.asarray(tau_applied, dtype=float)
         if not self._initialized:
@@ -559,21 +565,11 @@ class IEAOB(Estimator):
         return S_diag, e, ok
 
     def _step_fused(self, y, tau, dt: float) -> Estimate:
-        """:meth:`step` through ``ieaob_fused_step``: linearization, (3.26)-(3.27) and the
-        Estimate's vectors in one C call (the same arithmetic as the kernel path with the model's
-        Python linearization, which is bit-for-bit the C one)."""
-        self._ybuf[:] = y
-        self._taubuf[:] = tau
-        c = self.contact
-        k = self._qkey                 # this step's diagonal Q into the kernel's buffer, if it changed
-        if c is None:
-            if k is not self._Q_diag:
-                self._qbuf[:] = self._Q_diag
-                self._qkey = self._Q_diag
-        elif (k is None or k[0] is not self._Q_diag or k[1] != c.in_contact or k[2] is not c.q_te_free
-              or k[3] is not c.q_te_contact or k[4] != c.param_q_scale_contact):
-            self._qbuf[:] = self._noise_diag()
-            self._qkey = (self._Q_diag, c.in_contact, c.q_te_free, c.q_te_contact, c.param_q_scale_contact)
+        """:meth:`step` through ``ieaob_fused_step`` (``ieaob_fused_ud_step`` in the UD form):
+        linearization, (3.26)-(3.27) (UD: (5.2)-(5.11)) and the Estimate's vectors in one C call
+        (the same arithmetic as the kernel path with the model's Python linearization, which is
+        bit-for-bit the C one)."""
+        c = self._fused_inputs(y, tau)
         p0, p1 = self._p01 if (c is not None and c.freeze_params and c.in_contact) else (0, 0)
         rc = self._fused_fn(self._ptr_addr, self._fused, dt, p0, p1)
         o = self._est.copy()
@@ -597,6 +593,22 @@ class IEAOB(Estimator):
             p_diag=o[sp], innovation=e, nis=nis,
             contact=bool(c is not None and c.in_contact), healthy=self.healthy,
         )
+
+    def _fused_inputs(self, y, tau):
+        """y, tau and this step's diagonal Q into the fused kernel's buffers; the contact detector."""
+        self._ybuf[:] = y
+        self._taubuf[:] = tau
+        c = self.contact
+        k = self._qkey                 # this step's diagonal Q into the kernel's buffer, if it changed
+        if c is None:
+            if k is not self._Q_diag:
+                self._qbuf[:] = self._Q_diag
+                self._qkey = self._Q_diag
+        elif (k is None or k[0] is not self._Q_diag or k[1] != c.in_contact or k[2] is not c.q_te_free
+              or k[3] is not c.q_te_contact or k[4] != c.param_q_scale_contact):
+            self._qbuf[:] = self._noise_diag()
+            self._qkey = (self._Q_diag, c.in_contact, c.q_te_free, c.q_te_contact, c.param_q_scale_contact)
+        return c
 
     # --- outputs ------------------------------------------------------------------------
     @property

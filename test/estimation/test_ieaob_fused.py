@@ -120,9 +120,25 @@ def test_fused_estimate_owns_its_arrays():
 
 
 @needs_fused
-def test_not_fused_for_other_models_ud_or_numpy():
+@pytest.mark.parametrize("contact", [None, CONTACT])
+def test_fused_ud_step_equals_ud_kernel_step_with_python_linearization(contact):
+    a = _observer(form="ud", contact=contact)
+    b = _observer(form="ud", fused=False, contact=contact)
+    assert a._fused and not b._fused
+    y, tau = _data(1500, push=contact is not None)
+    for k in range(len(y)):
+        ea, eb = a.step(y[k], tau[k], 1e-3), b.step(y[k], tau[k], 1e-3)
+        for f in FIELDS:
+            np.testing.assert_array_equal(getattr(ea, f), getattr(eb, f), err_msg=f"{f} at {k}")
+        assert (ea.nis, ea.contact, ea.healthy) == (eb.nis, eb.contact, eb.healthy)
+    np.testing.assert_array_equal(a._ud.U, b._ud.U)
+    np.testing.assert_array_equal(a._ud.D, b._ud.D)
+
+
+@needs_fused
+def test_not_fused_for_other_models_or_numpy():
     assert _observer(kernel="numpy")._fused == 0
-    assert _observer(form="ud")._fused == 0
+    assert _observer(form="ud", kernel="numpy")._fused == 0
     assert IEAOB(make_model("planar_2dof"), kernel="c")._fused == 0
 
 
@@ -142,3 +158,20 @@ def test_full_q_at_run_time_leaves_the_fused_step():
         ea, er = a.step(y[k], tau[k], 1e-3), r.step(y[k], tau[k], 1e-3)
         np.testing.assert_array_equal(ea.q, er.q)
     np.testing.assert_array_equal(a.P, r.P)
+
+
+@needs_fused
+def test_kernel_sum_is_numpys_pairwise_sum():
+    """The UD health test sums x in C as numpy does (bit for bit), so it fails exactly where the
+    kernel path's ``isfinite(x.sum())`` does (overflowing partial sums included)."""
+    if not hasattr(_kernel.LIB, "ieaob_np_sum"):
+        pytest.skip("older kernel build")
+    rng = np.random.default_rng(5)
+    for n in (1, 5, 7, 8, 9, 16, 25, 31, 64, 128, 129, 200, 300):
+        for _ in range(300):
+            x = rng.normal(size=n) * 10.0 ** rng.uniform(-12, 12, n)
+            assert _kernel.LIB.ieaob_np_sum(x.ctypes.data, n) == float(x.sum())
+    x = np.full(25, 1e308)
+    x[1::2] = -1e308
+    with np.errstate(over="ignore", invalid="ignore"):
+        assert np.isfinite(_kernel.LIB.ieaob_np_sum(x.ctypes.data, 25)) == np.isfinite(x.sum())
