@@ -92,7 +92,9 @@ def test_recorded_session_holds_the_resolved_scenario(session):
     with BagReader(session) as r:
         assert r.complete and r.metadata is not None
         n_clock = r.counts["/clock"]
-        assert n_clock > 10 and r.counts["/master/hw/encoder"] == n_clock
+        # the graph is stopped mid-run (--duration 3): the step in flight at the stop may have
+        # its /clock recorded but not yet its encoder sample
+        assert n_clock > 10 and n_clock - 1 <= r.counts["/master/hw/encoder"] <= n_clock
 
 
 def test_repair_of_a_killed_session_keeps_scenario_yaml(session, tmp_path):
