@@ -695,6 +695,10 @@ def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *,
         "recorded": {t: int(counts.get(t, 0)) for t in sorted(counts)},
         "cpu_percent": cpu,
         "cpu_window_s": wall,
+        # CPU per simulated period (what a core must give per dt to hold realtime), and how fast
+        # the simulation actually ran against the wall clock (1.0 = realtime)
+        "cpu_us_per_period": {k: v * wall * 1e4 / steps if steps else float("nan") for k, v in cpu.items()},
+        "realtime_factor": steps * dt / wall if steps else float("nan"),
         "q_abs_max": q_max,
         # phantom_sim's count of plants it stopped as diverged (it then ends the run early)
         "diverged": int(sim.get("diverged", 0)),

@@ -2,7 +2,8 @@
 phantom_sim), separate processes and composed sites (and all in one process, and split over two
 pinned processes), yields every DESIGN "Performance" ``graph``
 key per configuration, finite, and an integer count of recorded messages lost; the top-level keys
-are the composed run's. No timing assertions: the figures depend on the machine and its load."""
+are the composed run's; `eaob-bench budget` gives the CPU per period by component. No timing
+assertions: the figures depend on the machine and its load."""
 
 import json
 import math
@@ -61,9 +62,32 @@ def test_graph_bench_all_and_split_configurations(tmp_path):
             assert g[c]["sent"][f"/{side}/hw/torque"] >= g[c]["latency_n"][side]
             assert math.isfinite(g[c]["latency_probe_us"][side]["p99"])
         assert g[c]["periods"] == 2000 or g[c]["diverged"]
+        assert set(g[c]["cpu_us_per_period"]) == set(g[c]["cpu_percent"])
+        assert all(math.isfinite(v) and v >= 0 for v in g[c]["cpu_us_per_period"].values())
+        assert math.isfinite(g[c]["realtime_factor"]) and g[c]["realtime_factor"] > 0
 
 
 def test_graph_bench_rejects_an_unknown_configuration(capsys):
     with pytest.raises(SystemExit) as e:
         bench_main(["graph", "--config", "separate,bogus"])
     assert e.value.code == 2 and "bogus" in capsys.readouterr().err
+
+
+def test_graph_budget_reports_cpu_per_period_by_component(tmp_path):
+    """eaob-bench budget: every node in one process; the process CPU per period, the timed
+    components (their calls per period: one plant step, two observer steps per period) and the
+    one-hop costs, finite. No timing assertions."""
+    out = tmp_path / "budget.json"
+    assert bench_main(["budget", "--seconds", "0.5", "--json", str(out)]) == 0
+    b = json.loads(out.read_text())["budget"]
+    assert b["period_us"] == 1000.0 and b["periods"] > 0
+    for k in ("cpu_us_per_period", "cpu_us_per_period_timed", "hop_us", "hop_raw_us"):
+        assert math.isfinite(b[k]) and b[k] > 0, k
+    c = b["components"]
+    for name in ("plant (RK4 substeps, both devices)", "observer step (IEAOB)", "bag write (MCAP, zstd chunks)",
+                 "publish (rclpy conversion, CDR, DDS write), all topics",
+                 "executor + DDS delivery (take, deserialize, dispatch, DDS threads)"):
+        assert math.isfinite(c[name]["us_per_period"]), name
+    assert c["plant (RK4 substeps, both devices)"]["calls_per_period"] == pytest.approx(1.0, abs=0.01)
+    assert c["observer step (IEAOB)"]["calls_per_period"] == pytest.approx(2.0, abs=0.05)
+    assert set(b["publish_by_topic"]) >= {"publish encoder", "publish truth", "publish estimate", "publish torque"}

@@ -29,6 +29,10 @@ def _print_graph(r: dict) -> None:
           + (f" ({', '.join(f'{t} {n}' for t, n in lost.items())})" if lost else "") + "   (target 0)")
     print("  cpu % of a core: " + ", ".join(f"{k} {v:.0f}" for k, v in r["cpu_percent"].items())
           + f"  (sum {sum(r['cpu_percent'].values()):.0f})")
+    if "cpu_us_per_period" in r:
+        per = r["cpu_us_per_period"]
+        print("  cpu us per simulated period: " + ", ".join(f"{k} {v:.0f}" for k, v in per.items())
+              + f"  (sum {sum(per.values()):.0f}); simulation ran at {r['realtime_factor']:.2f} x realtime")
     print(f"  max |q| master {r['q_abs_max']['master']:.3g} rad, slave {r['q_abs_max']['slave']:.3g} rad "
           f"(stable in realtime: {r['stable']}"
           + (f"; phantom_sim stopped a diverged plant after {r['periods']} periods" if r["diverged"] else "")
