@@ -36,7 +36,7 @@ _composed_nodes() {  # _composed_nodes PART: NODES (site --node arguments) and N
         NAMES+=("/$side/device" "/$side/observer" "/$side/controller")
     done
     NODES+=(--node phantom_sim --ros-args --params-file "$CONFIG/phantom_sim.yaml" -p "scenario:=$SCENARIO"
-            -p "mode:=${MODE:-realtime}" -p realtime_wait_graph:=true -p lockstep_wait_graph:=true
+            -p "mode:=${MODE:-realtime}" -p realtime_wait_graph:=true -p lockstep_wait_graph:=true -p lockstep_wait_relay:=true
             -p "lockstep_wait_recorder:=$( (( ${RECORD:-0} )) && echo true || echo false)")
     NAMES+=(/phantom_sim)
 }

@@ -20,7 +20,8 @@ lockstep graph reproduces the offline runner; DESIGN's causal order), per side S
 - ``/S/inbound``: every packet the channel delivered to S, at the tick it was delivered (header
   stamp = that t_k, frame_id = the sender), as delay_relay forwards it in lockstep;
 - ``/relay/stats`` (RelayStats per direction, every 0.1 s of sim time: the channel's counters
-  and delays before that tick's packets are sent) and ``/clock``.
+  and delays before that tick's packets are sent), ``/clock`` and ``/relay/tick`` (one per
+  step, as the lockstep relay answers each /clock once its deliveries are out).
 
 The deliveries are not stored by the runner: the scenario's channel (same spec, seed and order
 of calls) is run again over the recorded seqs and send times; it depends on nothing else, and
@@ -217,6 +218,8 @@ def _bilateral_topics(result, names: list[str]) -> dict:
             **{f: np.array([_nan(getattr(s, f)) for s in st], dtype=float)
                for f in ("delay_min", "delay_mean", "delay_max", "delay_last")}}))
     topics["/relay/stats"] = (RELAY, relay)
+    # the lockstep relay's tick after each /clock's deliveries (phantom_sim's handshake)
+    topics["/relay/tick"] = (CLOCK, [(stamps, {"clock": stamps})])
     return topics
 
 

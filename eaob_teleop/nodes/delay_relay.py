@@ -132,6 +132,9 @@ class DelayRelayNode(Node):
         self.ticks = 0
         if self.lockstep:
             self.create_subscription(ClockMsg, "/clock", self._on_clock, 10)
+            # after the deliveries of each tick: phantom_sim (lockstep_wait_relay) releases
+            # sample k only on this, so the packets due at t_k are ahead of estimate k
+            self.tick_pub = self.create_publisher(ClockMsg, "/relay/tick", 10)
         else:
             self.create_timer(1.0 / self.get_parameter("delivery_rate_hz").value, self._on_timer)
         self.create_timer(1.0 / self.get_parameter("stats_rate_hz").value, self._publish_stats)
@@ -170,6 +173,7 @@ class DelayRelayNode(Node):
     def _on_clock(self, msg: ClockMsg) -> None:
         self.ticks += 1
         self.deliver(_ns(msg.clock))
+        self.tick_pub.publish(msg)
 
     def _on_timer(self) -> None:
         self.ticks += 1

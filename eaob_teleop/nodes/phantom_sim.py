@@ -54,7 +54,9 @@ Modes (parameter ``mode``):
   the offline runner, which also does not integrate past its last sample); ``finished`` is set.
   Before step 0 the simulator waits (wall time) until every ``hw/encoder`` has a subscriber and
   every ``hw/torque`` a publisher, then ``lockstep_start_delay_s`` more for the rest of discovery
-  (recorder, /clock users), so the first samples are not lost.
+  (recorder, /clock users), so the first samples are not lost; with ``lockstep_wait_graph``
+  and ``lockstep_wait_recorder`` (what run_all.sh sets) until every side's chain publishes and
+  the recorder subscribes to every topic that has a publisher.
 
 Why lockstep simulates both devices in one process (``role: both``): a ROS graph may have only
 one ``/clock`` owner, and the two sides of a bilateral pair must advance together: with two
@@ -198,11 +200,19 @@ class PhantomSimNode(Node):
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=60.0)], **ro))
         self.declare_parameter("lockstep_wait_graph", False, ParameterDescriptor(
             description="lockstep: before step 0 also wait until every side's observer and "
-                        "controller publish (estimate, torque_cmd) and, with recorder, until a "
-                        "second subscriber (the recorder) listens on every hw/encoder and truth",
+                        "controller publish (estimate, torque_cmd) and, with recorder, until the "
+                        "node named recorder subscribes to every topic that has a publisher",
             **ro))
         self.declare_parameter("lockstep_wait_recorder", False, ParameterDescriptor(
             description="lockstep: with lockstep_wait_graph, also wait for the recorder (see there)",
+            **ro))
+        self.declare_parameter("lockstep_wait_relay", False, ParameterDescriptor(
+            description="lockstep: publish sample k only once the delay_relay has delivered the "
+                        "packets due at t_k (its /relay/tick k after /clock k), so that every "
+                        "controller holds them before estimate k arrives, as in the offline runner "
+                        "(without it the relay races the encoder -> device -> observer chain when "
+                        "they run in separate processes); a missing tick is waited for "
+                        "lockstep_timeout_s, then counted (relay_tick_timeouts) and the sample goes out",
             **ro))
         self.declare_parameter("realtime_wait_graph", False, ParameterDescriptor(
             description="realtime: publish the first sample only once the graph is up, as lockstep "
@@ -248,7 +258,9 @@ class PhantomSimNode(Node):
         self._start_ns = None
         self.counts = {"steps": 0, "torque_rejected": 0, "torque_late": 0, "torque_early": 0,
                        "torque_duplicate": 0, "realtime_overruns": 0, "diverged": 0,
+                       "relay_tick_timeouts": 0,
                        **{f"lockstep_timeouts_{s}": 0 for s in self.sides}}
+        self._await_tick: int | None = None          # lockstep: sample k waiting for /relay/tick k
         runner = self.cfg.data.get("runner") or {}
         self._divergence_bound = float(runner.get("divergence_bound", 50.0))
 
@@ -265,6 +277,9 @@ class PhantomSimNode(Node):
         self._truth_msg = {s: self._joint_msg() for s in self.sides}
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10) if self.mode == "lockstep" else None
+        self._wait_relay = self.mode == "lockstep" and bool(self.get_parameter("lockstep_wait_relay").value)
+        if self._wait_relay:
+            self.create_subscription(ClockMsg, "/relay/tick", self._on_relay_tick, 10)
         if self.mode == "lockstep":
             self.create_timer(min(0.01, self.get_parameter("lockstep_timeout_s").value / 10),
                               self._lockstep_tick, clock=self._wall)
@@ -349,11 +364,25 @@ class PhantomSimNode(Node):
         clk = ClockMsg()
         clk.clock.sec, clk.clock.nanosec = divmod(t_ns, 1_000_000_000)
         self.clock_pub.publish(clk)
-        self._pending = set(self.sides)
-        self._got = {}
-        self._publish_sample(k, t_ns)
         self._deadline_ns = (self._wall.now().nanoseconds
                              + int(self.get_parameter("lockstep_timeout_s").value * 1e9))
+        if self._wait_relay:
+            self._await_tick = k                    # the sample goes out on /relay/tick k
+            return
+        self._release_sample(k)
+
+    def _release_sample(self, k: int) -> None:
+        self._await_tick = None
+        self._pending = set(self.sides)
+        self._got = {}
+        self._publish_sample(k, k * self.dt_ns)
+        self._deadline_ns = (self._wall.now().nanoseconds
+                             + int(self.get_parameter("lockstep_timeout_s").value * 1e9))
+
+    def _on_relay_tick(self, msg: ClockMsg) -> None:
+        k = self._await_tick
+        if k is not None and msg.clock.sec * 1_000_000_000 + msg.clock.nanosec == k * self.dt_ns:
+            self._release_sample(k)
 
     def _advance(self) -> None:
         k = self.k
@@ -390,6 +419,8 @@ class PhantomSimNode(Node):
         if not all(self.enc_pub[s].get_subscription_count() > 0
                    and self.count_publishers(self._subs[s].topic_name) > 0 for s in self.sides):
             return False
+        if self._wait_relay and self.count_publishers("/relay/tick") == 0:
+            return False
         if not self.get_parameter("lockstep_wait_graph").value:
             return True
         # the whole chain of every side is up (so step 0 is answered, not timed out) ...
@@ -397,14 +428,39 @@ class PhantomSimNode(Node):
             ns = self._subs[s].topic_name.rsplit("/hw/torque", 1)[0]
             if self.count_publishers(f"{ns}/estimate") == 0 or self.count_publishers(f"{ns}/torque_cmd") == 0:
                 return False
-        # ... and the recorder listens to what only the simulator publishes (nothing lost at start)
+        # ... and the recorder listens on every topic that has a publisher (nothing lost at start:
+        # its discovery runs every discovery_period_s, so "subscribed to the simulator's topics"
+        # is not "subscribed to the controllers' and the relay's")
         if self.get_parameter("lockstep_wait_recorder").value:
-            return all(self.enc_pub[s].get_subscription_count() >= 2
-                       and self.truth_pub[s].get_subscription_count() >= 1 for s in self.sides)
+            return self._recorder_listens()
+        return True
+
+    #: topics the recorder leaves out by default (eaob_teleop.nodes.recorder) or that carry no step
+    _UNRECORDED = frozenset({"/rosout", "/parameter_events", "/diagnostics"})
+
+    def _recorder_listens(self) -> bool:
+        """True once a node named ``recorder`` subscribes to every topic of the graph that has a
+        publisher (the simulator's own /clock, hw/encoder and truth included)."""
+        if not all(self.enc_pub[s].get_subscription_count() >= 2
+                   and self.truth_pub[s].get_subscription_count() >= 1 for s in self.sides):
+            return False
+        for topic, _types in self.get_topic_names_and_types():
+            if topic in self._UNRECORDED or self.count_publishers(topic) == 0:
+                continue
+            if not any(i.node_name == "recorder" for i in self.get_subscriptions_info_by_topic(topic)):
+                return False
         return True
 
     def _lockstep_tick(self) -> None:
         if self.finished:
+            return
+        if self._await_tick is not None:            # sample k waits for the relay's tick k
+            if self._wall.now().nanoseconds > self._deadline_ns:
+                self.counts["relay_tick_timeouts"] += 1
+                self.get_logger().warning(
+                    f"lockstep: no /relay/tick for t_k = {self._t(self._await_tick):.6f} s within "
+                    f"lockstep_timeout_s; publishing the sample without it")
+                self._release_sample(self._await_tick)
             return
         if self.k < 0:
             now = self._wall.now().nanoseconds

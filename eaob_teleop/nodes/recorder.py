@@ -6,8 +6,8 @@ serialized CDR goes straight into the bag, no deserialization), which is what le
 process keep up with the graph's ~16 k msg/s under the EventsExecutor.
 
 Topics are discovered every ``discovery_period_s`` (all of them, or the ``topics`` list), minus
-``exclude``; each is subscribed with the QoS its publishers offer (reliable if all are,
-transient-local if all are). Messages are stamped with the receive time of the node's clock
+``exclude``; each is subscribed, once it has a publisher, with the QoS its publishers offer
+(reliable if all are, transient-local if all are). Messages are stamped with the receive time of the node's clock
 (sim time under ``use_sim_time``), as ``ros2 bag record`` does. Chunks close at least every
 ``chunk_interval_s`` of log time, so a recorder killed with SIGKILL loses at most that much
 (``eaob_teleop.bag.repair`` restores the rest). Per-topic counts are on /diagnostics and in
@@ -93,8 +93,13 @@ class RecorderNode(Node):
                 self._subs[topic] = None
                 continue
             infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                # known only through a subscriber so far: the QoS to match (reliable, latched)
+                # is the publishers', so wait for one (a latched topic subscribed volatile
+                # would miss its message); the next discovery looks again
+                continue
             reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
-            latched = bool(infos) and all(
+            latched = all(
                 i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
             qos = QoSProfile(
                 history=HistoryPolicy.KEEP_LAST, depth=1000,

@@ -96,10 +96,6 @@ def test_sample_report_keys_and_numbers(sample_report):
         assert (out / f"{png}.png").stat().st_size > 10_000, png
 
 
-@pytest.mark.xfail(strict=False, reason="measured 2026-12-12: bags/sample (recorded 16:25 from the "
-                   "working tree) and the offline runner differ from the first remote packet on "
-                   "(hw/torque from k = 191, ~2e-4 relative in tracking); remove once the sample "
-                   "is recorded from code whose lockstep graph equals the runner")
 def test_sample_report_equals_the_offline_runner(sample_report):
     from eaob_teleop.sim.bilateral import run_bilateral
 

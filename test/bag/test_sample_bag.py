@@ -71,7 +71,7 @@ def test_scenario_is_the_sample_session(scenario):
 def test_rosbags_reads_every_topic_with_the_metadata_counts(meta, decoded):
     msgs, conns, _ = decoded
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
-    assert len(counts) == 21 and meta["message_count"] == sum(counts.values())
+    assert len(counts) == 22 and meta["message_count"] == sum(counts.values())
     assert {t: c.msgcount for t, c in conns.items()} == counts          # rosbags' index
     assert {t: len(v) for t, v in msgs.items()} == counts               # what it deserialized
     types = {c.msgtype for c in conns.values()}
@@ -138,7 +138,7 @@ def test_qos_and_type_hash_in_channel_metadata(meta, decoded):
     by_name = {t["topic_metadata"]["name"]: t["topic_metadata"] for t in meta["topics_with_message_count"]}
     with open(BAG / meta["relative_file_paths"][0], "rb") as f:
         channels = make_reader(f).get_summary().channels
-    assert len(channels) == 21
+    assert len(channels) == 22
     for ch in channels.values():
         assert ch.message_encoding == "cdr"
         qos = yaml.safe_load(ch.metadata["offered_qos_profiles"])

@@ -137,8 +137,10 @@ class Graph:
         self.ctx.try_shutdown()
 
 
-@pytest.fixture(scope="module")
-def run(tmp_path_factory):
+@pytest.fixture(scope="module", params=[False, True], ids=["free", "relay_tick"])
+def run(request, tmp_path_factory):
+    """The graph run once as run_all.sh --lockstep runs it (``relay_tick``: phantom_sim releases
+    sample k only on the relay's /relay/tick k) and once without that handshake (``free``)."""
     mp = pytest.MonkeyPatch()
     try:
         offline, kept = _offline(mp)
@@ -146,10 +148,11 @@ def run(tmp_path_factory):
         mp.undo()
     assert offline.stable, offline.failure
     N = len(offline.t)
-    g = Graph(tmp_path_factory.mktemp("bags"))
+    wait_relay = request.param
+    g = Graph(tmp_path_factory.mktemp("bags"), lockstep_wait_relay=wait_relay)
     try:
         expected = {f"/{s}/{t}" for s in SIDES for t in PER_STEP + ("inbound",)} | {
-            "/clock", "/diagnostics", "/relay/stats"}
+            "/clock", "/diagnostics", "/relay/stats"}  # /relay/tick comes with the relay's first tick
         # the recorder discovers the graph (its own discovery timer runs on sim time, which
         # stands still until phantom_sim starts): subscribed to every topic before step 0
         g.spin_until(lambda: (g.recorder._discover() or True) and expected <= set(g.recorder._subs),
@@ -183,7 +186,8 @@ def run(tmp_path_factory):
         msgs.setdefault(m.topic, []).append(m.msg)
     counts = bag.counts() if callable(bag.counts) else bag.counts
     bag.close()
-    return dict(offline=offline, kept=kept, N=N, msgs=msgs, counts=counts, **state)
+    return dict(offline=offline, kept=kept, N=N, msgs=msgs, counts=counts, wait_relay=wait_relay,
+                **state)
 
 
 def test_estimates_and_torques_equal_the_offline_runner(run, record_property):
@@ -261,6 +265,9 @@ def test_bag_holds_every_topic_with_the_publishers_counts(run):
         assert st["sent"] == off["sent"] == N
         assert seqs == sorted(set(seqs)) and set(seqs) <= set(range(N))   # FIFO, no duplicate
         assert st["dropped"] == 0 and st["sent"] == st["delivered_unique"] + st["in_flight"]
+    # the lockstep relay answers every /clock tick once, after its deliveries (phantom_sim waits
+    # for it with the handshake)
+    assert [_ns(m.clock) for m in msgs["/relay/tick"]] == stamps
     # the graph's other topics are there too; the recorder's counters are the bag's
     assert counts["/diagnostics"] > 0 and counts["/relay/stats"] > 0
     assert {t: c for t, c in run["recorder"].items()} == dict(counts)
@@ -269,6 +276,7 @@ def test_bag_holds_every_topic_with_the_publishers_counts(run):
 def test_no_lockstep_timeouts_and_nothing_rejected(run):
     sim = run["sim"]
     assert sim["lockstep_timeouts_master"] == sim["lockstep_timeouts_slave"] == 0
+    assert sim["relay_tick_timeouts"] == 0
     for k in ("torque_late", "torque_early", "torque_duplicate", "torque_rejected"):
         assert sim[k] == 0, (k, sim[k])
     for s in SIDES:
