@@ -347,8 +347,9 @@ def _graph_commands(scenario: str, bag_dir: str, session: str, max_steps: int, c
     - "split": ``recorder+relay`` pinned to CPU 1, then ``sim+sites`` (phantom_sim and both
       sites) pinned to CPU 0 (run_all.sh --composed split).
 
-    In "all" and "split" phantom_sim shares the last process and waits for the graph itself
-    (``realtime_wait_graph``, ``lockstep_wait_graph``, ``lockstep_wait_recorder``)."""
+    phantom_sim waits for the graph itself before its first sample (``realtime_wait_graph``,
+    ``lockstep_wait_graph``, ``lockstep_wait_recorder``: the recorder listening on every topic
+    that has a publisher, its own included); in "all" and "split" it shares the last process."""
     if config not in GRAPH_CONFIGS:
         raise ValueError(f"graph config {config!r}: one of {', '.join(GRAPH_CONFIGS)}")
     c = config_dir
@@ -357,9 +358,10 @@ def _graph_commands(scenario: str, bag_dir: str, session: str, max_steps: int, c
     sim = ["--params-file", f"{c}/phantom_sim.yaml", "-p", f"scenario:={scenario}", "-p", "mode:=realtime",
            "-p", f"max_steps:={max_steps}"]
     sites = _site_node_args(scenario, config_dir)
+    # the first sample only once the recorder listens on every topic (phantom_sim's included)
+    sim = [*sim, "-p", "realtime_wait_graph:=true", "-p", "lockstep_wait_graph:=true",
+           "-p", "lockstep_wait_recorder:=true"]
     if config in SELF_GATED:
-        sim = [*sim, "-p", "realtime_wait_graph:=true", "-p", "lockstep_wait_graph:=true",
-               "-p", "lockstep_wait_recorder:=true"]
         io = [("recorder", recorder), ("delay_relay", relay)]
         ctl = [*sites["master"], *sites["slave"], ("phantom_sim", sim)]
 
@@ -583,10 +585,12 @@ def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *,
             t0 = _time.monotonic()
             if not spin_for(startup_timeout_s, lambda: want <= graph_nodes()):
                 raise RuntimeError(f"graph did not come up: missing {sorted(want - graph_nodes())}")
-            # every data topic but the simulator's has its publisher now; the recorder subscribes
-            # to what the graph shows (topics with subscribers only included)
-            if not spin_for(30.0, lambda: recorder_has(data_topics)):
-                missing = [t for t in data_topics if not recorder_has([t])]
+            # every data topic but the simulator's has its publisher now, and the recorder
+            # subscribes to a topic once it has one (its QoS is the publishers'); phantom_sim's own
+            # topics it waits for itself (realtime_wait_graph + lockstep_wait_recorder)
+            others = [t for t in data_topics if not t.endswith(("/hw/encoder", "/truth"))]
+            if not spin_for(30.0, lambda: recorder_has(others)):
+                missing = [t for t in others if not recorder_has([t])]
                 raise RuntimeError(f"recorder did not subscribe to {missing}")
             for p in placeholders:
                 probe.destroy_subscription(p)

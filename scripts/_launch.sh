@@ -207,7 +207,7 @@ start_sim() {        # start_sim ROLE: phantom_sim of one side (realtime) or bot
         # lockstep: step 0 only once every node of the graph (and the recorder, if any) is up
         start phantom_sim phantom_sim --ros-args --params-file "$CONFIG/phantom_sim.yaml" \
             -p "scenario:=$SCENARIO" -p "mode:=${MODE:-realtime}" \
-            -p lockstep_wait_graph:=true -p lockstep_wait_relay:=true -p "lockstep_wait_recorder:=$( (( ${RECORD:-0} )) && echo true || echo false)"
+            -p realtime_wait_graph:=true -p lockstep_wait_graph:=true -p lockstep_wait_relay:=true -p "lockstep_wait_recorder:=$( (( ${RECORD:-0} )) && echo true || echo false)"
     else
         _sim_args "$role"
         start "$role/phantom_sim" phantom_sim --ros-args "${SIM_ARGS[@]}"
