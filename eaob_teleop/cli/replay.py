@@ -20,8 +20,7 @@ import argparse
 import importlib
 import sys
 
-from ..bag.errors import BagError
-from ..errors import ConfigError
+from . import guarded
 
 __all__ = ["main", "build_parser"]
 
@@ -44,18 +43,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     module = importlib.import_module(f"._replay_{args.command}", __package__)
-    try:
-        return int(module.run(args))
-    except BagError as exc:
-        print(f"eaob-replay {args.command}: {exc}", file=sys.stderr)
-        return 2
-    except ConfigError as exc:
-        print(f"eaob-replay {args.command}: configuration error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"eaob-replay {args.command}: interrupted", file=sys.stderr)
-        return 130
-
+    return guarded(f"eaob-replay {args.command}", lambda: module.run(args))
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

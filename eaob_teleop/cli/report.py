@@ -20,8 +20,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..bag.errors import BagError
-from ..errors import ConfigError
+from . import guarded
 
 __all__ = ["main", "build_parser"]
 
@@ -75,18 +74,7 @@ def run(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
-        return run(args)
-    except BagError as exc:
-        print(f"eaob-report: {exc}", file=sys.stderr)
-        return 2
-    except ConfigError as exc:
-        print(f"eaob-report: configuration error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("eaob-report: interrupted", file=sys.stderr)
-        return 130
-
+    return guarded("eaob-report", lambda: run(args))
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

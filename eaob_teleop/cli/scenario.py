@@ -16,7 +16,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..errors import ConfigError
+from . import guarded
 
 __all__ = ["main", "build_parser", "format_summary"]
 
@@ -131,17 +131,7 @@ def _cmd_run(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        if args.command == "list":
-            return _cmd_list()
-        return _cmd_run(args)
-    except ConfigError as exc:
-        print(f"eaob-scenario: configuration error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("eaob-scenario: interrupted", file=sys.stderr)
-        return 130
-
+    return guarded("eaob-scenario", lambda: _cmd_list() if args.command == "list" else _cmd_run(args))
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
