@@ -120,18 +120,9 @@ class ObserverNode(Node):
         self.est = est
         if not isinstance(est, IEAOB):                 # baselines: no live Q/R/x0/P0
             return
-        nx = est.nx
-        names = ", ".join(est.layout.names(self.model.theta_names))
-        arrays = {
-            "x0": (est.x0, f"initial state ({nx}: {names}); applied on ~/reset"),
-            "P0": (np.diag(est.P0), f"initial covariance diagonal ({nx}) or full ({nx}x{nx}); on ~/reset"),
-            "Q": (np.diag(est.Q), f"process noise diagonal ({nx}) or full ({nx * nx}); next step"),
-            "R": (np.diag(est.R), f"measurement noise diagonal ({self._n}) or full ({self._n ** 2}); next step"),
-        }
-        for name, (default, desc) in arrays.items():
-            self.declare_parameter(name, [float(x) for x in default], ParameterDescriptor(description=desc))
+        defaults = self._declare_tunables(est)
         # an explicit value given with the scenario overrides the scenario's (checked first)
-        for name, (default, _) in arrays.items():
+        for name, default in defaults.items():
             value = list(self.get_parameter(name).value)
             if np.array_equal(np.asarray(value, dtype=float), np.asarray(default, dtype=float)):
                 continue
@@ -140,8 +131,23 @@ class ObserverNode(Node):
                 raise ValueError(reason)
             self._apply([Parameter(name, value=value)])
         if any(not np.array_equal(np.asarray(self.get_parameter(k).value, dtype=float),
-                                  np.asarray(arrays[k][0], dtype=float)) for k in ("x0", "P0")):
+                                  np.asarray(defaults[k], dtype=float)) for k in ("x0", "P0")):
             self.est.reset()
+
+    def _declare_tunables(self, est: IEAOB) -> dict[str, np.ndarray]:
+        """Declare ``x0``, ``P0``, ``Q``, ``R`` with ``est``'s values as defaults (diagonals);
+        returns those defaults by name."""
+        nx, n = est.nx, self.model.n
+        names = ", ".join(est.layout.names(self.model.theta_names))
+        arrays = {
+            "x0": (est.x0, f"initial state ({nx}: {names}); applied on ~/reset"),
+            "P0": (np.diag(est.P0), f"initial covariance diagonal ({nx}) or full ({nx}x{nx}); on ~/reset"),
+            "Q": (np.diag(est.Q), f"process noise diagonal ({nx}) or full ({nx * nx}); next step"),
+            "R": (np.diag(est.R), f"measurement noise diagonal ({n}) or full ({n * n}); next step"),
+        }
+        for name, (default, desc) in arrays.items():
+            self.declare_parameter(name, [float(x) for x in default], ParameterDescriptor(description=desc))
+        return {name: default for name, (default, _) in arrays.items()}
 
     def _init_from_parameters(self, p: dict) -> None:
         self.cfg = None
@@ -159,18 +165,9 @@ class ObserverNode(Node):
         structure = dict(order=p["order"], estimate_theta=p["estimate_theta"],
                          estimate_friction=p["estimate_friction"], form=p["form"], **f)
         template = IEAOB(self.model, **structure)
-        nx = template.nx
-        names = ", ".join(template.layout.names(self.model.theta_names))
-        arrays = {
-            "x0": (template.x0, f"initial state ({nx}: {names}); applied on ~/reset"),
-            "P0": (np.diag(template.P0), f"initial covariance diagonal ({nx}) or full ({nx}x{nx}); on ~/reset"),
-            "Q": (np.diag(template.Q), f"process noise diagonal ({nx}) or full ({nx * nx}); next step"),
-            "R": (np.diag(template.R), f"measurement noise diagonal ({n}) or full ({n * n}); next step"),
-        }
-        for name, (default, desc) in arrays.items():
-            self.declare_parameter(name, [float(x) for x in default], ParameterDescriptor(description=desc))
-        self._nx, self._n = nx, n
-        v = {name: list(self.get_parameter(name).value) for name in arrays}
+        defaults = self._declare_tunables(template)
+        self._nx, self._n = template.nx, n
+        v = {name: list(self.get_parameter(name).value) for name in defaults}
         self.est = IEAOB(self.model, **structure, x0=v["x0"], P0=v["P0"], Q=v["Q"], R=v["R"])
 
     # --- parameters -------------------------------------------------------------------
