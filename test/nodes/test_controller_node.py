@@ -8,9 +8,7 @@ import math
 
 import numpy as np
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
@@ -23,6 +21,8 @@ from eaob_teleop.network import Link
 from eaob_teleop.nodes.controller import READY_QOS, ControllerNode
 from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 from eaob_teleop_msgs.msg import TeleopPacket
+
+from node_harness import NodeHarness
 
 SCENARIO = "phantom_3dof_delayed"
 N, M = 3, 10
@@ -48,15 +48,15 @@ def _stamp(msg_stamp, ns: int) -> None:
     msg_stamp.sec, msg_stamp.nanosec = divmod(int(ns), 1_000_000_000)
 
 
-class Harness:
+class Harness(NodeHarness):
+    settle_steps = 10
+
     def __init__(self, role="slave", **overrides):
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx)
         self.ns = f"/{role}"
         params = {"role": role, "scenario": SCENARIO, **overrides}
-        self.node = ControllerNode(context=self.ctx, namespace=self.ns,
-                                   parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
-        self.h = rclpy.create_node("harness", context=self.ctx)
+        super().__init__(lambda c: ControllerNode(
+            context=c, namespace=self.ns,
+            parameter_overrides=[Parameter(k, value=v) for k, v in params.items()]))
         self.est_pub = self.h.create_publisher(EstimateMsg, f"{self.ns}/estimate", 10)
         self.in_pub = self.h.create_publisher(TeleopPacket, f"{self.ns}/inbound", 10)
         self.ready_pub = self.h.create_publisher(Bool, f"{self.ns}/ready", READY_QOS)
@@ -66,23 +66,9 @@ class Harness:
         self.h.create_subscription(JointState, f"{self.ns}/torque_cmd", self.torques.append, 10)
         self.h.create_subscription(TeleopPacket, f"{self.ns}/outbound", self.out.append, 10)
         self.h.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, 10)
-        self.ex = SingleThreadedExecutor(context=self.ctx)
-        self.ex.add_node(self.node)
-        self.ex.add_node(self.h)
         self.spin_until(lambda: self.est_pub.get_subscription_count() > 0
                         and self.in_pub.get_subscription_count() > 0
                         and self.ready_pub.get_subscription_count() > 0)
-
-    def spin_until(self, cond, timeout=10.0):
-        clock = self.h.get_clock()
-        t0 = clock.now().nanoseconds
-        while not cond():
-            self.ex.spin_once(timeout_sec=0.02)
-            assert clock.now().nanoseconds - t0 < timeout * 1e9, "timed out"
-
-    def settle(self, n=10):
-        for _ in range(n):
-            self.ex.spin_once(timeout_sec=0.01)
 
     def ready(self, value=True):
         self.ready_pub.publish(Bool(data=value))
@@ -118,12 +104,6 @@ class Harness:
         self.spin_until(lambda: (node.pkt_gate.accepted, node.pkt_gate.rejected.total,
                                  node.pkt_seq_rejected) != before)
         assert (node.pkt_gate.accepted > before[0]) == accepted
-
-    def close(self):
-        self.ex.shutdown()
-        self.node.destroy_node()
-        self.h.destroy_node()
-        self.ctx.try_shutdown()
 
 
 def remote_data(j: int) -> dict:

@@ -11,7 +11,6 @@ import math
 import numpy as np
 import pytest
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 
@@ -19,6 +18,8 @@ from eaob_teleop.config import load_scenario
 from eaob_teleop.network import Link, Packet
 from eaob_teleop.nodes.delay_relay import DelayRelayNode
 from eaob_teleop_msgs.msg import RelayStats, TeleopPacket
+
+from node_harness import NodeHarness
 
 
 def _set(stamp, ns: int) -> None:
@@ -29,13 +30,13 @@ def _ns(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-class Harness:
+class Harness(NodeHarness):
+    spin_period = 0.01
+    settle_period = 0.005
+
     def __init__(self, **params):
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx)
-        self.node = DelayRelayNode(context=self.ctx,
-                                   parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
-        self.h = rclpy.create_node("harness", context=self.ctx)
+        super().__init__(lambda c: DelayRelayNode(
+            context=c, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()]))
         self.out = {"master_to_slave": self.h.create_publisher(TeleopPacket, "/master/outbound", 100),
                     "slave_to_master": self.h.create_publisher(TeleopPacket, "/slave/outbound", 100)}
         self.clock = self.h.create_publisher(ClockMsg, "/clock", 10)
@@ -44,23 +45,9 @@ class Harness:
         self.h.create_subscription(TeleopPacket, "/master/inbound", self.got["slave_to_master"].append, 100)
         self.stats: list[RelayStats] = []
         self.h.create_subscription(RelayStats, "/relay/stats", self.stats.append, 100)
-        self.ex = SingleThreadedExecutor(context=self.ctx)
-        self.ex.add_node(self.node)
-        self.ex.add_node(self.h)
         self.spin_until(lambda: all(p.get_subscription_count() > 0 for p in self.out.values())
                         and (not self.node.lockstep or self.clock.get_subscription_count() > 0)
                         and self.h.count_publishers("/slave/inbound") > 0)
-
-    def spin_until(self, cond, timeout=10.0):
-        clock = rclpy.clock.Clock()
-        t0 = clock.now().nanoseconds
-        while not cond():
-            self.ex.spin_once(timeout_sec=0.01)
-            assert clock.now().nanoseconds - t0 < timeout * 1e9, "timed out"
-
-    def settle(self, n=5):
-        for _ in range(n):
-            self.ex.spin_once(timeout_sec=0.005)
 
     def send(self, direction: str, seq: int, send_ns: int) -> None:
         msg = TeleopPacket()
@@ -81,12 +68,6 @@ class Harness:
         self.clock.publish(msg)
         self.spin_until(lambda: self.node.ticks > before)
         self.settle()
-
-    def close(self):
-        self.ex.shutdown()
-        self.node.destroy_node()
-        self.h.destroy_node()
-        self.ctx.try_shutdown()
 
 
 MS = 1_000_000

@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
@@ -20,6 +19,8 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from eaob_teleop.nodes.device import READY_QOS, DeviceNode
+
+from node_harness import NodeHarness
 
 DT_NS = 1_000_000
 PARAMS = {
@@ -44,14 +45,13 @@ def _ns(msg):
 DOMAIN_ID = 1 + os.getpid() % 100
 
 
-class Harness:
+class Harness(NodeHarness):
     def __init__(self, **overrides):
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=DOMAIN_ID)
         params = {**PARAMS, **overrides}
-        self.node = DeviceNode(context=self.ctx, namespace="/slave",
-                               parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
-        self.h = rclpy.create_node("harness", context=self.ctx)
+        super().__init__(lambda c: DeviceNode(
+            context=c, namespace="/slave",
+            parameter_overrides=[Parameter(k, value=v) for k, v in params.items()]),
+            domain_id=DOMAIN_ID)
         self.enc_pub = self.h.create_publisher(JointState, "/slave/hw/encoder", 10)
         self.cmd_pub = self.h.create_publisher(JointState, "/slave/torque_cmd", 10)
         self.torque: list[JointState] = []
@@ -60,24 +60,10 @@ class Harness:
         self.h.create_subscription(JointState, "/slave/hw/torque", self.torque.append, 10)
         self.h.create_subscription(JointState, "/slave/joint_states", self.js.append, 10)
         self.h.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, 10)
-        self.ex = SingleThreadedExecutor(context=self.ctx)
-        self.ex.add_node(self.node)
-        self.ex.add_node(self.h)
         self.spin_until(lambda: self.enc_pub.get_subscription_count() > 0
                         and self.cmd_pub.get_subscription_count() > 0
                         and self.node.torque_pub.get_subscription_count() > 0
                         and self.node.js_pub.get_subscription_count() > 0)
-
-    def spin_until(self, cond, timeout=10.0):
-        clock = self.h.get_clock()
-        t0 = clock.now().nanoseconds
-        while not cond():
-            self.ex.spin_once(timeout_sec=0.02)
-            assert clock.now().nanoseconds - t0 < timeout * 1e9, "timed out"
-
-    def settle(self, n=5):
-        for _ in range(n):
-            self.ex.spin_once(timeout_sec=0.01)
 
     def encoder(self, k, position):
         msg = JointState()
@@ -107,12 +93,6 @@ class Harness:
         fut = cli.call_async(Trigger.Request())
         self.spin_until(fut.done)
         return fut.result()
-
-    def close(self):
-        self.ex.shutdown()
-        self.node.destroy_node()
-        self.h.destroy_node()
-        self.ctx.try_shutdown()
 
 
 @pytest.fixture

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
@@ -21,6 +20,8 @@ from eaob_teleop.models import make_model
 from eaob_teleop.models.phantom_omni_3dof import FRICTION_TABLE_5_1, THETA_TABLE_5_1
 from eaob_teleop.nodes.observer import ObserverNode
 from eaob_teleop_msgs.msg import Estimate as EstimateMsg
+
+from node_harness import NodeHarness
 
 THETA0 = np.asarray(THETA_TABLE_5_1, dtype=float)
 PARAMS = {
@@ -42,32 +43,22 @@ def reference() -> IEAOB:
                  Q=PARAMS["Q"], P0=PARAMS["P0"])
 
 
-class Harness:
+class Harness(NodeHarness):
+    spin_period = 0.05
+
     def __init__(self, base=None, **overrides):
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx)
         params = {**(PARAMS if base is None else base), **overrides}
-        self.node = ObserverNode(context=self.ctx, namespace="/slave",
-                                 parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
-        self.h = rclpy.create_node("harness", context=self.ctx)
+        super().__init__(lambda c: ObserverNode(
+            context=c, namespace="/slave",
+            parameter_overrides=[Parameter(k, value=v) for k, v in params.items()]))
         self.pub = self.h.create_publisher(JointState, "/slave/joint_states", 10)
         self.got: list[EstimateMsg] = []
         self.diag: list[DiagnosticArray] = []
         self.h.create_subscription(EstimateMsg, "/slave/estimate", self.got.append, 10)
         self.h.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, 10)
-        self.ex = SingleThreadedExecutor(context=self.ctx)
-        self.ex.add_node(self.node)
-        self.ex.add_node(self.h)
         self.params = AsyncParameterClient(self.h, "/slave/observer")
         assert self.params.wait_for_services(timeout_sec=10.0)
-        self._spin_until(lambda: self.pub.get_subscription_count() > 0)
-
-    def _spin_until(self, cond, timeout=10.0):
-        clock = self.h.get_clock()
-        t0 = clock.now().nanoseconds
-        while not cond():
-            self.ex.spin_once(timeout_sec=0.05)
-            assert clock.now().nanoseconds - t0 < timeout * 1e9, "timed out"
+        self.spin_until(lambda: self.pub.get_subscription_count() > 0)
 
     def send(self, k, position=None, effort=None, stamp_ns=None, expect=True):
         msg = JointState()
@@ -78,7 +69,7 @@ class Harness:
         before = len(self.got)
         self.pub.publish(msg)
         if expect:
-            self._spin_until(lambda: len(self.got) > before)
+            self.spin_until(lambda: len(self.got) > before)
         else:  # give the node time to (not) answer
             for _ in range(10):
                 self.ex.spin_once(timeout_sec=0.01)
@@ -87,14 +78,8 @@ class Harness:
 
     def set(self, name, value):
         fut = self.params.set_parameters([Parameter(name, value=value)])
-        self._spin_until(fut.done)
+        self.spin_until(fut.done)
         return fut.result().results[0]
-
-    def close(self):
-        self.ex.shutdown()
-        self.node.destroy_node()
-        self.h.destroy_node()
-        self.ctx.try_shutdown()
 
 
 @pytest.fixture
@@ -159,7 +144,7 @@ def test_bad_samples_are_rejected_counted_and_do_not_reach_the_filter(harness):
     _same(msg, ref, ref.step(Y[10], TAU[10], 1e-3))
     rej = harness.node.gate.rejected
     assert (rej.non_finite, rej.size, rej.out_of_order) == (1, 1, 1)
-    harness._spin_until(lambda: any(s.name == "/slave/observer" for d in harness.diag for s in d.status),
+    harness.spin_until(lambda: any(s.name == "/slave/observer" for d in harness.diag for s in d.status),
                         timeout=15.0)
     values = {kv.key: kv.value for kv in harness.diag[-1].status[0].values}
     assert values["rejected_non_finite"] == "1" and values["steps"] == "10"
@@ -175,12 +160,12 @@ def test_x0_waits_for_reset_and_parameters_are_described(harness):
     assert harness.set("x0", x0).successful
     _same(harness.send(5), ref, ref.step(Y[5], TAU[5], 1e-3))    # not yet
     fut = harness.h.create_client(Trigger, "/slave/observer/reset").call_async(Trigger.Request())
-    harness._spin_until(fut.done)
+    harness.spin_until(fut.done)
     assert fut.result().success
     msg = harness.send(6)                                        # first sample after reset
     assert msg.external_torque[2] == pytest.approx(0.25)
     described = harness.params.describe_parameters(["Q", "model"])
-    harness._spin_until(described.done)
+    harness.spin_until(described.done)
     q_desc, model_desc = described.result().descriptors
     assert "process noise" in q_desc.description and model_desc.read_only
     result = harness.set("model", "planar_2dof")

@@ -26,6 +26,8 @@ from eaob_teleop.sim.operator import build_operator
 from eaob_teleop.sim.plant import Plant
 from eaob_teleop.sim.sensors import Encoder
 
+from node_harness import NodeHarness
+
 SIDES = ("master", "slave")
 
 SINGLE_ARM = {
@@ -58,14 +60,16 @@ def law(side: str, k: int, y) -> np.ndarray:
 DOMAIN_ID = 1 + os.getpid() % 100
 
 
-class Harness:
+class Harness(NodeHarness):
+    spin_period = 0.01
+    spin_timeout = 30.0
+
     def __init__(self, params: dict, prefix="/", skip=()):
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=DOMAIN_ID)
-        self.sim = PhantomSimNode(context=self.ctx,
-                                  parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+        super().__init__(lambda c: PhantomSimNode(
+            context=c, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()]),
+            domain_id=DOMAIN_ID, helper="fake_controller")
+        self.sim = self.node
         self.dt_ns = self.sim.dt_ns
-        self.h = rclpy.create_node("fake_controller", context=self.ctx)
         self.skip = set(skip)
         self.enc = {s: [] for s in SIDES}
         self.truth = {s: [] for s in SIDES}
@@ -81,9 +85,6 @@ class Harness:
         self.h.create_subscription(ClockMsg, "/clock",
                                    lambda m: self.clock.append(m.clock.sec * 1_000_000_000 + m.clock.nanosec), 10)
         self.h.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, 10)
-        self.ex = SingleThreadedExecutor(context=self.ctx)
-        self.ex.add_node(self.sim)
-        self.ex.add_node(self.h)
 
     def _answer(self, side, msg):
         self.enc[side].append(msg)
@@ -99,19 +100,6 @@ class Harness:
         self.sent[side].append(tau)
         assert ns == (k * self.dt_ns if self.sim.mode == "lockstep" else ns)
         self.pub[side].publish(out)
-
-    def spin_until(self, cond, timeout=30.0):
-        clock = self.h.get_clock()
-        t0 = clock.now().nanoseconds
-        while not cond():
-            self.ex.spin_once(timeout_sec=0.01)
-            assert clock.now().nanoseconds - t0 < timeout * 1e9, "timed out"
-
-    def close(self):
-        self.ex.shutdown()
-        self.sim.destroy_node()
-        self.h.destroy_node()
-        self.ctx.try_shutdown()
 
 
 def offline(cfg, sides, seed, N, torques):
