@@ -29,6 +29,7 @@ __all__ = [
     "RemoteSample",
     "BilateralLaw",
     "gain",
+    "torque_limit",
     "parse_delay_bounds",
     "delay_margin",
     "min_inertia_eigenvalue",
@@ -112,6 +113,23 @@ def gain(name: str, value, n: int, *, prefix: str = "") -> np.ndarray:
     if np.any(np.linalg.eigvalsh(arr) < 0.0):
         raise ConfigError(key, "must be >= 0 (positive semi-definite)", value)
     return arr
+
+
+def torque_limit(tau_max, n: int, *, prefix: str = "") -> np.ndarray | None:
+    """A symmetric torque limit |T_i| <= tau_max_i as (n,) values (scalar -> every joint);
+    None: no limit.
+
+    Raises:
+        ConfigError: not a scalar or n values, non-finite or <= 0; the key is ``prefix.tau_max``.
+    """
+    if tau_max is None:
+        return None
+    tm = np.asarray(tau_max, dtype=float)
+    tm = np.full(n, float(tm)) if tm.ndim == 0 else tm
+    if tm.shape != (n,) or not np.all(np.isfinite(tm)) or np.any(tm <= 0):
+        raise ConfigError(_key(prefix, "tau_max"), f"expected a scalar or {n} finite values > 0",
+                          tau_max)
+    return tm
 
 
 def _number(name: str, value, *, prefix: str = "", minimum: float | None = None,
@@ -248,15 +266,7 @@ class BilateralLaw:
                                  allow_none=True)
         self._safe_B = None if safe_damping is None else gain("safe_damping", safe_damping, n,
                                                                prefix=prefix)
-        if tau_max is None:
-            self.tau_max = None
-        else:
-            tm = np.asarray(tau_max, dtype=float)
-            tm = np.full(n, float(tm)) if tm.ndim == 0 else tm
-            if tm.shape != (n,) or not np.all(np.isfinite(tm)) or np.any(tm <= 0):
-                raise ConfigError(_key(prefix, "tau_max"),
-                                  f"expected a scalar or {n} finite values > 0", tau_max)
-            self.tau_max = tm
+        self.tau_max = torque_limit(tau_max, n, prefix=prefix)
         self.stability_warnings: list[str] = []
 
     # --- construction ---------------------------------------------------------------------

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._common import torque_limit
+
 __all__ = ["ComputedTorque", "gain"]
 
 
@@ -59,14 +61,7 @@ class ComputedTorque:
                           and np.count_nonzero(self.Kd - np.diag(np.diag(self.Kd))) == 0)
         self._kp = np.diag(self.Kp).copy()
         self._kd = np.diag(self.Kd).copy()
-        if tau_max is None:
-            self.tau_max = None
-        else:
-            tm = np.asarray(tau_max, dtype=float)
-            tm = np.full(n, float(tm)) if tm.ndim == 0 else tm
-            if tm.shape != (n,) or not np.all(np.isfinite(tm)) or np.any(tm <= 0):
-                raise ValueError(f"tau_max: expected {n} finite values > 0, got {np.asarray(tau_max).tolist()!r}")
-            self.tau_max = tm
+        self.tau_max = torque_limit(tau_max, n)
         self.compensate_friction = bool(compensate_friction)
         self.saturated = np.zeros(n, dtype=bool)
 
