@@ -46,6 +46,7 @@ __all__ = [
     "json_safe",
     "delayed_torque_readings",
     "pd_contact_error_terms",
+    "four_channel_contact_error_terms",
 ]
 
 
@@ -271,6 +272,50 @@ def pd_contact_error_terms(err, contact, *, K_m, K_s, P_m, P_s, qd_m, qd_s, q_m,
     return {"total": _list(masked_rmse(err, ok)), "damping": _list(masked_rmse(damp, ok)),
             "coupling": _list(masked_rmse(coup, ok)),
             "rest": _list(masked_rmse(err - damp - coup, ok))}
+
+
+def four_channel_contact_error_terms(err, contact, terms: Mapping[str, np.ndarray], intervals,
+                                     t) -> dict:
+    """Split T_h - T_e over contact for the four-channel law (4.23) without delay.
+
+    The plants give ``T_h - T_e = sum_sides [M qdd + V qd + g + T_f](truth) - T_c,m - T_c,s``
+    exactly, and (4.23)'s torque ``T_c = G a + h_hat + T_f_hat + te_hat`` (``G`` = M_hat at
+    acceleration level, I at torque level) splits it into the ``terms`` (each (T, n), summed over
+    both sides by the caller, see :func:`eaob_teleop.sim.bilateral.four_channel_terms`):
+    ``inertia`` = sum M qdd (truth), ``force`` = sum G K_f (te_hat + te_hat_remote) - sum te_hat
+    (zero when 2 K_f G = I), ``anchoring`` = sum G D qd_hat, ``coupling`` = the C_p terms (zero
+    when both sides see each other's current estimate), ``compensation`` = sum (V qd + g + T_f)
+    (truth) - sum (h_hat + T_f_hat). ``rest`` = err minus all of them (round-off unless the law
+    saturated).
+
+    Returned: the RMS of each over the contact rows, ``total`` (err), and ``inertia_floor``: per
+    contact interval the |mean| of the inertia term, a lower bound on its RMS there
+    (Cauchy-Schwarz), i.e. on RMS(T_h - T_e) whenever the other terms vanish (exact estimates,
+    D = 0); for a constant M it is ``M |delta(qd_m + qd_s)| / T_contact``.
+
+    Args:
+        err: (T, n) T_h - T_e (truth); contact (T,) or (T, n) bool.
+        terms: name -> (T, n) array.
+        intervals: [[t0, t1], ...] contact intervals; t: (T,) sample times.
+    """
+    c = np.asarray(contact, dtype=bool)
+    c = c.any(axis=1) if c.ndim == 2 else c
+    err = np.asarray(err, dtype=float)
+    out = {"total": _list(masked_rmse(err, c))}
+    rest = err.copy()
+    for name, arr in terms.items():
+        arr = np.asarray(arr, dtype=float)
+        out[name] = _list(masked_rmse(arr, c))
+        rest = rest - arr
+    out["rest"] = _list(masked_rmse(rest, c))
+    t = np.asarray(t, dtype=float)
+    inertia = np.asarray(terms["inertia"], dtype=float)
+    floor = []
+    for t0, t1 in intervals:
+        rows = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
+        floor.append(_list(np.abs(np.mean(inertia[rows], axis=0))) if rows.any() else None)
+    out["inertia_floor"] = floor
+    return out
 
 
 def json_safe(obj):

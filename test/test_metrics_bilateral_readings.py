@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from eaob_teleop.metrics import delayed_torque_readings, pd_contact_error_terms
+from eaob_teleop.metrics import (delayed_torque_readings, four_channel_contact_error_terms,
+                                 pd_contact_error_terms)
 
 
 def test_delayed_torque_readings_use_the_packet_send_sample():
@@ -44,3 +45,21 @@ def test_pd_error_terms_add_up():
     assert out["damping"] == pytest.approx(np.sqrt(np.mean(damp ** 2, axis=0)).tolist())
     assert out["coupling"] == pytest.approx(np.sqrt(np.mean(coup ** 2, axis=0)).tolist())
     assert out["total"] == pytest.approx(np.sqrt(np.mean(err ** 2, axis=0)).tolist())
+
+
+def test_four_channel_error_terms_add_up_and_bound_by_the_mean():
+    rng = np.random.default_rng(1)
+    T = 200
+    t = np.arange(T) * 1e-3
+    terms = {k: rng.normal(size=(T, 1)) for k in ("inertia", "force", "anchoring")}
+    terms["inertia"][40:120] += 3.0                     # a net push inside the contact
+    err = sum(terms.values()) + 0.02                    # a constant 0.02 N m "rest"
+    c = np.zeros(T, dtype=bool)
+    c[40:120] = True
+    out = four_channel_contact_error_terms(err, c, terms, [[t[40], t[119]]], t)
+    assert out["rest"] == pytest.approx([0.02])
+    for k, v in terms.items():
+        assert out[k] == pytest.approx([float(np.sqrt(np.mean(v[c] ** 2)))])
+    floor = out["inertia_floor"][0][0]
+    assert floor == pytest.approx(abs(float(np.mean(terms["inertia"][40:120]))))
+    assert 2.5 < floor <= out["inertia"][0]             # Cauchy-Schwarz: |mean| <= RMS

@@ -31,7 +31,9 @@ axis, ``torque_rms_contact`` = RMS over contact of T_h - T_e per joint (truth), 
 ``intervals.contact`` (slave truth contact, listed); plus ``channel`` statistics per direction.
 Other readings in ``tracking`` (extra keys): ``torque_rms_contact_delayed`` / ``_displayed`` /
 ``torque_ms_contact`` (:func:`eaob_teleop.metrics.delayed_torque_readings`) and, for the delayed
-P+d law, ``contact_error_terms`` (:func:`eaob_teleop.metrics.pd_contact_error_terms`).
+P+d law, ``contact_error_terms`` (:func:`eaob_teleop.metrics.pd_contact_error_terms`); for the
+four-channel law without a channel, ``contact_error_terms`` of
+:func:`eaob_teleop.metrics.four_channel_contact_error_terms` (inertia, force servo, anchoring, ...).
 """
 
 from __future__ import annotations
@@ -494,6 +496,53 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None, *,
     return result
 
 
+def four_channel_terms(result: BilateralResult) -> dict | None:
+    """The parts of T_h - T_e under the four-channel law (4.23), summed over both sides, for
+    :func:`eaob_teleop.metrics.four_channel_contact_error_terms` (its docstring has the algebra).
+
+    Only for a run without a channel: each side's law then read the other side's estimate of the
+    same sample (checked on ``remote_seq``), so the terms are exact; None otherwise, or when the
+    run has no samples.
+    """
+    laws = getattr(result, "laws", None) or {}
+    if len(laws) != 2 or result.t.shape[0] == 0:
+        return None
+    T = result.t.shape[0]
+    a = {side: result.loops[side].arrays for side in SIDES}
+    if any(not np.array_equal(a[s]["remote_seq"], np.arange(T)) for s in SIDES):
+        return None
+    d = result.scenario.data
+    model = result.scenario.build_model()
+    n = model.n
+    zero = np.zeros(n)
+
+    def rows(q, qd, theta):                      # h = C(q, qd) qd + g(q) per sample
+        th = np.broadcast_to(theta, (T, len(theta))) if np.ndim(theta) == 1 else theta
+        return np.array([model.rnea(q[k], qd[k], zero, th[k]) for k in range(T)])
+
+    out = {key: np.zeros((T, n)) for key in ("inertia", "force", "anchoring", "coupling",
+                                              "compensation")}
+    for side, other in (("master", "slave"), ("slave", "master")):
+        law, x, r = laws[side], a[side], a[other]
+        theta_true = np.asarray(d["plant"][side]["theta"], dtype=float)
+        h_true = rows(x["q"], x["qd"], theta_true)
+        h_hat = rows(x["est_q"], x["est_qd"], x["est_theta"])
+        out["inertia"] += x["tau"] - x["te"] - x["tf"] - h_true
+        out["compensation"] += h_true + x["tf"] - h_hat - (x["est_tf"] if law.compensate_friction else 0.0)
+        coup = (-(x["est_qd"] - r["est_qd"]) @ law.Kv.T - (x["est_q"] - r["est_q"]) @ law.Kp.T)
+        servo = -(x["est_te"] + r["est_te"]) @ law.Kf.T
+        anch = -x["est_qd"] @ law.D.T
+        if law.gains == "acceleration":
+            G = np.array([model.inertia(x["est_q"][k], x["est_theta"][k]) for k in range(T)])
+            g = lambda v, G=G: np.einsum("kij,kj->ki", G, v)
+        else:
+            g = lambda v: v
+        out["coupling"] -= g(coup)
+        out["force"] -= g(servo) + (x["est_te"] if law.compensate_external else 0.0)
+        out["anchoring"] -= g(anch)
+    return out
+
+
 def _delayed_error(a_s: dict, x_m: np.ndarray) -> np.ndarray:
     """fk(q_s(t)) - fk(q_m(t - t1)) with t1 the age of the master packet the slave used
     (true master position at that packet's send sample); NaN rows before the first packet."""
@@ -554,6 +603,12 @@ def bilateral_metrics(result: BilateralResult) -> dict:
                 dtorque, contact_any, K_m=laws["master"].K, K_s=laws["slave"].K,
                 P_m=laws["master"].P, P_s=laws["slave"].P, qd_m=a_m["est_qd"], qd_s=a_s["est_qd"],
                 q_m=a_m["est_q"], q_s=a_s["est_q"], q_s_recv=a_m["q_d"], q_m_recv=a_s["q_d"])
+        if d["controller"].get("type") == "four_channel" and len(laws) == 2:
+            terms = four_channel_terms(result)
+            if terms is not None:
+                tracking["contact_error_terms"] = _metrics.four_channel_contact_error_terms(
+                    dtorque, contact_any, terms,
+                    _metrics.contact_intervals(result.t, contact_any, merge_gap_s=gap), result.t)
     chan = {}
     for direction, st in result.channel_log.items():
         chan[direction] = {k: st.get(k) for k in ("sent", "delivered", "delivered_unique", "dropped",

@@ -40,6 +40,53 @@ def test_4_5_4_bounded_reaches_wall_and_tracks(name):
     assert max(m["tracking"]["position_rms_free_joint"]) < 0.6
 
 
+def _slave_over_received(M, Ks, Ps, Km, Pm, T, w, F):
+    """Linear P+d pair (friction and gravity compensated, exact states, constant delay T both
+    ways): q_s / q_m(t - T) on joint 1 at frequency w for a master force along F."""
+    s, e = 1j * w, np.exp(-1j * w * T)
+    A = np.block([[M * s * s + Km * s + Pm, -Pm * e], [-Ps * e, M * s * s + Ks * s + Ps]])
+    H = np.linalg.inv(A)[:, :2] @ F
+    return H[2] / (H[0] * e)
+
+
+@pytest.mark.parametrize("name", ["thesis_4_5_4_small_delay", "thesis_4_5_4_large_delay"])
+def test_4_5_4_tracking_is_limited_by_the_published_coupling(name):
+    # Why free-motion tracking is loose: the published P+d gains on this arm (M's heavy
+    # direction ~10.8) give a coupling whose tracking bandwidth (|q_s / q_m(t - T) - 1| reaches
+    # 0.5) is 0.20 / 0.25 rad/s, against the operator's 1 rad/s fundamental; there the slave
+    # moves 17 % / 27 % of the received master, in antiphase (-2.50 / -2.77 rad).
+    from eaob_teleop.config import load_scenario
+    cfg = load_scenario(name)
+    d, model = cfg.data, cfg.build_model()
+    g = {k: np.diag(d["controller"][k]) for k in ("Km", "Pm", "Ks", "Ps")}
+    dl = d["channel"]["forward"]["delay"]
+    T = 0.5 * (dl["min"] + dl["max"])
+    M = model.inertia(np.zeros(2), np.asarray(d["plant"]["master"]["theta"], dtype=float))
+    F = np.asarray(d["operator"]["amplitude"], dtype=float)
+    ratio = lambda w: _slave_over_received(M, g["Ks"], g["Ps"], g["Km"], g["Pm"], T, w, F)
+    ws = np.linspace(0.01, 2.0, 400)
+    bw = ws[np.argmax(np.array([abs(ratio(w) - 1) for w in ws]) > 0.5)]
+    assert 0.1 < bw < 0.3
+    r1 = ratio(1.0)
+    assert abs(r1) < 0.3 and abs(np.angle(r1)) > 2.3
+    # the runner shows the same: a 1 rad/s probe (sine force, no wall, constant 0.2 s delays,
+    # 40 s; the observers, estimates and friction compensation in the loop) gives a joint-1
+    # slave amplitude of 0.10 of the received master's at -2.55 rad (small-delay gains; the
+    # exact-state linear model: 0.17 at -2.50)
+    if "small" in name:
+        r = run(name, "environment=[]", "operator={type: sine, amplitude: [2.0, 1.0]}",
+                "channel.forward={delay: 0.2}", "channel.backward={delay: 0.2}", "duration_s=40")
+        assert r.metrics["stable"]
+        a_s = r.loops["slave"].arrays
+        t = a_s["t"]
+        sel = t > 20.0
+        X = np.column_stack([np.sin(t[sel]), np.cos(t[sel]), np.ones(sel.sum()), t[sel]])
+        phasor = lambda x: complex(*np.linalg.lstsq(X, x[sel], rcond=None)[0][:2])
+        z = phasor(a_s["q"][:, 0]) / phasor(a_s["q_d"][:, 0])
+        assert abs(z) < 0.3 and abs(np.angle(z)) > 2.0
+        assert abs(phasor(a_s["q_d"][:, 0])) > 0.15          # the master does move (0.20 rad)
+
+
 def test_4_5_4_high_gain_reported_not_crashed():
     # MET: the thesis diverges at ~0.28 s; here |q| > 1 rad at 0.248 s (seed 0), reported as
     # stable false, never a crash. Mechanism: the one-sample computational delay on the velocity

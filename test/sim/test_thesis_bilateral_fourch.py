@@ -36,6 +36,32 @@ def test_4_4_3_four_channel_slave_parameters():
     assert abs(est["vv_final"][0] - 0.08) < 0.1 and 0.0 < est["vc_final"][0] < 0.03
     # the master (started at the truth) stays there
     assert abs(a_m["est_theta"][-1, 0] - 1.0) < 0.01
+    # why vv, vc are not within 20 %: the run does not carry the information, by the slave
+    # filter's own account: its final 1-sigma on vv / vc is 0.026 / 0.0062 (32 % / 41 % of the
+    # truth), with speeds below 0.5 rad/s and the T_e random walk free to absorb slow friction
+    # changes; 60 s of the same motion: 0.013 / 0.0030 (17 % / 20 %), estimates +30 % / -25 %
+    sd = np.sqrt(a_s["est_p_diag"][-1])                 # [q, qd, M, vv, vc, Te]
+    assert sd[3] > 0.2 * 0.08 and sd[4] > 0.2 * 0.015
+    assert np.max(np.abs(a_s["qd"])) < 0.5
+    # the exact split of T_h - T_e (acceleration-level gains, M_hat Kf ~ 12): the inertia, force
+    # servo and anchoring terms (4.9, 13.1, 12.7 N m) cancel to 0.68 N m; nothing is left over
+    tm = m["tracking"]["contact_error_terms"]
+    assert tm["rest"][0] < 1e-9 and tm["total"][0] < 1.0
+
+
+def test_4_4_3_friction_converges_with_more_of_the_same_motion():
+    # the same run for 60 s: the slave filter's vv / vc move toward the truth as its covariance
+    # shrinks (vv 0.159 -> 0.104, vc 0.0022 -> 0.0113; 1-sigma 0.026 -> 0.013, 0.0062 -> 0.0030),
+    # so the 18 s file is information-limited, not biased
+    r18, r60 = run("thesis_4_4_3"), run("thesis_4_4_3", "duration_s=60")
+    assert r60.metrics["stable"]
+    e18 = r18.metrics["estimators"]["slave_ieaob1"]
+    e60 = r60.metrics["estimators"]["slave_ieaob1"]
+    assert abs(e60["vv_final"][0] - 0.08) < 0.5 * abs(e18["vv_final"][0] - 0.08)
+    assert abs(e60["vc_final"][0] - 0.015) < 0.5 * abs(e18["vc_final"][0] - 0.015)
+    sd18 = np.sqrt(r18.loops["slave"].arrays["est_p_diag"][-1])
+    sd60 = np.sqrt(r60.loops["slave"].arrays["est_p_diag"][-1])
+    assert np.all(sd60[3:5] < 0.6 * sd18[3:5])
 
 
 def test_5_4_2_ieaob_vs_rtob():
@@ -56,6 +82,37 @@ def test_5_4_2_ieaob_vs_rtob():
     # position over free motion (published 1.1e-4 / 1.5e-4): reached 5.2e-3 / 2.1e-3 rad
     assert ri.metrics["tracking"]["position_rms_free"][0] < 0.008
     assert rr.metrics["tracking"]["position_rms_free"][0] < 0.004
+
+
+def _terms(r):
+    return r.metrics["tracking"]["contact_error_terms"]
+
+
+def test_5_4_2_error_is_the_pairs_inertia_and_blind_to_the_force_observer():
+    # Why 2.3e-4 N m is out of reach with the published gains, exactly: the plants and (4.23) at
+    # torque level give T_h - T_e = sum M qdd (the pair's inertia) + sum D qd_hat (anchoring)
+    # + the compensation error + (2 Kf - 1) (te_hat_m + te_hat_s); with Kf = 0.5 the last term is
+    # zero, so the force estimates cancel out of the metric and IEAOB and RTOB can differ only
+    # through q_hat, qd_hat.
+    for name in ("thesis_5_4_2", "thesis_5_4_2_rtob"):
+        tm = _terms(run(name))
+        assert tm["rest"][0] < 1e-12 and tm["force"][0] < 1e-12 and tm["coupling"][0] == 0.0
+        assert tm["total"][0] == pytest.approx(run(name).metrics["tracking"]["torque_rms_contact"][0])
+        # the inertia term is the largest (reached 1.85e-2 / 2.64e-2 N m; anchoring 1.34e-2 /
+        # 1.44e-2, compensation 1.7e-3 / 2.2e-3)
+        assert tm["inertia"][0] > max(tm["anchoring"][0], tm["compensation"][0])
+        # its |mean| over each contact bounds its RMS there: M |delta(qd_m + qd_s)| / T_contact
+        # = 4.0-4.2e-3 N m on every ~1 s push, >= 10x the published total (the pair enters the
+        # block at ~0.75 rad/s; 2.3e-4 would need < 0.05 rad/s over a 1 s contact; the RTOB run's
+        # fifth contact is a 12 ms rebound)
+        pushes = [f for f, (t0, t1) in zip(tm["inertia_floor"], run(name).metrics["intervals"]["contact"])
+                  if t1 - t0 > 0.5]
+        assert len(pushes) == 4 and all(f[0] > 10 * 2.3e-4 for f in pushes)
+    # without the anchoring (D = 0, the thesis' (4.23)) the error IS the inertia term: total 2.39e-2,
+    # inertia 2.37e-2; the slave bounces (8 contacts) and the floor of the first hit is 7.1e-2
+    tm = _terms(run("thesis_5_4_2", "controller.D=0.0"))
+    assert tm["anchoring"][0] == 0.0 and abs(tm["total"][0] / tm["inertia"][0] - 1) < 0.05
+    assert max(f[0] for f in tm["inertia_floor"]) > 0.05
 
 
 def test_5_4_2_table_5_5_q_converges_m_but_not_force():
