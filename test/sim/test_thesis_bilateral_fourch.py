@@ -82,6 +82,13 @@ def test_5_4_2_ieaob_vs_rtob():
     # position over free motion (published 1.1e-4 / 1.5e-4): reached 5.2e-3 / 2.1e-3 rad
     assert ri.metrics["tracking"]["position_rms_free"][0] < 0.008
     assert rr.metrics["tracking"]["position_rms_free"][0] < 0.004
+    # Read as Table 5.6's own "Index (MSE)" (the text: "the mean square error in (5.15) is
+    # utilized as the mathematical index"), the IEAOB figures hold: torque MSE 1.13e-4 <= 2.3e-4
+    # N^2 m^2, position MSE 2.7e-5 <= 1.1e-4 rad^2; the RTOB's torque MSE is 2.8e-4, 2.5x the
+    # IEAOB's, not 2800x. (As RMS, 1.1e-4 rad would be a quarter of one encoder count, 4.12e-4.)
+    assert ri.metrics["tracking"]["torque_ms_contact"][0] <= 2.3e-4
+    assert ri.metrics["tracking"]["position_rms_free"][0] ** 2 <= 1.1e-4
+    assert rr.metrics["tracking"]["torque_ms_contact"][0] > 2.0 * ri.metrics["tracking"]["torque_ms_contact"][0]
 
 
 def _terms(r):
