@@ -512,7 +512,7 @@ def four_channel_terms(result: BilateralResult) -> dict | None:
     if any(not np.array_equal(a[s]["remote_seq"], np.arange(T)) for s in SIDES):
         return None
     d = result.scenario.data
-    model = result.scenario.build_model()
+    model = laws["master"].model                 # the run's model (both laws were built on it)
     n = model.n
     zero = np.zeros(n)
 
@@ -563,6 +563,7 @@ def bilateral_metrics(result: BilateralResult) -> dict:
     T = result.t.shape[0]
     contact_s = np.asarray(a_s["contact"], dtype=bool)
     contact_any = contact_s.any(axis=1) if T else np.zeros(0, dtype=bool)
+    intervals = _metrics.contact_intervals(result.t, contact_s, gap)
     per = {}
     for side, lp in result.loops.items():
         rec = dict(lp.arrays)
@@ -607,8 +608,7 @@ def bilateral_metrics(result: BilateralResult) -> dict:
             terms = four_channel_terms(result)
             if terms is not None:
                 tracking["contact_error_terms"] = _metrics.four_channel_contact_error_terms(
-                    dtorque, contact_any, terms,
-                    _metrics.contact_intervals(result.t, contact_any, merge_gap_s=gap), result.t)
+                    dtorque, contact_any, terms, intervals, result.t)
     chan = {}
     for direction, st in result.channel_log.items():
         chan[direction] = {k: st.get(k) for k in ("sent", "delivered", "delivered_unique", "dropped",
@@ -636,7 +636,7 @@ def bilateral_metrics(result: BilateralResult) -> dict:
         "controller": d["controller"].get("type"),
         "estimators": per,
         "tracking": tracking,
-        "intervals": {"contact": _metrics.contact_intervals(result.t, contact_s, gap)},
+        "intervals": {"contact": intervals},
         "channel": chan,
         "remote_age": age,
         "motion": motion,

@@ -102,9 +102,10 @@ def test_5_4_2_error_is_the_pairs_inertia_and_blind_to_the_force_observer():
     # zero, so the force estimates cancel out of the metric and IEAOB and RTOB can differ only
     # through q_hat, qd_hat.
     for name in ("thesis_5_4_2", "thesis_5_4_2_rtob"):
-        tm = _terms(run(name))
+        r = run(name)
+        tm = _terms(r)
         assert tm["rest"][0] < 1e-12 and tm["force"][0] < 1e-12 and tm["coupling"][0] == 0.0
-        assert tm["total"][0] == pytest.approx(run(name).metrics["tracking"]["torque_rms_contact"][0])
+        assert tm["total"][0] == pytest.approx(r.metrics["tracking"]["torque_rms_contact"][0])
         # the inertia term is the largest (reached 1.85e-2 / 2.64e-2 N m; anchoring 1.34e-2 /
         # 1.44e-2, compensation 1.7e-3 / 2.2e-3)
         assert tm["inertia"][0] > max(tm["anchoring"][0], tm["compensation"][0])
@@ -112,7 +113,7 @@ def test_5_4_2_error_is_the_pairs_inertia_and_blind_to_the_force_observer():
         # = 4.0-4.2e-3 N m on every ~1 s push, >= 10x the published total (the pair enters the
         # block at ~0.75 rad/s; 2.3e-4 would need < 0.05 rad/s over a 1 s contact; the RTOB run's
         # fifth contact is a 12 ms rebound)
-        pushes = [f for f, (t0, t1) in zip(tm["inertia_floor"], run(name).metrics["intervals"]["contact"])
+        pushes = [f for f, (t0, t1) in zip(tm["inertia_floor"], r.metrics["intervals"]["contact"])
                   if t1 - t0 > 0.5]
         assert len(pushes) == 4 and all(f[0] > 10 * 2.3e-4 for f in pushes)
     # without the anchoring (D = 0, the thesis' (4.23)) the error IS the inertia term: total 2.39e-2,
