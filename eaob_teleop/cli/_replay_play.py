@@ -40,24 +40,24 @@ exit codes: 0 done, 1 nothing published, 2 bag or option error,
             130 interrupted (Ctrl-C / SIGTERM)."""
 
 
-def _positive(text: str) -> float:
+def _finite_number(text: str, *, strict: bool) -> float:
+    """A finite float > 0 (``strict``) or >= 0, else an ArgumentTypeError naming the text."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    if not (value > 0 if strict else value >= 0) or value == float("inf"):
+        raise argparse.ArgumentTypeError(
+            f"must be a finite number {'>' if strict else '>='} 0, got {text!r}")
     return value
+
+
+def _positive(text: str) -> float:
+    return _finite_number(text, strict=True)
 
 
 def _non_negative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value >= 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
-    return value
+    return _finite_number(text, strict=False)
 
 
 def _count(text: str) -> int:
