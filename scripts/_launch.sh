@@ -5,13 +5,25 @@
 #   launch_env                  ROOT, the venv's bin on PATH, localhost discovery by default;
 #                               ROS_DOMAIN_ID is taken from the environment as it is (default 0)
 #   start NAME CMD [ARGS...]    start CMD in the background (its output prefixed with [NAME])
-#   supervise [DURATION_S]      wait until Ctrl-C / SIGTERM, DURATION_S seconds (0 = forever), or
-#                               a child's exit; then stop every child: SIGINT (rclpy shuts down
-#                               cleanly), in reverse start order; after STOP_TIMEOUT_S
-#                               (default 5 s) SIGKILL.
+#   supervise [DURATION_S]      wait until Ctrl-C / SIGTERM, DURATION_S seconds (0 = forever), a
+#                               critical child's exit, or no child left; then stop every child:
+#                               SIGINT (rclpy shuts down cleanly), in reverse start order; after
+#                               STOP_TIMEOUT_S (default 5 s) SIGKILL.
+#                               When a child exits on its own, _exit_policy (by its start NAME)
+#                               decides whether the session stops:
+#                                 stop      device, controller, a `site` process holding either,
+#                                           phantom_sim, and any name not in the table: everything
+#                                           stops at once (a device without its controller only
+#                                           has its watchdog; the simulator is the hardware)
+#                                 continue  recorder, delay_relay, observer: one log line says why
+#                                           going on is safe, the rest runs to the session's end
+#                               Until the graph is up (the wait before a duration starts) any exit
+#                               stops: that is a failed start, not a session without one node.
 #                               Exit status 0 on Ctrl-C / SIGTERM / the end of the duration when
 #                               every child stopped cleanly; 1 with a message naming the process
-#                               if a child exited on its own first or did not stop cleanly.
+#                               if a critical child exited on its own or a child did not stop
+#                               cleanly; 1 ("DEGRADED", naming them) at the session's end if a
+#                               non-critical child exited during it.
 # A child that exits with status 0 on its own is "done" (not a failure) when SITE_DONE_OK=1.
 #   stop_when_steps_done PID LOG SETTLE_S
 #                               (for a caller that started run_all.sh --lockstep in the
@@ -86,8 +98,26 @@ stop_all() {
     return "$rc"
 }
 
+_exit_policy() {     # _exit_policy NAME: what the exit of child NAME (start NAME ...) means
+    # "stop" (critical: the session stops) or "continue: WHY" (the session goes on; WHY is logged)
+    case "$1" in
+        master/device|slave/device|master/controller|slave/controller) echo stop ;;
+        master/site|slave/site|all|sim+sites) echo stop ;;      # hold a device and a controller
+        phantom_sim|master/phantom_sim|slave/phantom_sim) echo stop ;;   # the simulated hardware
+        recorder) echo "continue: nothing more is recorded" ;;
+        delay_relay) echo "continue: the link is down; the controllers go to their safe torque" \
+            "on their link timeout (max_packet_age_s or the scenario's controller.max_age_s;" \
+            "with neither set they keep the last packet)" ;;
+        master/observer|slave/observer) echo "continue: no estimates, so the controller sends no" \
+            "commands and the device's watchdog applies zero torque plus damping" ;;
+        recorder+relay) echo "continue: nothing more is recorded and the link is down; the" \
+            "controllers go to their safe torque on their link timeout" ;;
+        *) echo stop ;;      # unknown: critical
+    esac
+}
+
 supervise() {
-    local duration="${1:-0}" reason="" t_end=0 i pid code
+    local duration="${1:-0}" reason="" t_end=0 i pid code policy degraded=() gone=()
     trap 'reason="signal"' INT TERM
     local up_pid="" d_ns
     d_ns=$(awk -v d="$duration" 'BEGIN { printf "%.0f", d * 1e9 }')
@@ -110,10 +140,16 @@ supervise() {
             if ! kill -0 "$pid" 2> /dev/null; then
                 code=0
                 wait "$pid" || code=$?
+                gone+=("$pid")
+                policy="$(_exit_policy "${CHILD_NAMES[$i]}")"
                 if [[ "$code" == 0 && "${SITE_DONE_OK:-0}" == 1 ]]; then
                     reason="done: ${CHILD_NAMES[$i]} finished"
+                elif [[ "$policy" == continue:* && -z "$up_pid" ]]; then
+                    _log "${CHILD_NAMES[$i]} (pid $pid) exited with status $code; the session continues: ${policy#continue: }"
+                    degraded+=("${CHILD_NAMES[$i]} (pid $pid, status $code)")
                 else
                     reason="FAILED: ${CHILD_NAMES[$i]} (pid $pid) exited with status $code"
+                    if [[ "$policy" == continue:* ]]; then reason+=" before every node was up"; fi
                 fi
                 unset 'CHILD_PIDS[i]' 'CHILD_NAMES[i]'
                 CHILD_PIDS=("${CHILD_PIDS[@]}"); CHILD_NAMES=("${CHILD_NAMES[@]}")
@@ -123,6 +159,9 @@ supervise() {
         if [[ -z "$reason" && "$t_end" != 0 && $(date +%s%N) -ge "$t_end" ]]; then
             reason="duration ${duration} s over"
         fi
+        if [[ -z "$reason" && ${#CHILD_PIDS[@]} == 0 ]]; then
+            reason="no process left"
+        fi
         [[ -z "$reason" ]] && sleep 0.1
     done
     trap - INT TERM
@@ -130,12 +169,24 @@ supervise() {
     _log "stopping (${reason}): ${CHILD_NAMES[*]:-nothing left}"
     local rc=0
     stop_all || rc=1
+    # what is left of the process groups of the children that exited on their own (their output
+    # filters have read the last lines by now)
+    for pid in "${gone[@]}"; do kill -TERM -- "-$pid" 2> /dev/null || true; done
+    if (( ${#degraded[@]} )); then
+        local list
+        list="$(printf '%s, ' "${degraded[@]}")"
+        _log "DEGRADED: the session went on without ${list%, }; see the output above; exit status 1"
+    fi
     if [[ "$reason" == FAILED* ]]; then
         _log "$reason; see its output above"
         return 1
     fi
     if (( rc != 0 )); then
         _log "FAILED: a process did not stop cleanly"
+        return 1
+    fi
+    if (( ${#degraded[@]} )); then
+        _log "the remaining processes stopped cleanly"
         return 1
     fi
     _log "all processes stopped cleanly"
