@@ -20,11 +20,28 @@ unbuffered, a chunk in one write), so a writer killed with SIGKILL leaves a file
 chunk finished before the kill; :func:`~eaob_teleop.bag.repair` restores the summary and
 metadata.yaml from it. Chunks are closed when ``chunk_size`` bytes or ``chunk_interval_ns`` of
 log time have accumulated, or on :meth:`BagWriter.flush`, which bounds what a kill can lose.
+
+Write errors (a full disk: ENOSPC / EDQUOT; EIO; ...): every OSError of a write, a chunk flush or
+closing raises :class:`BagIOError` (a :class:`BagWriteError` that names the file and the errno
+text, with ``errno`` and ``lost``: the messages given to :meth:`BagWriter.write` that will not be
+in the bag). The file is first cut back to the end of its last complete chunk (everything in it
+stays readable), the writer stops taking messages, and :meth:`BagWriter.close` still finishes that
+prefix (rosbag2 record, summary, metadata.yaml). So that the finish fits on a full disk, the writer
+keeps a space reserve allocated past the end of the file (Linux ``fallocate`` with
+``FALLOC_FL_KEEP_SIZE``: the file's size and bytes are unchanged, the blocks are held) of about
+twice what the summary and metadata.yaml would take; every write first extends that allocation,
+so a full disk fails the allocation, before any byte of the chunk is written, and the reserve is
+still there for the summary. The reserve is released at close. Where ``fallocate`` is not
+supported the writer goes without it; if the finish then fails too, the file is left cut back to
+its last complete chunk (``BagReader(..., allow_incomplete=True)`` reads it, repair restores it).
 """
 
 from __future__ import annotations
 
+import ctypes
+import errno as _errno
 import os
+import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -38,7 +55,8 @@ from .errors import BagWriteError, SchemaError
 from .schema import message_definition, normalize_type_name
 from .schema import type_hash as _type_hash
 
-__all__ = ["BagWriter", "TopicInfo", "resolve_layout", "LIBRARY", "DEFAULT_CHUNK_SIZE"]
+__all__ = ["BagWriter", "BagIOError", "TopicInfo", "resolve_layout", "LIBRARY",
+           "DEFAULT_CHUNK_SIZE"]
 
 LIBRARY = "eaob_teleop.bag (python mcap)"
 #: rosbag2_storage_mcap / mcap C++ default chunk size
@@ -46,6 +64,49 @@ DEFAULT_CHUNK_SIZE = 768 * 1024
 _MSG_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8  # opcode, length, channel id, sequence, two times
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                 "none": CompressionType.NONE, "": CompressionType.NONE, None: CompressionType.NONE}
+
+
+class BagIOError(BagWriteError):
+    """The OS refused a write of the bag (ENOSPC, EDQUOT, EIO, ...).
+
+    Attributes:
+        path: the file that could not be written.
+        errno, strerror: of the OSError.
+        lost: messages per topic given to :meth:`BagWriter.write` that will not be in the bag
+            (those of the chunk that could not be written, and the message of the call that
+            raised).
+    """
+
+    def __init__(self, message: str, *, path: Path, os_error: OSError,
+                 lost: Mapping[str, int] | None = None) -> None:
+        super().__init__(message)
+        self.path = Path(path)
+        self.errno = os_error.errno
+        self.strerror = os_error.strerror
+        self.lost: dict[str, int] = dict(lost or {})
+
+
+def _libc_fallocate():
+    """libc's ``fallocate(fd, mode, offset, len)`` (Linux), or None."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = getattr(libc, "fallocate64", None) or libc.fallocate
+    except (OSError, AttributeError):  # pragma: no cover - no glibc
+        return None
+    fn.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_int64, ctypes.c_int64]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+_FALLOCATE = _libc_fallocate()
+_FALLOC_FL_KEEP_SIZE = 1
+_RESERVE_STEP = 64 * 1024      # the allocation past the end grows in steps of this much
+_PAGE = 4096
+#: errnos of fallocate that mean "not supported here": the writer goes on without a reserve
+_NO_FALLOCATE = {_errno.EOPNOTSUPP, _errno.ENOSYS, _errno.EINVAL, _errno.ENODEV,
+                 getattr(_errno, "ENOTSUP", _errno.EOPNOTSUPP)}
 
 
 class TopicInfo(NamedTuple):
@@ -68,16 +129,48 @@ def resolve_layout(path: str | os.PathLike) -> tuple[Path, Path]:
 
 
 class _UnbufferedSink:
-    """What mcap's Writer writes to: each call goes straight to the file descriptor."""
+    """What mcap's Writer writes to: each call goes straight to the file descriptor.
 
-    def __init__(self, path: Path, fsync: bool) -> None:
+    With ``reserve`` > 0 the file's blocks are allocated (fallocate, KEEP_SIZE) up to ``reserve``
+    bytes past every write before it is made: a full disk fails the allocation (OSError, nothing
+    of the write done) and the reserve stays for what :meth:`BagWriter.close` writes.
+    """
+
+    def __init__(self, path: Path, fsync: bool, reserve: int = 0) -> None:
         self._file = open(path, "wb", buffering=0)  # noqa: SIM115 - closed by BagWriter.close
         self._pos = 0
         self._fsync = fsync
+        self.reserve = reserve
+        self._allocated = 0      # blocks allocated up to this offset (page multiple)
+        self._fallocate = _FALLOCATE if reserve > 0 else None
+
+    def _allocate(self, end: int) -> None:
+        need = end + self.reserve
+        if self._fallocate is None or need <= self._allocated:
+            return
+        fd = self._file.fileno()
+        err = 0
+        # a step ahead (one call per _RESERVE_STEP written), else just what this write needs
+        for target in (-(-(need + _RESERVE_STEP) // _PAGE) * _PAGE, -(-need // _PAGE) * _PAGE):
+            while True:
+                if self._fallocate(fd, _FALLOC_FL_KEEP_SIZE, self._allocated,
+                                   target - self._allocated) == 0:
+                    self._allocated = target
+                    return
+                err = ctypes.get_errno()
+                if err != _errno.EINTR:
+                    break
+            if err in _NO_FALLOCATE:
+                self._fallocate = None  # not on this file system: go on without a reserve
+                return
+            if err not in (_errno.ENOSPC, _errno.EDQUOT):
+                break
+        raise OSError(err, os.strerror(err))
 
     def write(self, data) -> int:
         view = memoryview(data)
         n = len(view)
+        self._allocate(self._pos + n)
         while view:
             written = self._file.write(view)
             view = view[written:]
@@ -91,8 +184,28 @@ class _UnbufferedSink:
         if self._fsync:
             os.fsync(self._file.fileno())
 
+    def rollback(self, pos: int) -> None:
+        """Cut the file back to ``pos`` (a failed write's partial bytes go) and write on from
+        there; then hold the reserve past it again if the disk lets us."""
+        fd = self._file.fileno()
+        if os.fstat(fd).st_size > pos:  # (a same-size truncate would release the reserve)
+            os.ftruncate(fd, pos)
+            self._allocated = min(self._allocated, pos)
+        self._file.seek(pos)
+        self._pos = pos
+        try:
+            self._allocate(pos)
+        except OSError:
+            pass  # the finish tries anyway
+
     def close(self) -> None:
-        self._file.close()
+        try:
+            if self._allocated > self._pos:  # release the reserve (size and bytes unchanged)
+                os.ftruncate(self._file.fileno(), self._pos)
+        except OSError:
+            pass
+        finally:
+            self._file.close()
 
 
 def _check_time(value: Any, what: str) -> int:
@@ -190,9 +303,16 @@ class BagWriter:
         fsync: fsync after every chunk (survives power loss, not only a killed process).
         custom_data: ``custom_data`` of metadata.yaml (str -> str).
         ros_distro: ``ros_distro`` of metadata.yaml (default ``$ROS_DISTRO`` or ``jazzy``).
+        space_reserve: keep space allocated past the end of the file for the finish (see the
+            module docstring); False = none.
 
     Raises:
-        BagWriteError: the bag exists (without ``overwrite``), bad arguments, or an OS error.
+        BagWriteError: the bag exists (without ``overwrite``), bad arguments.
+        BagIOError: the OS refused to create or write it (a :class:`BagWriteError` too).
+
+    After a :class:`BagIOError` from :meth:`write` or :meth:`flush` the file holds the complete
+    chunks written before it, :attr:`counts` say what is in them, further writes raise
+    BagIOError and :meth:`close` finishes the file (see :attr:`write_error`, :attr:`finished`).
 
     Example::
 
@@ -205,7 +325,7 @@ class BagWriter:
                  compression: str | None = "zstd", chunk_interval_ns: int | None = None,
                  overwrite: bool = False, fsync: bool = False,
                  custom_data: Mapping[str, str] | None = None,
-                 ros_distro: str | None = None) -> None:
+                 ros_distro: str | None = None, space_reserve: bool = True) -> None:
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
             raise BagWriteError(f"chunk_size must be a positive integer (got {chunk_size!r})")
         key = compression.lower() if isinstance(compression, str) else compression
@@ -228,16 +348,24 @@ class BagWriter:
                 if p.exists():
                     raise BagWriteError(f"{p} exists; choose a new bag path or pass "
                                         f"overwrite=True")
+        # what the finish needs room for, so far (see _summary_bound)
+        self._schema_bytes = self._channel_bytes = self._index_bytes = 0
+        self._sink = None
         try:
             self.bag_dir.mkdir(parents=True, exist_ok=True)
             if meta_path.exists():  # a stale metadata.yaml must not outlive a crash of this run
                 meta_path.unlink()
-            self._sink = _UnbufferedSink(self.mcap_path, fsync)
+            self._sink = _UnbufferedSink(self.mcap_path, fsync,
+                                         self._summary_bound() if space_reserve else 0)
+            self._mcap = McapWriter(self._sink, chunk_size=2**62,
+                                    compression=_COMPRESSION[key], enable_data_crcs=True)
+            self._mcap.start(profile="ros2", library=LIBRARY)
         except OSError as exc:
-            raise BagWriteError(f"cannot create bag {self.mcap_path}: {exc}") from None
-        self._mcap = McapWriter(self._sink, chunk_size=2**62, compression=_COMPRESSION[key],
-                                enable_data_crcs=True)
-        self._mcap.start(profile="ros2", library=LIBRARY)
+            if self._sink is not None:
+                self._sink.close()
+            raise BagIOError(f"cannot create bag {self.mcap_path}: {exc}", path=self.mcap_path,
+                             os_error=exc) from None
+        self._space_reserve = space_reserve
         self._schemas: dict[str, int] = {}      # type -> schema id
         self._definitions: dict[str, str] = {}  # type -> definition text
         self._encoders: dict[str, _Encoder] = {}
@@ -247,6 +375,10 @@ class BagWriter:
         self._start_ns: int | None = None
         self._end_ns: int | None = None
         self._closed = False
+        self._error: BagIOError | None = None  # the write error that stopped the writer
+        self._finishable = True                 # the file and mcap's state are back in step
+        self._finished = False                  # summary and footer written
+        self._checkpoint()
 
     # -- topics ---------------------------------------------------------------------------------
     def add_topic(self, name: str, type_name: str, qos: Any = None, *,
@@ -264,10 +396,14 @@ class BagWriter:
             the topic's :class:`TopicInfo`. Adding a topic again with the same type returns it.
 
         Raises:
-            BagWriteError: bad name, or the topic exists with another type.
+            BagWriteError: bad name, the topic exists with another type, or the writer stopped
+                after a write error.
             SchemaError: the type cannot be found.
         """
         self._check_open()
+        if self._error is not None:
+            raise BagWriteError(f"bag {self.mcap_path} stopped after a write error "
+                                f"({self._error}); no topic can be added")
         if not isinstance(name, str) or not name.startswith("/") or any(
                 c.isspace() for c in name) or len(name) < 2:
             raise BagWriteError(f"topic name must be absolute, like '/master/joint_states' "
@@ -285,13 +421,16 @@ class BagWriter:
             self._schemas[type_name] = self._mcap.register_schema(
                 name=type_name, encoding="ros2msg", data=text.encode("utf-8"))
             self._definitions[type_name] = text
+            self._schema_bytes += 32 + len(type_name) + len(text.encode("utf-8"))
         digest = type_hash if type_hash is not None else _type_hash(type_name)
+        qos_text = md.serialize_qos(profiles)
         channel_id = self._mcap.register_channel(
             topic=name, message_encoding="cdr", schema_id=self._schemas[type_name],
-            metadata={"offered_qos_profiles": md.serialize_qos(profiles),
-                      "topic_type_hash": digest})
+            metadata={"offered_qos_profiles": qos_text, "topic_type_hash": digest})
         self._topics[name] = {"name": name, "type": type_name, "qos": profiles,
                               "type_hash": digest, "count": 0, "id": channel_id}
+        self._channel_bytes += 96 + len(name) + len(qos_text) + len(digest)
+        self._update_reserve()
         return self._info(self._topics[name])
 
     def _info(self, t: dict[str, Any]) -> TopicInfo:
@@ -329,8 +468,15 @@ class BagWriter:
         Raises:
             BagWriteError: unknown topic, bad time, bytes that are not CDR, unknown field, a
                 value that does not fit its field, or a closed writer.
+            BagIOError: the chunk could not be written (see the class docstring), or the writer
+                stopped after such an error.
         """
         self._check_open()
+        if self._error is not None:
+            raise BagIOError(f"bag {self.mcap_path} stopped after a write error "
+                             f"({self._error})", path=self.mcap_path,
+                             os_error=OSError(self._error.errno, self._error.strerror),
+                             lost={topic: 1})
         t = self._topics.get(topic)
         if t is None:
             raise BagWriteError(f"topic {topic!r} was not added (known: {list(self._topics)})")
@@ -355,7 +501,11 @@ class BagWriter:
             payload = enc(data, f"message on {topic}")
         if (self._chunk_interval is not None and self._chunk_t0 is not None
                 and abs(t_ns - self._chunk_t0) >= self._chunk_interval):
-            self.flush()  # a chunk spans less than chunk_interval_ns of log time
+            try:
+                self.flush()  # a chunk spans less than chunk_interval_ns of log time
+            except BagIOError as exc:
+                exc.lost[topic] = exc.lost.get(topic, 0) + 1  # this message is not in it either
+                raise
         self._mcap.add_message(channel_id=t["id"], log_time=t_ns, data=payload,
                                publish_time=pub, sequence=sequence)
         t["count"] += 1
@@ -368,14 +518,113 @@ class BagWriter:
             self.flush()
 
     def flush(self) -> None:
-        """Close the chunk in progress (if it holds messages) and hand it to the OS."""
+        """Close the chunk in progress (if it holds messages) and hand it to the OS.
+
+        Raises:
+            BagIOError: the OS refused it (the writer stops; see the class docstring). After
+                such an error, flush does nothing.
+        """
         self._check_open()
+        if self._error is not None:
+            return
+        had_messages = self._chunk_t0 is not None
         try:
             self._mcap.flush()
         except OSError as exc:
-            raise BagWriteError(f"cannot write {self.mcap_path}: {exc}") from None
+            raise self._fail(exc, "cannot write") from None
         self._chunk_bytes = 0
         self._chunk_t0 = None
+        if had_messages:
+            self._index_bytes += self._chunk_index_bytes()
+        self._checkpoint()
+
+    # -- write errors ---------------------------------------------------------------------------
+    def _summary_bound(self) -> int:
+        """More than the finish writes (the rosbag2 record, DataEnd, the summary: schemas,
+        channels, statistics, chunk / metadata indexes, offsets; the footer; then
+        metadata.yaml): twice an estimate of it, plus 16 KiB."""
+        topics = len(getattr(self, "_topics", ()))
+        return 16 * 1024 + 2 * (self._schema_bytes + self._channel_bytes + self._index_bytes
+                                + 10 * topics + 2 * (1024 + 640 * topics))
+
+    def _chunk_index_bytes(self) -> int:
+        """Size of the summary's chunk index for the chunk just written."""
+        try:
+            n = len(self._mcap._Writer__chunk_indices[-1].message_index_offsets)
+        except (AttributeError, IndexError):  # pragma: no cover - another mcap version
+            n = len(self._topics)
+        return 96 + 10 * n
+
+    def _update_reserve(self) -> None:
+        if self._space_reserve and self._error is None:
+            self._sink.reserve = self._summary_bound()
+
+    def _checkpoint(self) -> None:
+        """Remember what is on disk now (the end of a complete chunk): the file's end, counts,
+        times and mcap's running statistics, so that a failed write can go back to it."""
+        self._ck_pos = self._sink.tell()
+        self._ck_counts = {n: t["count"] for n, t in self._topics.items()}
+        self._ck_times = (self._start_ns, self._end_ns)
+        self._ck_mcap = self._mcap_state()
+        self._update_reserve()
+
+    def _mcap_state(self) -> tuple | None:
+        try:  # mcap.writer.Writer's own state (name-mangled); None if its layout changed
+            w = self._mcap
+            st = w._Writer__statistics
+            return (st.message_count, st.chunk_count, st.message_start_time,
+                    st.message_end_time, dict(st.channel_message_counts),
+                    w._Writer__data_section_crc, len(w._Writer__chunk_indices))
+        except AttributeError:  # pragma: no cover - another mcap version
+            return None
+
+    def _restore_mcap(self) -> bool:
+        state = self._ck_mcap
+        if state is None:  # pragma: no cover - another mcap version
+            return False
+        try:
+            w = self._mcap
+            st = w._Writer__statistics
+            (st.message_count, st.chunk_count, st.message_start_time, st.message_end_time,
+             counts, crc, n_chunks) = state
+            st.channel_message_counts.clear()
+            st.channel_message_counts.update(counts)
+            w._Writer__data_section_crc = crc
+            del w._Writer__chunk_indices[n_chunks:]
+            w._Writer__chunk_builder.reset()
+            w._Writer__record_builder.end()  # whatever a failed write left built
+            return True
+        except AttributeError:  # pragma: no cover - another mcap version
+            return False
+
+    def _fail(self, exc: OSError, what: str) -> BagIOError:
+        """A write failed: go back to the last checkpoint (file, counts, mcap state) and stop."""
+        lost = {n: t["count"] - self._ck_counts.get(n, 0) for n, t in self._topics.items()
+                if t["count"] > self._ck_counts.get(n, 0)}
+        for n, t in self._topics.items():
+            t["count"] = self._ck_counts.get(n, 0)
+        self._start_ns, self._end_ns = self._ck_times
+        self._chunk_bytes = 0
+        self._chunk_t0 = None
+        try:
+            self._sink.rollback(self._ck_pos)
+        except OSError:
+            self._finishable = False  # what the file ends with is unknown: leave it to repair
+        if not self._restore_mcap():
+            self._finishable = False
+        self._error = BagIOError(f"{what} {self.mcap_path}: {exc}", path=self.mcap_path,
+                                 os_error=exc, lost=lost)
+        return self._error
+
+    @property
+    def write_error(self) -> BagIOError | None:
+        """The error that stopped the writer (None while it writes)."""
+        return self._error
+
+    @property
+    def finished(self) -> bool:
+        """The MCAP got its summary and footer (at :meth:`close`)."""
+        return self._finished
 
     # -- closing --------------------------------------------------------------------------------
     def info(self) -> dict[str, Any]:
@@ -386,28 +635,73 @@ class BagWriter:
             end_ns=self._end_ns or 0, custom_data=self._custom_data,
             ros_distro=self._ros_distro)
 
-    def close(self) -> None:
-        """Write the rosbag2 metadata record, the summary and metadata.yaml; idempotent."""
+    def close(self, *, custom_data: Mapping[str, str] | None = None) -> None:
+        """Write the rosbag2 metadata record, the summary and metadata.yaml; idempotent.
+
+        After a write error this finishes what is on disk (the complete chunks); a writer that
+        stopped that way raises nothing more here unless the finish fails too.
+
+        Args:
+            custom_data: entries added to metadata.yaml's ``custom_data`` (e.g. what a caller
+                could not write), str -> str.
+
+        Raises:
+            BagIOError: the last chunk, the finish or metadata.yaml could not be written. The
+                file is then cut back to its last complete chunk (no summary: repair restores
+                it) or, if only metadata.yaml failed, complete without it.
+        """
         if self._closed:
             return
+        if custom_data:
+            if not all(isinstance(k, str) and isinstance(v, str)
+                       for k, v in custom_data.items()):
+                raise BagWriteError(f"custom_data must map str to str (got {custom_data!r})")
+            self._custom_data = {**(self._custom_data or {}), **custom_data}
+        error: BagIOError | None = None
+        if self._error is None:
+            try:
+                self.flush()
+            except BagIOError as exc:
+                error = exc  # the complete chunks are still finished below
         info = self.info()
         try:
-            self._mcap.flush()
-            self._mcap.add_metadata("rosbag2", {
-                "serialized_metadata": md.dump_metadata(info, wrap=False),
-                "ROS_DISTRO": info["ros_distro"]})
-            self._mcap.finish()
-            self._sink.flush()
-        except OSError as exc:
-            raise BagWriteError(f"cannot finish {self.mcap_path}: {exc}") from None
+            if self._finishable:
+                self._sink.reserve = 0  # the finish may use the reserve
+                try:
+                    self._mcap.add_metadata("rosbag2", {
+                        "serialized_metadata": md.dump_metadata(info, wrap=False),
+                        "ROS_DISTRO": info["ros_distro"]})
+                    self._mcap.finish()
+                    self._sink.flush()
+                    self._finished = True
+                except OSError as exc:
+                    error = error or BagIOError(f"cannot finish {self.mcap_path}: {exc}",
+                                                path=self.mcap_path, os_error=exc)
+                    try:  # a clean prefix of complete chunks, as a killed writer leaves it
+                        self._sink.rollback(self._ck_pos)
+                    except OSError:
+                        pass
+            elif error is None:
+                e = self._error
+                error = BagIOError(f"cannot finish {self.mcap_path}: left without summary after "
+                                   f"{e}", path=self.mcap_path,
+                                   os_error=OSError(e.errno, e.strerror))
         finally:
             self._closed = True
             self._sink.close()
-        try:
-            md.write_metadata(self.bag_dir, info)
-        except OSError as exc:
-            raise BagWriteError(f"cannot write {self.bag_dir / md.METADATA_FILE}: {exc}") \
-                from None
+        if self._finished:
+            meta = self.bag_dir / md.METADATA_FILE
+            try:
+                md.write_metadata(self.bag_dir, info)
+            except OSError as exc:
+                try:
+                    meta.with_name(md.METADATA_FILE + ".tmp").unlink(missing_ok=True)
+                except OSError:
+                    pass
+                error = error or BagIOError(f"cannot write {meta}: {exc}", path=meta,
+                                            os_error=exc)
+        if error is not None:
+            raise error
 
     @property
     def closed(self) -> bool:

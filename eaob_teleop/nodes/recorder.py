@@ -12,10 +12,52 @@ Topics are discovered every ``discovery_period_s`` (all of them, or the ``topics
 ``chunk_interval_s`` of log time, so a recorder killed with SIGKILL loses at most that much
 (``eaob_teleop.bag.repair`` restores the rest). Per-topic counts are on /diagnostics and in
 metadata.yaml, so a test can prove no message was lost.
+
+A full disk (availability contract). When the bag cannot be written (an OSError such as ENOSPC,
+EDQUOT or EIO from a message write, a chunk flush, closing, or creating the bag at start:
+:class:`~eaob_teleop.bag.writer.BagIOError`), the recorder stops recording and nothing escapes a
+callback (in ``site`` composed mode every node of the graph shares the recorder's process):
+
+- the bag is cut back to its last complete chunk and finished at once: summary, rosbag2 record
+  and metadata.yaml (BagWriter keeps a space reserve past the end of the file for that, so it
+  fits on a full disk); if even that fails, the file is a clean prefix of complete chunks, read
+  by ``BagReader(..., allow_incomplete=True)`` and restored by ``eaob-replay repair``;
+- one ERROR log line: ``recording stopped: cannot write PATH: [Errno 28] No space left on
+  device; ...`` (what became of the bag); ``write_failures`` is 1, ``stop_reason`` says why;
+- /diagnostics (status ``recorder``) goes to ERROR ``recording stopped: <reason>``, and the node
+  keeps subscribing and counting.
+
+Counted, as properties and on /diagnostics (keys: each topic's written count under its name, as
+before; ``state``, ``write_failures``, ``dropped_total``, ``dropped:<topic>``,
+``lost_before_receive_total``, ``lost_before_receive:<topic>``, ``lost_before_receive_uncounted``).
+Per topic, received = ``counts`` + ``dropped``, and published = received + ``lost_before_receive``
+(from the first message received on):
+
+- ``counts`` (keys: the topic names, as before): messages written. After a stop: exactly those in
+  the bag.
+- ``dropped`` / ``dropped_total``: received but not in the bag: those of the chunk that could
+  not be written, every message received after the stop, and any the writer refused.
+- ``lost_before_receive`` / ``lost_before_receive_total``: messages a publisher sent that never
+  reached the recorder (a DDS queue overflowing in a flood: the subscriptions are keep_last 1000),
+  from the gaps of each message's ``publication_sequence_number`` (rclpy's message info, see
+  :func:`_with_message_info`). The info has no publisher GID in these wheels, so the gaps are
+  counted only on a topic with one publisher; topics that have several are listed in
+  ``lost_before_receive_uncounted`` and not counted until they are down to one again. Messages
+  lost before the first one received from a publisher cannot be told from those sent before the
+  subscription matched: not counted.
+
+metadata.yaml: only after a stop, its ``custom_data`` holds ``eaob_teleop.recorder.stopped`` (the
+reason), ``.dropped`` / ``.lost_before_receive`` (JSON per topic), ``.dropped_total`` /
+``.lost_before_receive_total`` and ``.counted_until`` (``stop``: written when the bag was finished;
+``shutdown``: metadata.yaml rewritten with the final counts when the node is destroyed, if the
+disk takes it; the rosbag2 record inside the MCAP keeps the counts at the stop). A bag recorded
+without a stop is written exactly as before (no custom_data).
 """
 
 from __future__ import annotations
 
+import functools
+import json
 import time
 from pathlib import Path
 
@@ -26,15 +68,34 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..bag import BagWriter
+from ..bag import metadata as md
+from ..bag.errors import BagError
+from ..bag.writer import BagIOError
 from ._common import publish_diagnostics, run_node
 
 __all__ = ["RecorderNode", "main"]
+
+_KEY = "eaob_teleop.recorder."
 
 
 def _message_class(type_name: str):
     pkg, _, name = type_name.split("/")
     module = __import__(f"{pkg}.msg", fromlist=[name])
     return getattr(module, name)
+
+
+def _with_message_info(sub) -> None:
+    """Have ``sub``'s callback also get the message info. Its signature is ``(msg, info=None)``,
+    so rclpy types it MessageOnly; this sets WithMessageInfo by hand: the SingleThreadedExecutor
+    then calls ``callback(msg, info)``, the EventsExecutor of these wheels
+    ``callback((msg, info))`` (one tuple, which is why a two-argument callback fails there with
+    "SystemError: null argument to internal routine"); the callback takes both forms."""
+    try:
+        from rclpy.subscription import Subscription
+
+        sub._callback_type = Subscription.CallbackType.WithMessageInfo
+    except (ImportError, AttributeError):  # pragma: no cover - another rclpy: no loss counting
+        pass
 
 
 class RecorderNode(Node):
@@ -62,8 +123,20 @@ class RecorderNode(Node):
         self.path = Path(g("bag_dir")) / session
         self.only = {t for t in g("topics") if t}
         self.exclude = set(g("exclude"))
-        self.writer = BagWriter(self.path, chunk_interval_ns=int(g("chunk_interval_s") * 1e9))
         self._subs: dict[str, object] = {}
+        self._stopped: str | None = None        # why recording stopped (None: recording)
+        self.write_failures = 0                 # times recording stopped on a write error (0/1)
+        self._dropped: dict[str, int] = {}
+        self._lost: dict[str, int] = {}         # lost before receive (sequence gaps)
+        self._last_seq: dict[str, int] = {}
+        self._several: dict[str, int] = {}      # topics with several publishers: not counted
+        self._refused: set[str] = set()         # topics whose message the writer refused once
+        self._metadata_final = False
+        self.writer: BagWriter | None = None
+        try:
+            self.writer = BagWriter(self.path, chunk_interval_ns=int(g("chunk_interval_s") * 1e9))
+        except BagIOError as exc:  # a full / failing disk at start: run, count, say so
+            self._stop(exc, "nothing recorded")
         # receive stamps: without sim time the node clock IS the system clock (RCL_ROS_TIME with
         # no /clock override = CLOCK_REALTIME), read as time.time_ns() (~0.05 us instead of
         # ~3.4 us for clock.now() per message); use_sim_time set at run time switches back
@@ -76,9 +149,22 @@ class RecorderNode(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(g("discovery_period_s"), self._discover, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
-        self.get_logger().info(f"recording to {self.path}")
+        if self._stopped is None:
+            self.get_logger().info(f"recording to {self.path}")
 
+    # -- discovery ------------------------------------------------------------------------------
     def _discover(self) -> None:
+        try:
+            self._discover_topics()
+            for topic in list(self._several):   # down to one publisher: count gaps again
+                if self.count_publishers(topic) <= 1:
+                    del self._several[topic]
+                    self._last_seq.pop(topic, None)
+        except Exception as exc:  # noqa: BLE001 - nothing escapes a callback
+            self.get_logger().error(f"topic discovery failed ({type(exc).__name__}: {exc})",
+                                    throttle_duration_sec=10.0)
+
+    def _discover_topics(self) -> None:
         for topic, types in self.get_topic_names_and_types():
             if topic in self._subs or topic in self.exclude or (self.only and topic not in self.only):
                 continue
@@ -108,30 +194,191 @@ class RecorderNode(Node):
             offered = [{"reliability": "reliable" if reliable else "best_effort",
                         "durability": "transient_local" if latched else "volatile",
                         "history": "keep_last", "depth": 1000}]
-            self.writer.add_topic(topic, types[0], qos=offered)
-            self._subs[topic] = self.create_subscription(
-                cls, topic, lambda data, t=topic: self._on_message(t, data), qos, raw=True)
+            if self._stopped is None:
+                try:
+                    self.writer.add_topic(topic, types[0], qos=offered)
+                except BagError as exc:  # e.g. no .msg definition for the type
+                    self.get_logger().warning(f"{topic}: {exc}; not recorded")
+                    self._subs[topic] = None
+                    continue
+            # after a stop the topic is still subscribed: its messages are counted as dropped
+            sub = self.create_subscription(
+                cls, topic, functools.partial(self._on_message, topic), qos, raw=True)
+            _with_message_info(sub)
+            self._subs[topic] = sub
 
     def _on_params(self, params) -> None:
         for p in params:
             if p.name == "use_sim_time":
                 self._system_stamps = not p.value
 
-    def _on_message(self, topic: str, data: bytes) -> None:
+    # -- messages -------------------------------------------------------------------------------
+    def _on_message(self, topic: str, data, info=None) -> None:
+        if info is None and type(data) is tuple:  # the EventsExecutor's one (msg, info) argument
+            data, info = data
+        if info is not None and topic not in self._several:
+            try:
+                seq = info.get("publication_sequence_number")
+                if seq:
+                    last = self._last_seq.get(topic)
+                    self._last_seq[topic] = seq
+                    if last is not None and seq != last + 1:
+                        self._sequence_jump(topic, last, seq)
+            except Exception:  # noqa: BLE001 - an info of another shape: no loss counting
+                pass
+        if self._stopped is not None:
+            self._dropped[topic] = self._dropped.get(topic, 0) + 1
+            return
         t = time.time_ns() if self._system_stamps else self.get_clock().now().nanoseconds
-        self.writer.write(topic, t, bytes(data))
+        try:
+            self.writer.write(topic, t, data)
+        except BagIOError as exc:
+            self._stop(exc)
+        except Exception as exc:  # noqa: BLE001 - a message the writer refuses: dropped
+            self._dropped[topic] = self._dropped.get(topic, 0) + 1
+            if topic not in self._refused:
+                self._refused.add(topic)
+                self.get_logger().error(f"{topic}: message not recorded ({exc}); such messages "
+                                        f"are counted as dropped")
 
+    def _sequence_jump(self, topic: str, last: int, seq: int) -> None:
+        """A publication sequence number that does not follow the last one: messages lost on
+        the way (counted), or another publisher (several: the topic is not counted)."""
+        try:
+            n = self.count_publishers(topic)
+        except Exception:  # noqa: BLE001 - node going down
+            return
+        if n > 1:  # interleaved sequences of several publishers, no GID to tell them apart
+            self._several[topic] = n
+            self._last_seq.pop(topic, None)
+        elif n == 1 and seq > last + 1:
+            self._lost[topic] = self._lost.get(topic, 0) + seq - last - 1
+        # seq <= last with one publisher: a new one replaced the old one; counted from here
+
+    # -- a write error --------------------------------------------------------------------------
+    def _stop(self, exc: BagIOError, outcome: str | None = None) -> None:
+        """Recording stops: count what the failed chunk lost, finish the bag, log one line."""
+        self._stopped = str(exc)
+        self.write_failures += 1
+        for topic, n in exc.lost.items():
+            self._dropped[topic] = self._dropped.get(topic, 0) + n
+        if outcome is None:
+            outcome = self._finish_bag()
+        try:
+            self.get_logger().error(f"recording stopped: {exc}; {outcome}; further messages "
+                                    f"are counted as dropped (/diagnostics)")
+        except Exception:  # noqa: BLE001 - logging must not take the node down
+            pass
+
+    def _finish_bag(self) -> str:
+        """Close the writer after a stop; what became of the bag, for the log line."""
+        w = self.writer
+        if w is None:
+            return "nothing recorded"
+        try:
+            w.close(custom_data=self._loss_data("stop"))
+        except Exception as exc:  # noqa: BLE001 - said in the one log line
+            return self._bag_outcome(w, exc)
+        return self._bag_outcome(w)
+
+    def _bag_outcome(self, w: BagWriter, exc: Exception | None = None) -> str:
+        if not w.finished:
+            return (f"the bag keeps {w.message_count} messages in complete chunks but has no "
+                    f"summary ({exc}): eaob-replay repair {self.path} restores it")
+        if not (w.bag_dir / md.METADATA_FILE).is_file():
+            return (f"the bag is finished with {w.message_count} messages but metadata.yaml is "
+                    f"missing ({exc}): eaob-replay repair {self.path} writes it")
+        return f"the bag is finished with {w.message_count} messages (summary, metadata.yaml)"
+
+    def _loss_data(self, until: str) -> dict[str, str]:
+        return {_KEY + "stopped": self._stopped or "",
+                _KEY + "dropped": json.dumps(dict(sorted(self._dropped.items()))),
+                _KEY + "dropped_total": str(self.dropped_total),
+                _KEY + "lost_before_receive": json.dumps(dict(sorted(self._lost.items()))),
+                _KEY + "lost_before_receive_total": str(self.lost_before_receive_total),
+                _KEY + "counted_until": until}
+
+    # -- what is counted ------------------------------------------------------------------------
     @property
     def counts(self) -> dict[str, int]:
-        return dict(self.writer.counts)
+        """Messages written per topic (after a stop: those in the bag)."""
+        return dict(self.writer.counts) if self.writer is not None else {}
+
+    @property
+    def dropped(self) -> dict[str, int]:
+        """Messages received but not in the bag, per topic."""
+        return dict(self._dropped)
+
+    @property
+    def dropped_total(self) -> int:
+        return sum(self._dropped.values())
+
+    @property
+    def lost_before_receive(self) -> dict[str, int]:
+        """Messages sent but never received (publication sequence gaps), per counted topic."""
+        return dict(self._lost)
+
+    @property
+    def lost_before_receive_total(self) -> int:
+        return sum(self._lost.values())
+
+    @property
+    def stopped(self) -> bool:
+        return self._stopped is not None
+
+    @property
+    def stop_reason(self) -> str | None:
+        return self._stopped
 
     def _publish_diagnostics(self) -> None:
-        status = DiagnosticStatus(name="recorder", message=str(self.path), level=DiagnosticStatus.OK)
-        publish_diagnostics(self, self._diag_pub, status, dict(sorted(self.counts.items())))
+        try:
+            if self._stopped is None:
+                status = DiagnosticStatus(name="recorder", message=str(self.path),
+                                          level=DiagnosticStatus.OK)
+            else:
+                status = DiagnosticStatus(name="recorder", level=DiagnosticStatus.ERROR,
+                                          message=f"recording stopped: {self._stopped}")
+            values: dict = dict(sorted(self.counts.items()))
+            values.update({"state": "stopped" if self._stopped else "recording",
+                           "write_failures": self.write_failures,
+                           "dropped_total": self.dropped_total,
+                           "lost_before_receive_total": self.lost_before_receive_total})
+            values.update({f"dropped:{t}": n for t, n in sorted(self._dropped.items())})
+            values.update({f"lost_before_receive:{t}": n for t, n in sorted(self._lost.items())})
+            if self._several:
+                values["lost_before_receive_uncounted"] = ",".join(sorted(self._several))
+            publish_diagnostics(self, self._diag_pub, status, values)
+        except Exception as exc:  # noqa: BLE001 - nothing escapes a callback
+            self.get_logger().error(f"diagnostics failed ({type(exc).__name__}: {exc})",
+                                    throttle_duration_sec=10.0)
 
+    # -- closing --------------------------------------------------------------------------------
     def close(self) -> None:
-        if not self.writer.closed:
-            self.writer.close()
+        """Finish the bag (idempotent, never raises). After a stop: rewrite metadata.yaml with
+        the final loss counts, if the bag got one and the disk takes it."""
+        w = self.writer
+        if w is None:
+            return
+        if not w.closed:
+            try:
+                w.close()
+            except BagIOError as exc:  # the last chunk, the finish or metadata.yaml failed
+                self._stop(exc, self._bag_outcome(w, exc))
+            except Exception as exc:  # noqa: BLE001
+                self.get_logger().error(f"closing {self.path} failed ({type(exc).__name__}: {exc})")
+        if self._stopped is not None and w.finished and not self._metadata_final:
+            self._metadata_final = True
+            meta = w.bag_dir / md.METADATA_FILE
+            if meta.is_file():
+                info = w.info()
+                info["custom_data"] = {**(info["custom_data"] or {}), **self._loss_data("shutdown")}
+                try:
+                    md.write_metadata(w.bag_dir, info)
+                except OSError:  # still full: metadata.yaml keeps the counts at the stop
+                    try:
+                        meta.with_name(md.METADATA_FILE + ".tmp").unlink(missing_ok=True)
+                    except OSError:
+                        pass
 
     def destroy_node(self) -> None:
         self.close()

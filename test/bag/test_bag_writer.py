@@ -2,6 +2,7 @@
 third-party readers (mcap with CRC validation, rosbags), zstd chunks, schema text with
 dependencies, QoS and type hash in the channel metadata, the rosbag2 metadata record."""
 
+import os
 import sys
 from pathlib import Path
 
@@ -242,3 +243,192 @@ def test_writer_refusals_name_the_bad_value(tmp_path):
         w.write("/js", 2, {})
     with pytest.raises(BagWriteError, match="exists"):
         BagWriter(tmp_path / "b")
+
+
+# -- write errors: a full disk, a failing disk -------------------------------------------------
+
+import ctypes  # noqa: E402
+import errno  # noqa: E402
+
+from eaob_teleop.bag import BagIncompleteError  # noqa: E402
+from eaob_teleop.bag.reader import scan_mcap  # noqa: E402
+from eaob_teleop.bag.writer import BagIOError  # noqa: E402
+
+
+class _FailingFile:
+    """The sink's file, armed to fail: the next write puts half of its bytes on disk and
+    returns (a short write), the one after raises ``err`` (a disk failing mid-chunk)."""
+
+    def __init__(self, f, err=errno.EIO):
+        self._f, self.err, self.armed, self.short = f, err, False, False
+
+    def write(self, view):
+        if self.short:
+            raise OSError(self.err, os.strerror(self.err))
+        if self.armed and len(view) > 1:
+            self.short = True
+            return self._f.write(view[:len(view) // 2])
+        return self._f.write(view)
+
+    def __getattr__(self, name):
+        return getattr(self._f, name)
+
+
+def _write_js(w, topic, ks):
+    for k in ks:
+        w.write(topic, T0 + k * 1_000_000, {"name": [str(k)], "position": [float(k)]})
+
+
+def _names(r, topic):
+    return [int(m.msg.name[0]) for m in r.decoded_messages(topic)]
+
+
+def _check_mcap(mcap):
+    """Third-party view: every record and CRC (chunks, data section) checks."""
+    from mcap.stream_reader import StreamReader
+    with open(mcap, "rb") as f:
+        ends = [rec for rec in StreamReader(f, validate_crcs=True).records
+                if type(rec).__name__ == "DataEnd"]
+    assert len(ends) == 1
+
+
+def test_write_error_mid_chunk_keeps_the_complete_chunks_and_finishes(tmp_path):
+    path = tmp_path / "b"
+    w = BagWriter(path, chunk_size=2000)
+    w.add_topic("/a", JS)
+    w.add_topic("/b", JS)
+    _write_js(w, "/a", range(100))
+    _write_js(w, "/b", range(100))
+    w.flush()
+    on_disk = w.counts
+    f = w._sink._file = _FailingFile(w._sink._file)
+    f.armed = True
+    given = {"/a": 0, "/b": 0}
+    with pytest.raises(BagIOError) as ei:
+        for k in range(100, 1000):
+            for t in ("/a", "/b"):
+                given[t] += 1
+                _write_js(w, t, [k])
+    exc = ei.value
+    assert exc.errno == errno.EIO and str(w.mcap_path) in str(exc)
+    assert "Input/output error" in str(exc)
+    assert w.counts == on_disk                       # the failed chunk is not counted
+    assert {t: on_disk[t] + exc.lost.get(t, 0) for t in given} == \
+        {t: on_disk[t] + given[t] for t in given}    # everything given: on disk or lost
+    assert w.write_error is exc
+    with pytest.raises(BagIOError, match="stopped after a write error") as again:
+        _write_js(w, "/a", [5000])
+    assert again.value.lost == {"/a": 1} and w.counts == on_disk
+    with pytest.raises(BagWriteError, match="stopped after a write error|closed"):
+        w.add_topic("/c", JS)
+    w.flush()                                        # nothing to do any more
+    f.armed = f.short = False                        # (the disk is fine again for the finish)
+    w.close()                                        # finishes what is on disk, no error
+    assert w.finished
+    _check_mcap(w.mcap_path)
+    with BagReader(path) as r:
+        assert r.complete and r.counts == on_disk
+        assert _names(r, "/a") == list(range(on_disk["/a"]))
+        assert _names(r, "/b") == list(range(on_disk["/b"]))
+    meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["message_count"] == sum(on_disk.values())
+
+
+def test_failing_finish_leaves_a_clean_prefix_for_repair(tmp_path):
+    from eaob_teleop.bag.repair import repair
+    path = tmp_path / "b"
+    w = BagWriter(path, chunk_size=2000)
+    w.add_topic("/a", JS)
+    _write_js(w, "/a", range(300))
+    w.flush()
+    size = w.mcap_path.stat().st_size
+    n = w.counts["/a"]
+    _write_js(w, "/a", range(300, 310))              # an open chunk: lost at close
+    f = w._sink._file = _FailingFile(w._sink._file, errno.ENOSPC)
+    f.short = True                                   # every write fails from here
+    with pytest.raises(BagIOError, match=r"cannot write .*No space left on device") as ei:
+        w.close(custom_data={"why": "test"})
+    assert ei.value.lost == {"/a": 10} and w.closed and not w.finished
+    assert w.mcap_path.stat().st_size == size        # cut back to the last complete chunk
+    assert not (path / "metadata.yaml").exists()
+    with pytest.raises(BagIncompleteError):
+        BagReader(path)
+    with BagReader(path, allow_incomplete=True) as r:
+        assert _names(r, "/a") == list(range(n))
+    report = repair(path)
+    assert report.recovered_messages == n and report.bytes_discarded == 0
+    with BagReader(path) as r:
+        assert r.complete and r.counts == {"/a": n}
+
+
+def test_full_disk_fails_before_writing_and_the_reserve_holds_the_finish(tmp_path):
+    """ENOSPC from the allocation (the disk is full): nothing of the chunk is written, and the
+    finish goes into the space held past the end of the file."""
+    w = BagWriter(tmp_path / "b", chunk_size=2000)
+    if w._sink._fallocate is None:
+        w.close()
+        pytest.skip("fallocate not supported here: no space reserve")
+    w.add_topic("/a", JS)
+    _write_js(w, "/a", range(200))
+    w.flush()
+    n, size = w.counts["/a"], w.mcap_path.stat().st_size
+    calls = []
+
+    def full(fd, mode, offset, length):
+        calls.append(length)
+        ctypes.set_errno(errno.ENOSPC)
+        return -1
+    w._sink._fallocate = full
+    with pytest.raises(BagIOError, match="No space left on device") as ei:
+        _write_js(w, "/a", range(200, 100000))
+    assert calls and ei.value.errno == errno.ENOSPC and sum(ei.value.lost.values()) > 0
+    n_failed = len(calls)
+    # written on while the allocation made before lasted; nothing of the failed chunk
+    scan = scan_mcap(w.mcap_path)
+    assert scan.good_bytes == w.mcap_path.stat().st_size > size and not scan.problems
+    assert len(scan.messages) == w.counts["/a"] > n
+    w.close()                                        # within the reserve: no allocation
+    assert w.finished and len(calls) == n_failed
+    with BagReader(tmp_path / "b") as r:
+        assert r.complete and _names(r, "/a") == list(range(w.counts["/a"]))
+    _check_mcap(w.mcap_path)
+
+
+def test_space_reserve_changes_no_byte_and_is_released(tmp_path):
+    js, est = joint_states(2000), estimates(1500)
+    for reserve in (True, False):
+        with BagWriter(tmp_path / str(reserve) / "bag", chunk_interval_ns=20_000_000,
+                       space_reserve=reserve) as w:
+            w.add_topic("/master/joint_states", JS)
+            w.add_topic("/slave/estimate", EST)
+            for (tj, mj), (te, me) in zip(js, est):
+                w.write("/master/joint_states", tj, mj)
+                w.write("/slave/estimate", te, me)
+    a, b = tmp_path / "True" / "bag", tmp_path / "False" / "bag"
+    for name in ("bag_0.mcap", "metadata.yaml"):
+        assert (a / name).read_bytes() == (b / name).read_bytes()
+    st = (a / "bag_0.mcap").stat()
+    assert st.st_blocks * 512 < st.st_size + 16 * 1024   # the reserve went at close
+
+
+def test_space_reserve_covers_the_finish(tmp_path):
+    """What close writes (rosbag2 record, summary, footer, metadata.yaml) fits in the space
+    held past the end of the file, for many topics and many chunks."""
+    types = [JS, EST, "geometry_msgs/msg/WrenchStamped", "diagnostic_msgs/msg/DiagnosticArray"]
+    for n_topics, n_msgs in ((1, 10), (40, 2000), (3, 6000)):
+        path = tmp_path / f"b{n_topics}"
+        w = BagWriter(path, chunk_interval_ns=1_000_000)
+        names = [f"/a/rather/long/topic/name/{i}" for i in range(n_topics)]
+        for i, name in enumerate(names):
+            w.add_topic(name, types[i % len(types)])
+        for k in range(n_msgs):
+            w.write(names[k % n_topics], T0 + k * 1_000_000, b"\x00\x01\x00\x00" + bytes(8))
+        w.flush()
+        st = w.mcap_path.stat()
+        held = st.st_blocks * 512 - st.st_size
+        if held <= 0:
+            w.close()
+            pytest.skip("fallocate not supported here: no space reserve")
+        w.close()
+        finish = w.mcap_path.stat().st_size - st.st_size + (path / "metadata.yaml").stat().st_size
+        assert finish <= held, (n_topics, n_msgs, finish, held)
