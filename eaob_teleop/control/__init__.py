@@ -49,7 +49,8 @@ from __future__ import annotations
 import inspect
 
 from ..errors import ConfigError
-from ._common import LOGGER_NAME, BilateralLaw, RemoteSample, delay_margin, parse_delay_bounds
+from ._common import (ENGAGE_MAX_STEP, ENGAGE_RAMP_S, LOGGER_NAME, BilateralLaw, RemoteSample,
+                      delay_margin, parse_delay_bounds)
 from .acceleration_bilateral import AccelerationBilateral
 from .computed_torque import ComputedTorque
 from .delayed_force_position import DelayedForcePosition
@@ -58,6 +59,8 @@ from .four_channel import IeaobFourChannel
 from .passivity_pd import FirPrefilter, PassivityPD
 
 __all__ = [
+    "ENGAGE_MAX_STEP",
+    "ENGAGE_RAMP_S",
     "LOGGER_NAME",
     "LAW_TYPES",
     "AccelerationBilateral",

@@ -40,6 +40,11 @@ logger = logging.getLogger(LOGGER_NAME)
 
 SIDES = ("master", "slave")
 
+#: defaults of the engagement (:meth:`BilateralLaw.torque`): the largest torque step (N m)
+#: allowed at once when the law has no tau_max (else 10 % of it), and the ramp duration (s)
+ENGAGE_MAX_STEP = 0.1
+ENGAGE_RAMP_S = 1.0
+
 
 @dataclass(frozen=True)
 class RemoteSample:
@@ -268,6 +273,23 @@ class BilateralLaw:
                                                                prefix=prefix)
         self.tau_max = torque_limit(tau_max, n, prefix=prefix)
         self.stability_warnings: list[str] = []
+        #: a packet older than this (s) counts as none when the law has no max_age_s: the link
+        #: is taken as lost (liveness); twice the channel's larger upper delay bound, at least 0.25
+        #: s, 1 s for an unbounded channel; None (no limit) for a law told nothing of its channel
+        hi = max(self.t1max, self.t2max)
+        self.link_timeout_s: float | None = (
+            None if delay_bounds is None else max(0.25, 2.0 * hi) if math.isfinite(hi) else 1.0)
+        #: engage at once when |T_law - T_safe| is within this (N m), else ramp in
+        self.engage_max_step: float = (0.1 * float(np.min(self.tau_max))
+                                       if self.tau_max is not None else ENGAGE_MAX_STEP)
+        #: the engage ramp's duration (s)
+        self.engage_ramp_s: float = ENGAGE_RAMP_S
+        self.engaged = False
+        self.engagements = 0
+        self.ramped_engagements = 0
+        self._blend = 0.0
+        self._t_blend = 0.0
+        self._called = False
 
     # --- construction ---------------------------------------------------------------------
     def _gain(self, name: str, value) -> np.ndarray:
@@ -313,17 +335,59 @@ class BilateralLaw:
 
     def torque(self, est, remote: RemoteSample | None, t: float) -> np.ndarray:
         """T_c (n,) from the local :class:`~eaob_teleop.estimation.base.Estimate`, the latest
-        remote packet (None before the first one) and the time ``t`` (s)."""
-        if remote is not None and self.max_age_s is not None and remote.age_s > self.max_age_s:
+        remote packet (None before the first one) and the time ``t`` (s).
+
+        Engagement (seed 001's start-up lesson, made continuous): the remote-driven output is
+        used only while a packet is usable (not older than ``max_age_s``, or than
+        :attr:`link_timeout_s` when the law has no ``max_age_s``) and the local estimate is
+        healthy; otherwise the output is :meth:`safe_torque` and the law is disengaged. On
+        engaging, if the law's torque is within :attr:`engage_max_step` (inf-norm, N m) of the
+        safe torque, or if it engages on its very first call (a channel without delay: the
+        start itself, no earlier output to step from), the coupling is on at once (the aligned
+        start of every scenario); else it ramps in linearly over :attr:`engage_ramp_s`, ``T_c = T_safe + a (T_law - T_safe)``,
+        ``a`` from 0 to 1, so the torque step at engage stays within the step of the safe
+        torque plus ``|T_law - T_safe| dt / engage_ramp_s``.
+        """
+        t = float(t)
+        was_called, self._called = self._called, True
+        limit = self.max_age_s if self.max_age_s is not None else self.link_timeout_s
+        if remote is not None and limit is not None and remote.age_s > limit:
             remote = None
-        if remote is None:
-            self._no_remote(est, float(t))
+        if remote is None or not getattr(est, "healthy", True):
+            self.engaged = False
+            self._no_remote(est, t)
             tau = self.safe_torque(est)
         else:
-            tau = self._torque(est, remote, float(t))
+            tau = self._torque(est, remote, t)
+            if not self.engaged:
+                self.engaged = True
+                self.engagements += 1
+                safe = self.safe_torque(est)
+                gap = float(np.max(np.abs(self._clip(tau) - self._clip(safe))))
+                # engaged from the very first step (no channel delay): the start, not a step
+                # from an earlier output, so it is coupled at once (the thesis' setups)
+                first = not was_called
+                self._blend = 1.0 if first or gap <= self.engage_max_step else 0.0
+                if self._blend < 1.0:
+                    self.ramped_engagements += 1
+                self._t_blend = t
+            elif self._blend < 1.0:
+                self._blend = min(1.0, self._blend + max(0.0, t - self._t_blend) / self.engage_ramp_s)
+                self._t_blend = t
+            if self._blend < 1.0:
+                safe = self.safe_torque(est)
+                tau = safe + self._blend * (tau - safe)
+        return self._clip(tau)
+
+    def _clip(self, tau: np.ndarray) -> np.ndarray:
         if self.tau_max is not None:
-            tau = np.clip(tau, -self.tau_max, self.tau_max)
+            return np.clip(tau, -self.tau_max, self.tau_max)
         return tau
+
+    @property
+    def blend(self) -> float:
+        """The engage ramp's ``a`` (1 when fully engaged, 0 when disengaged)."""
+        return self._blend if self.engaged else 0.0
 
     __call__ = torque
 

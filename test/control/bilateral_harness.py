@@ -10,6 +10,8 @@ only through the delayed :class:`~eaob_teleop.control.RemoteSample`.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from eaob_teleop.control import RemoteSample
@@ -37,6 +39,11 @@ def run_bilateral(model, law_m, law_s, operator, environment, *, vv, vc, delay: 
     applied over the last period (the DESIGN causal order) instead of the true states.
     """
     theta = model.theta_nominal if theta is None else np.asarray(theta, dtype=float)
+    # the laws' engagement ramp (BilateralLaw.torque, tested in test_engagement.py) is a safety
+    # layer above the equations these closed loops check: the thesis' loops start coupled, so
+    # here the coupling engages at once, whatever the first packet's torque step
+    for law in (law_m, law_s):
+        law.engage_max_step = math.inf
     n = model.n
     z = np.zeros(n)
     pm = Plant(model, theta, vv, vc, z if q0_m is None else q0_m, substeps=1, environment=operator)

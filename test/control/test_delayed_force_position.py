@@ -6,6 +6,8 @@ import logging
 import sys
 from pathlib import Path
 
+import math
+
 import numpy as np
 import pytest
 
@@ -233,6 +235,7 @@ def test_velocity_delay_steps_reads_the_previous_velocity_estimate(planar):
     # controller.velocity_delay_steps = 1 (thesis_4_5_4*): torque k damps the qd estimate of
     # sample k - 1 (zero at the first sample); the friction compensation uses the same qd
     law = DelayedForcePosition(planar, "master", SMALL["K"], SMALL["P"], velocity_delay_steps=1)
+    law.engage_max_step = math.inf            # the equation, not the engagement ramp
     e1 = make_estimate(planar, q=[0.2, -0.1], qd=[0.3, -0.4], tf=[0.0, 0.0])
     e2 = make_estimate(planar, q=[0.2, -0.1], qd=[-0.5, 0.1], tf=[0.0, 0.0])
     np.testing.assert_allclose(law.torque(e1, None, 0.0), [0.0, 0.0], atol=1e-15)
