@@ -98,8 +98,11 @@ def test_watchdog_gives_zero_torque_plus_finite_difference_damping():
     np.testing.assert_array_equal(tau, [-1.0, 0.5])
     # a valid command revives it; a command for the already-served stamp emits nothing
     assert d.command(11 * dt, [0.3, 0.3]) is None
-    assert d.encoder(12 * dt, v * 12 * dt) == (True, None)
-    np.testing.assert_array_equal(d.command(12 * dt, [0.3, 0.3]), [0.3, 0.3])
+    assert d.resuming
+    # the hand-back: from the last (damping) output towards the command by at most
+    # torque_limits * dstamp / resume_ramp_s per joint, then the command itself once caught up
+    _expect_hand_back(d, 12, lambda k: v * k * dt, [0.3, 0.3], outs[11])
+    assert d.counts.watchdog_trips == 1
 
 
 def test_estop_latches_zero_torque_until_cleared():
@@ -116,9 +119,36 @@ def test_estop_latches_zero_torque_until_cleared():
         assert d.command(t, [0.3, 0.3]) is None
     assert d.counts.commands_blocked_estop == 19
     d.clear_estop()
-    assert d.ready
+    assert d.ready and d.resuming
     assert d.encoder(0.020, [0.02, 0.0]) == (True, None)            # watchdog re-armed at 19 ms
-    np.testing.assert_array_equal(d.command(0.020, [0.3, 0.3]), [0.3, 0.3])
+    # handed back slew-limited from the zero torque, then the full command
+    np.testing.assert_allclose(d.command(0.020, [0.3, 0.3]), [1.0 * 0.001 / 0.5, 0.5 * 0.001 / 0.5],
+                               rtol=0, atol=1e-15)
+    _expect_hand_back(d, 21, lambda k: [0.001 * k, 0.0], [0.3, 0.3], d.applied.copy(), t_prev=0.020)
+    assert d.counts.estops == 1
+
+
+def _expect_hand_back(d, k0, position_of, cmd, prev, *, dt=0.001, t_prev=None):
+    """Encoder + command at k * dt from k0 on: each output is the slew rule's value (from
+    ``prev``, the last output), until it meets ``cmd``; then ``cmd`` passes whole."""
+    lim, ramp = d.limiter.limits, d.resume_ramp_s
+    t_prev = (k0 - 1) * dt if t_prev is None else t_prev
+    slewed0 = d.counts.slewed
+    for k in range(k0, k0 + 2000):
+        t = k * dt
+        assert d.encoder(t, position_of(k)) == (True, None)
+        out = d.command(t, cmd)
+        step = lim * ((t - t_prev) / ramp)
+        gap = np.asarray(cmd, dtype=float) - prev
+        if np.all(np.abs(gap) <= step):
+            np.testing.assert_array_equal(out, cmd)                 # caught up: the command
+            assert not d.resuming and d.counts.slewed - slewed0 == k - k0
+            np.testing.assert_array_equal(d.command(t + dt, cmd), cmd)   # and from now on
+            return
+        np.testing.assert_allclose(out, prev + np.clip(gap, -step, step), rtol=0, atol=1e-15)
+        assert d.resuming
+        prev, t_prev = out, t
+    raise AssertionError("the hand-back never caught up")
 
 
 def test_input_gate_api_unchanged():

@@ -80,3 +80,116 @@ def publish_diagnostics(node, publisher, status, values: dict) -> None:
     arr.header.stamp = node.get_clock().now().to_msg()
     arr.status = [status]
     publisher.publish(arr)
+
+
+# --- the safety plumbing every node shares ----------------------------------------------------
+
+
+def guarded(fn):
+    """Decorator for a node's subscription / timer callbacks: no message content can raise out
+    of a callback. An exception is counted (``node.callback_errors[name]``), kept as
+    ``node.last_callback_error`` and logged (throttled), and the node keeps running; the
+    callback's effect for that message is simply absent (no output: the downstream gates, and
+    in the end the device's watchdog, act)."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(self, *args, **kwargs):
+        try:
+            return fn(self, *args, **kwargs)
+        except Exception as exc:  # noqa: BLE001 - the point: nothing escapes a callback
+            record_callback_error(self, fn.__name__, exc)
+            return None
+    return wrapper
+
+
+def guarded_service(fn):
+    """As :func:`guarded`, for ``(request, response)`` service callbacks: a failure answers
+    ``success=False`` with the reason instead of leaving the caller without a response."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(self, request, response):
+        try:
+            return fn(self, request, response)
+        except Exception as exc:  # noqa: BLE001
+            record_callback_error(self, fn.__name__, exc)
+            response.success = False
+            response.message = f"failed: {type(exc).__name__}: {exc}"
+            return response
+    return wrapper
+
+
+def record_callback_error(node, name: str, exc: BaseException) -> None:
+    errs = node.__dict__.setdefault("callback_errors", {})
+    errs[name] = errs.get(name, 0) + 1
+    node.last_callback_error = f"{name}: {type(exc).__name__}: {exc}"
+    try:
+        node.get_logger().error(f"callback {name} failed ({type(exc).__name__}: {exc}); "
+                                "counted, the node keeps running", throttle_duration_sec=1.0)
+    except Exception:  # noqa: BLE001 - logging itself must not take the node down
+        pass
+
+
+def callback_error_values(node) -> dict:
+    """``callback_errors`` (total) and the last one, for /diagnostics."""
+    errs = node.__dict__.get("callback_errors", {})
+    out = {"callback_errors": sum(errs.values())}
+    if errs:
+        out["last_callback_error"] = node.__dict__.get("last_callback_error", "")
+    return out
+
+
+def lock_use_sim_time(node) -> None:
+    """Refuse a run-time change of ``use_sim_time``: a running node's clock source is fixed at
+    start (flipping it on a running relay froze the link; on a device it would move the
+    watchdog's time base)."""
+    from rcl_interfaces.msg import SetParametersResult
+
+    start = bool(node.get_parameter("use_sim_time").value)
+
+    def _validate(params):
+        for p in params:
+            if p.name == "use_sim_time" and bool(p.value) != start:
+                return SetParametersResult(successful=False, reason=(
+                    f"use_sim_time cannot be changed on a running node (started with {start}); "
+                    "restart the node to change its clock"))
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(_validate)
+
+
+def now_ns(node) -> int:
+    """The node's clock (ns): system time, or /clock under ``use_sim_time``."""
+    return node.get_clock().now().nanoseconds
+
+
+def duplicate_nodes(node) -> int:
+    """How many nodes in the graph have this node's fully qualified name (1 = only itself; 0 if
+    discovery has not seen itself yet)."""
+    name, ns = node.get_name(), node.get_namespace()
+    try:
+        return sum(1 for n, s in node.get_node_names_and_namespaces() if n == name and s == ns)
+    except Exception:  # noqa: BLE001 - a graph query failing at shutdown is no duplicate
+        return 1
+
+
+def graph_health(node, topics: dict[str, int] | None = None) -> tuple[list[str], dict]:
+    """Problems of the graph around ``node`` for /diagnostics: a duplicate of its fully qualified
+    name (two ``/slave/observer``), and more publishers than expected on the ``topics`` it
+    listens to (``{topic: expected}``, e.g. ``{"torque_cmd": 1}``; a second publisher is a
+    duplicate node or a stranger). Returns (messages, values)."""
+    msgs, values = [], {}
+    count = duplicate_nodes(node)
+    values["instances"] = count
+    if count > 1:
+        msgs.append(f"duplicate node: {count} instances of {node.get_fully_qualified_name()}")
+    for topic, expected in (topics or {}).items():
+        try:
+            k = node.count_publishers(topic)
+        except Exception:  # noqa: BLE001
+            continue
+        values[f"publishers_{topic.strip('/').replace('/', '_')}"] = k
+        if k > expected:
+            msgs.append(f"{k} publishers on {topic} (expected {expected})")
+    return msgs, values

@@ -5,36 +5,55 @@ Thin: the law is :func:`eaob_teleop.control.build_law` on the scenario's ``contr
 (gains, type), with the scenario's model and the delay bounds of its ``channel`` section (for the
 law's stability checks), exactly as :func:`eaob_teleop.sim.bilateral.run_bilateral` builds it;
 remote data reach it only as :class:`eaob_teleop.control.RemoteSample`; input checks are
-:class:`eaob_teleop.safety.InputGate`. This module only translates messages and parameters.
+:class:`eaob_teleop.safety.InputGate` (estimates) and :class:`eaob_teleop.safety.PacketGate`
+(packets), with :class:`eaob_teleop.safety.PhysicalBounds` of the model. This module only
+translates messages and parameters.
 
 Topics (relative, so ``-r __ns:=/master`` places them):
 - sub ``estimate`` (eaob_teleop_msgs/Estimate): the side's observer output for sample k.
+  Rejected (counted, no command: the device's watchdog acts): a wrong size of any field a law
+  reads, NaN/inf, a value outside the physical bounds, a stamp ahead of the node clock by more
+  than ``future_tolerance_s`` or older than ``max_estimate_age_s``, not newer than the last.
+  ``healthy = false``: the law's safe torque (counted ``unhealthy_estimates``; "waiting for a
+  healthy estimate").
 - sub ``inbound`` (eaob_teleop_msgs/TeleopPacket): the other side's packets as the relay (or a
-  real network) delivers them. A packet with a wrong size, NaN/inf, or a ``seq`` / ``send_stamp``
-  not newer than the last accepted one is rejected and counted, never used.
+  real network) delivers them. Rejected (counted, never used): a wrong size, NaN/inf, out of
+  bounds, a send stamp ahead of the clock or not newer than the last accepted, a seq without a
+  valid session epoch or whose counter jumped further than the stamps allow. A packet of a new
+  session (the other controller restarted) is accepted at once (``packet_sessions``).
 - sub ``ready`` (std_msgs/Bool, reliable + transient_local): this side's device.
 - pub ``torque_cmd`` (sensor_msgs/JointState: ``effort`` = T_c, ``header.stamp`` = the estimate's
   stamp, which is what the device and the lockstep simulator match on).
-- pub ``outbound`` (eaob_teleop_msgs/TeleopPacket): ``seq`` 0, 1, 2, ... per estimate,
+- pub ``outbound`` (eaob_teleop_msgs/TeleopPacket): ``seq`` = ``make_seq(epoch, k)``: the
+  counter k = 0, 1, 2, ... per estimate under a per-start session epoch (the first estimate's
+  time in ms: 0 in a lockstep graph, so the seqs are the offline runner's 0, 1, 2, ...);
   ``send_stamp`` = ``header.stamp`` = the estimate's stamp, ``position`` / ``velocity`` /
   ``acceleration`` / ``torque`` = the estimate's q, qd, qdd and external torque ``te`` (the
   package's sign convention: a packet's torque is the sender's ``est.te``, see
-  :mod:`eaob_teleop.control`).
-- pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz of the node clock.
+  :mod:`eaob_teleop.control`). A side whose device went from ready to not ready (e-stop)
+  withholds its packets, so the other side's link goes quiet and it falls back to its safe torque.
+- pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz of the node clock: engaged /
+  engaging (ramp) / waiting for what ("the link (no packet for X s: link lost)" included), every
+  counter and the last rejection of each gate; ERROR for a duplicate node or a second publisher
+  on ``estimate`` / ``inbound``.
 
 Per estimate k (stamp t_k): every inbound packet already queued is taken first (a burst the
 relay delivered at one tick is used whole, not one packet per executor wait), then the packet k
-goes out (like the offline runner, which sends
-before it reads), then T_c,k = ``law.torque(est_k, remote, t_k)`` where ``remote`` is the newest
-accepted inbound packet with age ``t_k - send_stamp``. Engagement (seed 001's start-up lesson):
-the law's remote-driven output is used only when this side's device has reported ``ready`` True
-AND a packet of the other side has been accepted; until then (and whenever ``ready`` goes False)
-the output is the law's safe torque ``law.torque(est, None, t)`` = ``g(q_hat) - B qd_hat``
-(torque-limited as the law says), and /diagnostics says "waiting".
+goes out (like the offline runner, which sends before it reads), then
+T_c,k = ``law.torque(est_k, remote, t_k)`` where ``remote`` is the newest accepted inbound packet
+with age ``t_k - send_stamp``, or None until this side's device has reported ``ready``. The law
+engages (see :meth:`eaob_teleop.control.BilateralLaw.torque`) once a usable packet is there: at
+once if that does not step the torque by more than ``engage_max_step``, else ramped in over
+``engage_ramp_s``; it falls back to the safe torque ``g(q_hat) - B qd_hat`` when the newest
+packet is older than ``max_packet_age_s`` (the liveness ``link_timeout_s`` when the scenario sets
+no ``controller.max_age_s``), and /diagnostics says why.
 
-Parameters (ParameterDescriptor each): ``role``, ``scenario`` and ``scenario_overrides`` are
-read-only; ``max_packet_age_s`` (s, >= 0; 0 = the scenario's ``controller.max_age_s``, none if
-unset) can be set at run time: a packet older than it counts as no packet (safe output).
+Parameters (ParameterDescriptor each): read-only ``role``, ``scenario``, ``scenario_overrides``
+and the safety settings (``future_tolerance_s``, ``max_estimate_age_s``, ``position_margin``,
+``max_velocity``, ``max_acceleration``, ``max_torque``, ``engage_ramp_s``, ``engage_max_step``);
+settable at run time, within [0, 5] s: ``max_packet_age_s`` (0 = the scenario's
+``controller.max_age_s``) and ``link_timeout_s`` (0 = twice the channel's upper delay bound,
+at least 0.25 s). ``use_sim_time`` cannot be changed on a running node.
 """
 
 from __future__ import annotations
@@ -55,11 +74,12 @@ from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 from eaob_teleop_msgs.msg import TeleopPacket
 
 from ..config import load_scenario
-from ..control import RemoteSample, build_law
+from ..control import ENGAGE_RAMP_S, RemoteSample, build_law
 from ..estimation.base import Estimate
 from ..network import Link
-from ..safety import InputGate
-from ._common import run_node, publish_diagnostics
+from ..safety import BOUND_DEFAULTS, InputGate, PacketGate, PhysicalBounds, make_seq, session_epoch
+from ._common import (callback_error_values, graph_health, guarded, lock_use_sim_time, now_ns,
+                      publish_diagnostics, run_node)
 
 __all__ = ["ControllerNode", "main", "estimate_from_msg", "READY_QOS"]
 
@@ -82,6 +102,28 @@ def estimate_from_msg(msg: EstimateMsg) -> Estimate:
                     nis=float(msg.nis), contact=bool(msg.contact), healthy=bool(msg.healthy))
 
 
+#: largest max_packet_age_s / link_timeout_s accepted at run time (s)
+MAX_LINK_AGE_S = 5.0
+
+#: read-only safety parameters: name -> (default or None = from the scenario, description)
+_SAFETY = {
+    "future_tolerance_s": (None, "an estimate or packet stamped later than the node clock plus "
+                                 "this (s) is rejected; default 5 control periods"),
+    "max_estimate_age_s": (0.05, "an estimate older than this on the node clock (s) is rejected "
+                                 "(no command: the device's watchdog acts)"),
+    "position_margin": (BOUND_DEFAULTS["position_margin"],
+                        "positions beyond the model's joint range by more than this (rad) are rejected"),
+    "max_velocity": (BOUND_DEFAULTS["max_velocity"], "|velocity| above this (rad/s) is rejected"),
+    "max_acceleration": (BOUND_DEFAULTS["max_acceleration"], "|acceleration| above this (rad/s^2) is rejected"),
+    "max_torque": (BOUND_DEFAULTS["max_torque"], "|torque| (external, friction, packet) above this "
+                                                 "(N m) is rejected"),
+    "engage_ramp_s": (ENGAGE_RAMP_S, "engage: the coupling ramps in over this time (s) unless "
+                                     "the law's torque is within engage_max_step of the safe torque"),
+    "engage_max_step": (None, "engage: largest torque step (N m) taken at once; default 10 % of "
+                              "the law's tau_max (0.1 N m without one)"),
+}
+
+
 class ControllerNode(Node):
     """The controller node; ``parameter_overrides`` / ``--params-file`` configure it."""
 
@@ -96,10 +138,15 @@ class ControllerNode(Node):
                         "the delay bounds of the stability checks", **ro))
         self.declare_parameter("scenario_overrides", [""], ParameterDescriptor(  # [""] = none; set, so dump works
             description="key=value overrides applied to the scenario (as eaob-scenario --set)", **ro))
+        age_range = [FloatingPointRange(from_value=0.0, to_value=MAX_LINK_AGE_S)]
         self.declare_parameter("max_packet_age_s", 0.0, ParameterDescriptor(
             description="a remote packet older than this (s) counts as none (safe output); "
-                        "0 = the scenario's controller.max_age_s (none if unset)",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
+                        "0 = the scenario's controller.max_age_s, else link_timeout_s",
+            floating_point_range=age_range))
+        self.declare_parameter("link_timeout_s", 0.0, ParameterDescriptor(
+            description="liveness: no usable remote packet for this long (s) = link lost (safe "
+                        "output, reported); 0 = twice the channel's upper delay bound, >= 0.25 s",
+            floating_point_range=age_range))
         self.role = self.get_parameter("role").value
         if self.role not in ("master", "slave"):
             raise ValueError(f"role: expected master or slave, got {self.role!r}")
@@ -117,27 +164,55 @@ class ControllerNode(Node):
         link = Link.from_spec(d["channel"], self.cfg.seed, key="channel", base_dir=base_dir)
         self.law = build_law(d["controller"], self.model, self.role, delay_bounds=link.delay_bounds)
         self._scenario_max_age = self.law.max_age_s
+        self._default_link_timeout = self.law.link_timeout_s
         self._apply_max_age(self.get_parameter("max_packet_age_s").value)
+        self._apply_link_timeout(self.get_parameter("link_timeout_s").value)
+        defaults = dict(future_tolerance_s=5.0 * self.cfg.dt, engage_max_step=self.law.engage_max_step)
+        for name, (default, desc) in _SAFETY.items():
+            self.declare_parameter(name, float(defaults.get(name, default)),
+                                   ParameterDescriptor(description=desc, **ro))
+        sp = {name: float(self.get_parameter(name).value) for name in _SAFETY}
+        for name, v in sp.items():
+            if not math.isfinite(v) or v <= 0.0:
+                raise ValueError(f"{name}: expected a finite value > 0, got {v!r}")
+        self.law.engage_ramp_s = sp["engage_ramp_s"]
+        self.law.engage_max_step = sp["engage_max_step"]
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
+        lock_use_sim_time(self)
 
         n, m = self.model.n, self.model.n_theta
         self.n = n
-        self.est_gate = InputGate({"position": n, "velocity": n, "acceleration": n,
-                                   "external_torque": n, "theta": m}, max_gap_s=math.inf)
-        self.pkt_gate = InputGate({"position": n, "velocity": n, "acceleration": n, "torque": n},
-                                  max_gap_s=math.inf)
-        self.pkt_seq_rejected = 0
-        self._last_seq: int | None = None
+        self.bounds = PhysicalBounds.for_model(
+            self.model, position_margin=sp["position_margin"], max_velocity=sp["max_velocity"],
+            max_acceleration=sp["max_acceleration"], max_torque=sp["max_torque"])
+        self.est_gate = InputGate(
+            {"position": n, "velocity": n, "acceleration": n, "external_torque": n,
+             "friction_torque": n, "theta": m, "viscous": n, "coulomb": n},
+            max_gap_s=math.inf,
+            bounds=self.bounds.fields({"position": "position", "velocity": "velocity",
+                                       "acceleration": "acceleration", "external_torque": "torque",
+                                       "friction_torque": "torque"}),
+            future_tolerance_s=sp["future_tolerance_s"], max_age_s=sp["max_estimate_age_s"])
+        self.pkt_gate = PacketGate(
+            {"position": n, "velocity": n, "acceleration": n, "torque": n},
+            self.bounds.fields({"position": "position", "velocity": "velocity",
+                                "acceleration": "acceleration", "torque": "torque"}),
+            period_s=self.cfg.dt, future_tolerance_s=sp["future_tolerance_s"])
         self._remote: TeleopPacket | None = None
         self._remote_send_ns = 0
-        self._ready = False
+        self._ready: bool | None = None           # the device's last word (None: not heard yet)
+        self._was_ready = False
         self._lockstep = bool(self.get_parameter("use_sim_time").value)   # late_deliveries only then
         self.counts = {"estimates": 0, "torques": 0, "engaged_steps": 0, "safe_steps": 0,
-                       "stale_steps": 0, "packets_sent": 0, "late_deliveries": 0}
+                       "stale_steps": 0, "link_lost_steps": 0, "unhealthy_estimates": 0,
+                       "packets_sent": 0, "packets_withheld": 0, "late_deliveries": 0,
+                       "non_finite_torque": 0}
         self._last_est_ns: int | None = None
+        self._epoch: int | None = None   # this start's session: from its first estimate's time
         self._seq = 0
         self.engaged = False
+        self._last_est_healthy = True
 
         # one outgoing message per topic, refilled every estimate (publish() copies it out at once)
         self._pkt = TeleopPacket()
@@ -155,12 +230,15 @@ class ControllerNode(Node):
     def _apply_max_age(self, value: float) -> None:
         self.law.max_age_s = float(value) if value > 0.0 else self._scenario_max_age
 
+    def _apply_link_timeout(self, value: float) -> None:
+        self.law.link_timeout_s = float(value) if value > 0.0 else self._default_link_timeout
+
     def _validate(self, params: list[Parameter]) -> SetParametersResult:
         for p in params:
-            if p.name == "max_packet_age_s":
+            if p.name in ("max_packet_age_s", "link_timeout_s"):
                 v = p.value
-                if not isinstance(v, float) or not math.isfinite(v) or v < 0.0:
-                    reason = f"max_packet_age_s: expected a finite number >= 0, got {v!r}"
+                if not isinstance(v, float) or not math.isfinite(v) or not 0.0 <= v <= MAX_LINK_AGE_S:
+                    reason = f"{p.name}: expected a number in [0, {MAX_LINK_AGE_S:g}] s, got {v!r}"
                     return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
@@ -168,26 +246,27 @@ class ControllerNode(Node):
         for p in params:
             if p.name == "max_packet_age_s":
                 self._apply_max_age(p.value)
+            elif p.name == "link_timeout_s":
+                self._apply_link_timeout(p.value)
 
     # --- inputs -----------------------------------------------------------------------
+    @guarded
     def _on_ready(self, msg: Bool) -> None:
         self._ready = bool(msg.data)
+        self._was_ready = self._was_ready or self._ready
 
+    @guarded
     def _on_inbound(self, msg: TeleopPacket) -> None:
         ns = _ns(msg.send_stamp)
-        if self._last_seq is not None and msg.seq <= self._last_seq:
-            self.pkt_seq_rejected += 1                 # duplicate or overtaken: never used
-            return
-        ok, _ = self.pkt_gate.check(ns, position=msg.position, velocity=msg.velocity,
-                                    acceleration=msg.acceleration, torque=msg.torque)
-        if not ok:
-            return
+        if not self.pkt_gate.check(now_ns(self), int(msg.seq), ns, position=msg.position,
+                                   velocity=msg.velocity, acceleration=msg.acceleration,
+                                   torque=msg.torque):
+            return                                  # rejected, counted; never used
         # a delivery stamped (header.stamp) at or before an estimate already answered came too
         # late for that step (lockstep: the relay's /clock tick lost the race; see delay_relay)
         if (self._lockstep and self._last_est_ns is not None
                 and _ns(msg.header.stamp) <= self._last_est_ns):
             self.counts["late_deliveries"] += 1
-        self._last_seq = int(msg.seq)
         self._remote = msg
         self._remote_send_ns = ns
 
@@ -215,42 +294,60 @@ class ControllerNode(Node):
                             np.asarray(r.acceleration, dtype=float), np.asarray(r.torque, dtype=float),
                             (t_ns - self._remote_send_ns) / 1e9)   # age from integer ns
 
+    def _link_limit(self) -> float | None:
+        return self.law.max_age_s if self.law.max_age_s is not None else self.law.link_timeout_s
+
+    @guarded
     def _on_estimate(self, msg: EstimateMsg) -> None:
         ns = _ns(msg.header.stamp)
-        ok, _ = self.est_gate.check(ns, position=msg.position, velocity=msg.velocity,
+        ok, _ = self.est_gate.check(ns, now_ns(self), position=msg.position, velocity=msg.velocity,
                                     acceleration=msg.acceleration,
-                                    external_torque=msg.external_torque, theta=msg.theta)
+                                    external_torque=msg.external_torque,
+                                    friction_torque=msg.friction_torque, theta=msg.theta,
+                                    viscous=msg.viscous, coulomb=msg.coulomb)
         if not ok:
             return                                    # no command: the device's watchdog acts
         self.counts["estimates"] += 1
         self._drain_inbound()                         # the whole delivered burst, then answer
         self._last_est_ns = ns
         est = estimate_from_msg(msg)
+        self._last_est_healthy = est.healthy
         t = ns / 1e9
-        # packet k out first (the offline runner sends before it reads the channel)
-        pkt = self._pkt
-        pkt.header.stamp = msg.header.stamp
-        pkt.seq = self._seq
-        pkt.send_stamp = msg.header.stamp
-        pkt.position = msg.position
-        pkt.velocity = msg.velocity
-        pkt.acceleration = msg.acceleration
-        pkt.torque = msg.external_torque
-        self.out_pub.publish(pkt)
-        self._seq += 1
-        self.counts["packets_sent"] += 1
+        # packet k out first (the offline runner sends before it reads the channel); a side
+        # whose device went from ready to not ready (e-stop) withholds its packets, so the other
+        # side sees its link go quiet and falls back to its safe torque
+        if self._was_ready and self._ready is False:
+            self.counts["packets_withheld"] += 1
+        else:
+            if self._epoch is None:               # (the clock is checked: within the tolerance)
+                self._epoch = session_epoch(max(ns, now_ns(self)))
+            pkt = self._pkt
+            pkt.header.stamp = msg.header.stamp
+            pkt.seq = make_seq(self._epoch, self._seq)
+            pkt.send_stamp = msg.header.stamp
+            pkt.position = msg.position
+            pkt.velocity = msg.velocity
+            pkt.acceleration = msg.acceleration
+            pkt.torque = msg.external_torque
+            self.out_pub.publish(pkt)
+            self._seq += 1
+            self.counts["packets_sent"] += 1
         remote = self._remote_sample(ns)
-        self.engaged = self._ready and remote is not None
+        limit = self._link_limit()
+        if remote is not None and limit is not None and remote.age_s > limit:
+            self.counts["stale_steps"] += 1
+            if self.law.max_age_s is None:
+                self.counts["link_lost_steps"] += 1
+        if not est.healthy:
+            self.counts["unhealthy_estimates"] += 1
+        tau = self.law.torque(est, remote if self._ready else None, t)
+        self.engaged = self.law.engaged
         if self.engaged:
-            if self.law.max_age_s is not None and remote.age_s > self.law.max_age_s:
-                self.counts["stale_steps"] += 1
-            tau = self.law.torque(est, remote, t)
             self.counts["engaged_steps"] += 1
         else:
-            tau = self.law.torque(est, None, t)       # the law's safe output
             self.counts["safe_steps"] += 1
         if not np.all(np.isfinite(tau)):
-            self.counts["non_finite_torque"] = self.counts.get("non_finite_torque", 0) + 1
+            self.counts["non_finite_torque"] += 1
             return                                    # never to the device; its watchdog acts
         cmd = self._cmd
         cmd.header = msg.header
@@ -259,27 +356,51 @@ class ControllerNode(Node):
         self.counts["torques"] += 1
 
     # --- diagnostics ------------------------------------------------------------------
+    def _waiting_for(self) -> list[str]:
+        why = []
+        if not self._ready:
+            why.append("device ready")
+        if self._remote is None:
+            why.append("a remote packet")
+        elif self._last_est_ns is not None:
+            age = (self._last_est_ns - self._remote_send_ns) / 1e9
+            limit = self._link_limit()
+            if limit is not None and age > limit:
+                why.append(f"the link (no packet for {age:.3f} s > {limit:g} s: link lost)")
+        if not self._last_est_healthy:
+            why.append("a healthy estimate")
+        return why
+
+    @guarded
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus()
         status.name = f"{self.get_namespace().rstrip('/')}/controller"
         status.hardware_id = f"{self.law.name} ({self.role}, {self.cfg.name})"
         if self.engaged:
-            status.level, status.message = DiagnosticStatus.OK, "engaged"
+            status.level = DiagnosticStatus.OK
+            status.message = "engaged" if self.law.blend >= 1.0 else f"engaging (ramp {self.law.blend:.2f})"
         else:
-            why = [w for w, missing in (("device ready", not self._ready),
-                                        ("a remote packet", self._remote is None)) if missing]
+            why = self._waiting_for()
             status.level = DiagnosticStatus.WARN
             status.message = ("waiting for " + " and ".join(why) if why else "waiting for an estimate") \
                 + ": safe torque (gravity compensation + damping)"
-        pkt = {"packets_accepted": self.pkt_gate.accepted,
-               "packets_rejected_seq": self.pkt_seq_rejected,
-               **{"packets_" + k: v for k, v in self.pkt_gate.rejected.as_dict().items()},
-               **{"estimates_" + k: v for k, v in self.est_gate.rejected.as_dict().items()}}
-        values = {"engaged": self.engaged, "device_ready": self._ready, **self.counts, **pkt,
-                  "last_remote_seq": -1 if self._last_seq is None else self._last_seq,
-                  "max_packet_age_s": self.law.max_age_s,
+        problems, graph = graph_health(self, {"estimate": 1, "inbound": 1})
+        if problems:
+            status.level = DiagnosticStatus.ERROR
+            status.message = "; ".join([status.message] + problems)
+        values = {"engaged": self.engaged, "blend": round(self.law.blend, 4),
+                  "device_ready": self._ready, **self.counts, **self.pkt_gate.counts(),
+                  **{"estimates_" + k: v for k, v in self.est_gate.rejected.as_dict().items()},
+                  "session_epoch": -1 if self._epoch is None else self._epoch,
+                  "last_remote_seq": -1 if self.pkt_gate.counter is None
+                  else make_seq(self.pkt_gate.epoch, self.pkt_gate.counter),
+                  "max_packet_age_s": self.law.max_age_s, "link_timeout_s": self.law.link_timeout_s,
+                  "engagements": self.law.engagements, "ramped_engagements": self.law.ramped_engagements,
                   "estimates_rejected_total": self.est_gate.rejected.total,
-                  "stability_warnings": len(self.law.stability_warnings)}
+                  "last_estimate_rejection": self.est_gate.rejected.last_reason,
+                  "last_packet_rejection": self.pkt_gate.rejected.last_reason,
+                  "stability_warnings": len(self.law.stability_warnings),
+                  **graph, **callback_error_values(self)}
         publish_diagnostics(self, self.diag_pub, status, values)
 
 

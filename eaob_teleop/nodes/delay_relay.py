@@ -57,7 +57,9 @@ from eaob_teleop_msgs.msg import RelayStats, TeleopPacket
 
 from ..config import load_scenario
 from ..network import Link, Packet
-from ._common import run_node, publish_diagnostics
+from ..safety import MAX_EPOCH, split_seq
+from ._common import (callback_error_values, graph_health, guarded, lock_use_sim_time, now_ns,
+                      publish_diagnostics, run_node)
 
 __all__ = ["DelayRelayNode", "main", "DIRECTIONS"]
 
@@ -99,6 +101,16 @@ class DelayRelayNode(Node):
         self.declare_parameter("stats_rate_hz", 10.0, ParameterDescriptor(
             description="/relay/stats rate (node clock)",
             floating_point_range=[FloatingPointRange(from_value=0.01, to_value=1000.0)], **ro))
+        self.declare_parameter("future_tolerance_s", 0.005, ParameterDescriptor(
+            description="a packet whose send stamp is later than the node clock plus this (s) is "
+                        "dropped (counted): it would hold every later packet of its FIFO channel",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1.0)], **ro))
+        self.declare_parameter("max_send_age_s", 5.0, ParameterDescriptor(
+            description="a packet whose send stamp is older than this on the node clock (s) is "
+                        "dropped (counted)",
+            floating_point_range=[FloatingPointRange(from_value=0.001, to_value=60.0)], **ro))
+        self._tol_ns = int(round(self.get_parameter("future_tolerance_s").value * 1e9))
+        self._max_age_ns = int(round(self.get_parameter("max_send_age_s").value * 1e9))
         scenario = self.get_parameter("scenario").value
         seed = int(self.get_parameter("seed").value)
         if scenario:
@@ -119,6 +131,10 @@ class DelayRelayNode(Node):
             self.source = f"constant {fwd:g} s / {bwd:g} s"
             self.link = Link({"delay": fwd}, {"delay": bwd}, max(seed, 0))
         self.lockstep = bool(self.get_parameter("use_sim_time").value)
+        lock_use_sim_time(self)
+        #: per direction: packets dropped at the input, by reason
+        self.rejected = {name: {"future": 0, "stale": 0, "seq": 0} for name in DIRECTIONS}
+        self.last_rejection = ""
         self.channels = {name: getattr(self.link, attr) for name, (attr, _, _) in DIRECTIONS.items()}
         self.pubs = {name: self.create_publisher(TeleopPacket, dst, 100)
                      for name, (_, _, dst) in DIRECTIONS.items()}
@@ -147,8 +163,20 @@ class DelayRelayNode(Node):
         (wall-clock epoch seconds as a float only resolve ~0.2 us)."""
         return (ns - self.base_ns) / 1e9
 
+    @guarded
     def _on_packet(self, direction: str, msg: TeleopPacket) -> None:
-        t_send = self._s(_ns(msg.send_stamp))
+        send_ns, now = _ns(msg.send_stamp), now_ns(self)
+        if send_ns > now + self._tol_ns or now - send_ns > self._max_age_ns:
+            kind = "future" if send_ns > now else "stale"
+            self.rejected[direction][kind] += 1
+            self.last_rejection = (f"{direction}: seq {msg.seq} send stamp {send_ns} ns is "
+                                   f"{(send_ns - now) / 1e9:+.6g} s from the clock ({kind})")
+            return
+        if split_seq(msg.seq)[0] > MAX_EPOCH:         # no sender of this package makes such a seq
+            self.rejected[direction]["seq"] += 1
+            self.last_rejection = f"{direction}: seq {msg.seq} has no valid session epoch"
+            return
+        t_send = self._s(send_ns)
         self.channels[direction].send(Packet(int(msg.seq), t_send, {"msg": msg}), t_send)
         if not self.lockstep:                       # already due (zero delay): at once
             self.deliver(self.get_clock().now().nanoseconds)
@@ -170,16 +198,19 @@ class DelayRelayNode(Node):
                 count += 1
         return count
 
+    @guarded
     def _on_clock(self, msg: ClockMsg) -> None:
         self.ticks += 1
         self.deliver(_ns(msg.clock))
         self.tick_pub.publish(msg)
 
+    @guarded
     def _on_timer(self) -> None:
         self.ticks += 1
         self.deliver(self.get_clock().now().nanoseconds)
 
     # --- reporting --------------------------------------------------------------------
+    @guarded
     def _publish_stats(self) -> None:
         stamp = self.get_clock().now().to_msg()
         nan = math.nan
@@ -195,12 +226,23 @@ class DelayRelayNode(Node):
             m.delay_last = nan if s.delay_last is None else s.delay_last
             self.stats_pub.publish(m)
 
+    @guarded
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus()
         status.name = "/delay_relay"
         status.hardware_id = self.source
         status.level, status.message = DiagnosticStatus.OK, "ok"
-        values = {"mode": "lockstep" if self.lockstep else "realtime", "ticks": self.ticks}
+        problems, graph = graph_health(self, {"/master/outbound": 1, "/slave/outbound": 1})
+        dropped = sum(sum(r.values()) for r in self.rejected.values())
+        if dropped:
+            status.level = DiagnosticStatus.WARN
+            status.message = f"{dropped} packets dropped at the input (stamp off the clock)"
+        if problems:
+            status.level = DiagnosticStatus.ERROR
+            status.message = "; ".join([status.message] + problems)
+        values = {"mode": "lockstep" if self.lockstep else "realtime", "ticks": self.ticks,
+                  **{f"{d}_rejected_{k}": v for d, r in self.rejected.items() for k, v in r.items()},
+                  "last_rejection": self.last_rejection, **graph, **callback_error_values(self)}
         for direction, ch in self.channels.items():
             s = ch.stats
             for k in ("sent", "delivered", "delivered_unique", "dropped", "in_flight"):

@@ -1,40 +1,54 @@
 """``device`` node: the safety layer between a side's controller and its (simulated or real) device.
 
-Thin: every decision is :class:`eaob_teleop.safety.DeviceSafety` (limits, watchdog with damping,
-latched e-stop, rejection counts); this module translates messages, parameters and services.
+Thin: every decision is :class:`eaob_teleop.safety.DeviceSafety` (limits bounded by hardware
+maxima, watchdog with damping on the node clock, latched e-stop that always acts, hand-back slew,
+rejection counts); this module translates messages, parameters and services. The device is the
+last line of defence: nothing a message says can switch it off.
 
 Topics (relative, so ``-r __ns:=/master`` places them):
 - sub ``hw/encoder`` (sensor_msgs/JointState: ``position``), from ``phantom_sim`` or a hardware
-  driver; one sample per control period.
+  driver; one sample per control period. Rejected (counted): wrong size, NaN/inf, outside the
+  encoder range ``position_lower``..``position_upper``, stamp ahead of the node clock by more than
+  ``future_tolerance_s`` or older than ``max_sample_age_s``, not newer than the last.
 - pub ``joint_states`` (sensor_msgs/JointState): ``position`` = the encoder sample, ``effort`` =
   the torque actually applied over the interval that ends at this sample (the last ``hw/torque``
   this node sent before the sample; zero before the first), ``header.stamp`` = the sample stamp.
-  Rejected samples (wrong size, NaN/inf, not newer than the last) are counted, not passed on.
 - sub ``torque_cmd`` (sensor_msgs/JointState: ``effort``), from the controller, stamped with the
-  sample it answers.
+  sample it answers. Rejected (counted): wrong size, NaN/inf, |effort| beyond
+  ``max_torque_limits``, stamp ahead of the clock or older than ``max_command_age_s`` (stale: the
+  watchdog's safe torque takes over), not newer than the last accepted.
 - pub ``hw/torque`` (sensor_msgs/JointState: ``effort``) after the safety layer: a command within
-  limits passes unchanged (stamp kept), above them it is saturated per joint; wrong sizes,
-  NaN/inf and out-of-order stamps are rejected and counted. While blocked, every encoder sample
-  gets a torque stamped as the sample instead: zero under e-stop, ``-B qd`` (``damping`` times the
-  encoder's backward finite-difference velocity, kept inside the device) once the watchdog has
-  tripped (no valid command for ``watchdog_timeout_s`` of sample time). At most one ``hw/torque``
-  per stamp, which is what the lockstep simulator matches on.
+  ``torque_limits`` passes unchanged (stamp kept), above them it is saturated per joint. While
+  blocked, every encoder sample gets a torque stamped as the sample instead: zero under e-stop,
+  ``-B qd`` (``damping`` times the encoder's backward finite-difference velocity) once the
+  watchdog has tripped (no valid command for ``watchdog_timeout_s`` of the node clock, whatever
+  stamps were seen). The first commands after such a safe torque are slew-limited towards the
+  command (``torque_limits`` per ``resume_ramp_s``). At most one ``hw/torque`` per stamp, which is
+  what the lockstep simulator matches on.
 - pub ``ready`` (std_msgs/Bool, reliable + transient_local, depth 1: late subscribers get the last
   value): True once an encoder sample was accepted and no e-stop is latched.
 - pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz of the node clock: counts of
-  accepted / rejected / clipped commands, rejected encoder samples, watchdog trips, e-stops.
-- srv ``~/estop`` (std_srvs/Trigger): latch zero torque (sent at once for the current sample if
-  its torque was not sent yet, else from the next sample). Only ``~/clear_estop`` releases it;
-  the watchdog restarts at the clear, so a dead controller is caught again.
+  accepted / rejected / clipped / slewed commands, rejected encoder samples by reason, outputs
+  and safe outputs, watchdog trips, e-stops, the last rejection in words; ERROR when encoder
+  samples came in but no torque was sent during the period, when a second instance of this
+  node or a second publisher on ``torque_cmd`` / ``hw/encoder`` is in the graph.
+- srv ``~/estop`` (std_srvs/Trigger): latch zero torque; one zero torque is sent at once (stamped
+  with the current sample if its torque was not sent yet, else the node clock), and every
+  following encoder message, even a rejected one, gets a zero torque. Only ``~/clear_estop``
+  releases it; the watchdog restarts at the clear, so a dead controller is caught again.
 
-Time: the watchdog runs on sample stamps (encoder and command ``header.stamp``), never on the
-node clock, so it behaves the same in realtime and in lockstep (``use_sim_time:=true``, stamps
-from the simulator's /clock).
+Time: the watchdog runs on the node clock at each arrival (``use_sim_time:=true`` in lockstep:
+the simulator's /clock), never on message stamps; stamps are checked against that clock.
+``use_sim_time`` cannot be changed on a running node.
 
-Parameters (ParameterDescriptor each): ``role`` and ``joint_names`` are read-only (the number of
-joints is ``len(joint_names)``); ``torque_limits`` (N m, > 0 per joint, ``.inf`` = none),
-``damping`` (N m s/rad, >= 0 per joint) and ``watchdog_timeout_s`` can be set at run time: a
-wrong length, non-finite or out-of-range value is rejected with the reason and nothing changes.
+Parameters (ParameterDescriptor each): read-only ``role``, ``joint_names`` (the number of joints
+is ``len(joint_names)``) and the hardware maxima and stamp checks (``max_torque_limits``,
+``max_damping``, ``max_watchdog_timeout_s``, ``position_lower``, ``position_upper``: n values or
+one for every joint; ``future_tolerance_s``, ``max_command_age_s``, ``max_sample_age_s``,
+``resume_ramp_s``); settable at run time within them: ``torque_limits`` (N m, > 0 per joint),
+``damping`` (N m s/rad, >= 0 per joint), ``watchdog_timeout_s``. A wrong length, non-finite or
+out-of-range value (beyond the hardware maximum included) is refused with the reason and
+nothing changes.
 """
 
 from __future__ import annotations
@@ -51,8 +65,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from ..safety import DeviceSafety, TorqueLimiter
-from ._common import run_node, publish_diagnostics
+from ..safety import DeviceSafety, HardwareLimits
+from ._common import (callback_error_values, graph_health, guarded, guarded_service,
+                      lock_use_sim_time, publish_diagnostics, run_node)
 
 __all__ = ["DeviceNode", "main", "READY_QOS", "stamp_s"]
 
@@ -64,6 +79,34 @@ READY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 def stamp_s(stamp) -> float:
     """builtin_interfaces/Time -> seconds (float)."""
     return (stamp.sec * 1_000_000_000 + stamp.nanosec) / 1e9
+
+
+#: hardware maxima and stamp checks: read-only parameters (name -> (default, description));
+#: the per-joint ones take n values or one value for every joint
+_HARDWARE = {
+    "max_torque_limits": ([1.0], "hardware maximum of torque_limits per joint (N m, finite > 0; "
+                                 "one value = every joint); a command beyond it is rejected"),
+    "max_damping": ([0.05], "hardware maximum of damping per joint (N m s/rad; one value = every joint)"),
+    "max_watchdog_timeout_s": (0.1, "hardware maximum of watchdog_timeout_s (s)"),
+    "position_lower": ([-2 * math.pi], "encoder range lower end per joint (rad; one value = every "
+                                       "joint); a sample outside the range is rejected"),
+    "position_upper": ([2 * math.pi], "encoder range upper end per joint (rad; one value = every joint)"),
+    "future_tolerance_s": (0.005, "a stamp later than the node clock plus this (s) is rejected"),
+    "max_command_age_s": (0.01, "a torque_cmd older than this on the node clock (s) is stale: "
+                                "rejected, so the watchdog's safe torque takes over"),
+    "max_sample_age_s": (0.1, "an hw/encoder sample older than this on the node clock (s) is rejected"),
+    "resume_ramp_s": (0.5, "after the device's own safe torque (watchdog, cleared e-stop) the "
+                           "command is handed back slew-limited: a full torque limit per this time (s)"),
+}
+
+
+def _joints(values, n: int, name: str) -> list[float]:
+    v = [float(x) for x in values]
+    if len(v) == 1:
+        return v * n
+    if len(v) != n:
+        raise ValueError(f"{name}: expected {n} values or one for every joint, got {len(v)}")
+    return v
 
 
 class DeviceNode(Node):
@@ -80,21 +123,32 @@ class DeviceNode(Node):
         n = self.n = len(self.joint_names)
         if n < 1:
             raise ValueError("joint_names: at least one joint is needed")
+        for name, (default, desc) in _HARDWARE.items():
+            self.declare_parameter(name, default, ParameterDescriptor(description=desc, read_only=True))
+        hw = {name: self.get_parameter(name).value for name in _HARDWARE}
+        hardware = HardwareLimits.make(
+            n, _joints(hw["max_torque_limits"], n, "max_torque_limits"),
+            _joints(hw["max_damping"], n, "max_damping"), hw["max_watchdog_timeout_s"],
+            _joints(hw["position_lower"], n, "position_lower"),
+            _joints(hw["position_upper"], n, "position_upper"))
         self.declare_parameter("torque_limits", [1.0] * n, ParameterDescriptor(
-            description=f"per-joint torque saturation ({n} values, N m, > 0; .inf = none)"))
+            description=f"per-joint torque saturation ({n} values, N m, > 0, at most max_torque_limits)"))
         self.declare_parameter("damping", [0.0] * n, ParameterDescriptor(
-            description=f"B of the watchdog's -B qd ({n} values, N m s / rad, >= 0)"))
+            description=f"B of the watchdog's -B qd ({n} values, N m s / rad, >= 0, at most max_damping)"))
         self.declare_parameter("watchdog_timeout_s", 0.05, ParameterDescriptor(
-            description="no valid command for this long (sample time) -> zero torque plus damping",
+            description="no valid command for this long (node clock) -> zero torque plus damping "
+                        "(at most max_watchdog_timeout_s)",
             floating_point_range=[FloatingPointRange(from_value=1e-4, to_value=60.0)]))
         p = {k: self.get_parameter(k).value for k in ("torque_limits", "damping", "watchdog_timeout_s")}
-        for name in ("torque_limits", "damping"):
-            reason = self._reason(Parameter(name, value=p[name]))
-            if reason:
-                raise ValueError(reason)
-        self.safety = DeviceSafety(n, list(p["torque_limits"]), p["watchdog_timeout_s"], list(p["damping"]))
+        self.safety = DeviceSafety(
+            n, [float(x) for x in p["torque_limits"]], float(p["watchdog_timeout_s"]),
+            [float(x) for x in p["damping"]], hardware=hardware,
+            future_tolerance_s=float(hw["future_tolerance_s"]),
+            max_command_age_s=float(hw["max_command_age_s"]),
+            max_sample_age_s=float(hw["max_sample_age_s"]), resume_ramp_s=float(hw["resume_ramp_s"]))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
+        lock_use_sim_time(self)
 
         self.js_pub = self.create_publisher(JointState, "joint_states", 10)
         self.torque_pub = self.create_publisher(JointState, "hw/torque", 10)
@@ -111,28 +165,26 @@ class DeviceNode(Node):
         self._tq_msg = JointState()
         self._tq_msg.name = self.joint_names
         self._ready = None
+        self._seen = {"samples": 0, "outputs": 0}      # at the last diagnostics
         self._publish_ready()
 
     # --- parameters -------------------------------------------------------------------
     def _reason(self, param: Parameter) -> str | None:
-        n = self.n
         if param.name in ("torque_limits", "damping"):
             v = [float(x) for x in param.value]
-            if len(v) != n:
-                return f"{param.name}: expected {n} values (one per joint), got {len(v)}"
-            if param.name == "torque_limits" and any(math.isnan(x) or x <= 0.0 for x in v):
-                return f"torque_limits: every limit must be > 0 (.inf = none), got {v}"
-            if param.name == "damping" and any(not math.isfinite(x) or x < 0.0 for x in v):
-                return f"damping: entries must be finite and >= 0, got {v}"
-        elif param.name == "watchdog_timeout_s":
-            x = float(param.value)
-            if not math.isfinite(x) or x <= 0.0:
-                return f"watchdog_timeout_s: expected a finite value > 0, got {x}"
+            if len(v) != self.n:
+                return f"{param.name}: expected {self.n} values (one per joint), got {len(v)}"
+            return self.safety.limits_problem(param.name, v)
+        if param.name == "watchdog_timeout_s":
+            return self.safety.limits_problem(param.name, float(param.value))
         return None
 
     def _validate(self, params: list[Parameter]) -> SetParametersResult:
         for param in params:
-            reason = self._reason(param)
+            try:
+                reason = self._reason(param)
+            except Exception as exc:  # noqa: BLE001 - a bad value is a refusal, never a crash
+                reason = f"{param.name}: {type(exc).__name__}: {exc}"
             if reason is not None:
                 self.get_logger().warning(f"rejected {param.name}: {reason}")
                 return SetParametersResult(successful=False, reason=reason)
@@ -142,25 +194,36 @@ class DeviceNode(Node):
         s = self.safety
         for param in params:
             if param.name == "torque_limits":
-                clipped = s.limiter.clipped
-                s.limiter = TorqueLimiter([float(x) for x in param.value])
-                s.limiter.clipped = clipped
+                s.set_torque_limits([float(x) for x in param.value])
             elif param.name == "damping":
-                s.B = np.array([float(x) for x in param.value])
+                s.set_damping([float(x) for x in param.value])
             elif param.name == "watchdog_timeout_s":
-                s.watchdog.timeout_s = float(param.value)
+                s.set_watchdog_timeout(float(param.value))
 
     # --- data -------------------------------------------------------------------------
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds / 1e9
+
     def _torque_msg(self, stamp, tau: np.ndarray) -> JointState:
         out = self._tq_msg
         out.header.stamp = stamp
         out.effort = tau.tolist()
         return out
 
+    def _publish_torque(self, t: float, tau: np.ndarray) -> None:
+        stamp = JointState().header.stamp
+        stamp.sec, stamp.nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
+        self.torque_pub.publish(self._torque_msg(stamp, tau))
+
+    @guarded
     def _on_encoder(self, msg: JointState) -> None:
+        self._seen_samples = getattr(self, "_seen_samples", 0) + 1
         applied = self.safety.applied.tolist()   # held over the interval ending at this sample
-        ok, tau = self.safety.encoder(stamp_s(msg.header.stamp), msg.position)
+        now = self._now()
+        ok, tau = self.safety.encoder(stamp_s(msg.header.stamp), msg.position, now)
         if not ok:
+            if tau is not None:                  # e-stop: zero torque for every sample, always
+                self._publish_torque(now, tau)
             return
         js = self._js_msg
         js.header = msg.header
@@ -171,27 +234,26 @@ class DeviceNode(Node):
             self.torque_pub.publish(self._torque_msg(msg.header.stamp, tau))
         self._publish_ready()
 
+    @guarded
     def _on_torque_cmd(self, msg: JointState) -> None:
-        tau = self.safety.command(stamp_s(msg.header.stamp), msg.effort)
+        tau = self.safety.command(stamp_s(msg.header.stamp), msg.effort, self._now())
         if tau is not None:
             self.torque_pub.publish(self._torque_msg(msg.header.stamp, tau))
 
+    @guarded_service
     def _on_estop(self, request, response):
-        now = self.safety.estop()
-        if now is not None:
-            t, tau = now
-            stamp = JointState().header.stamp
-            stamp.sec, stamp.nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
-            self.torque_pub.publish(self._torque_msg(stamp, tau))
+        t, tau = self.safety.estop(self._now())
+        self._publish_torque(t, tau)             # zero torque at once, whatever the gates saw
         self.get_logger().warning("e-stop latched: zero torque until ~/clear_estop")
         self._publish_ready()
         response.success = True
-        response.message = "e-stop latched (zero torque); ~/clear_estop releases it"
+        response.message = "e-stop latched: zero torque sent, and for every sample until ~/clear_estop"
         return response
 
+    @guarded_service
     def _on_clear_estop(self, request, response):
         was = self.safety.estopped
-        self.safety.clear_estop()
+        self.safety.clear_estop(self._now())
         self._publish_ready()
         response.success = True
         response.message = "e-stop cleared" if was else "no e-stop was latched"
@@ -203,21 +265,35 @@ class DeviceNode(Node):
             self._ready = ready
             self.ready_pub.publish(Bool(data=ready))
 
+    @guarded
     def _publish_diagnostics(self) -> None:
         s = self.safety
         status = DiagnosticStatus()
         status.name = f"{self.get_namespace().rstrip('/')}/device"
         status.hardware_id = self.role
+        samples = getattr(self, "_seen_samples", 0)
+        new_samples = samples - self._seen["samples"]
+        new_outputs = s.counts.outputs - self._seen["outputs"]
+        self._seen = {"samples": samples, "outputs": s.counts.outputs}
+        problems, graph = graph_health(self, {"torque_cmd": 1, "hw/encoder": 1})
         if s.estopped:
-            status.level, status.message = DiagnosticStatus.ERROR, "e-stop latched"
+            status.level, status.message = DiagnosticStatus.ERROR, "e-stop latched: zero torque"
+        elif new_samples > 0 and new_outputs == 0:
+            status.level = DiagnosticStatus.ERROR
+            status.message = f"no torque sent for the last {new_samples} encoder messages"
         elif s.watchdog.is_tripped:
             status.level, status.message = DiagnosticStatus.WARN, "watchdog tripped: zero torque plus damping"
         elif not s.ready:
             status.level, status.message = DiagnosticStatus.WARN, "no encoder data yet"
         else:
             status.level, status.message = DiagnosticStatus.OK, "ok"
+        if problems:
+            status.level = max(status.level, DiagnosticStatus.ERROR)
+            status.message = "; ".join([status.message] + problems)
         values = {"ready": s.ready, "estopped": s.estopped, "watchdog_tripped": s.watchdog.is_tripped,
-                  **s.counts.as_dict()}
+                  "resuming": s.resuming, "outputs_last_period": new_outputs,
+                  "encoder_messages_last_period": new_samples, **s.counts.as_dict(),
+                  "last_rejection": s.last_reason, **graph, **callback_error_values(self)}
         publish_diagnostics(self, self.diag_pub, status, values)
 
 

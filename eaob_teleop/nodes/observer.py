@@ -1,16 +1,27 @@
 """``observer`` node: one IEAOB (or baseline) per side, ``joint_states`` in, ``estimate`` out.
 
 Thin: the estimator is :class:`eaob_teleop.estimation.ieaob.IEAOB` (built by
-``build_estimator``), input checks are :class:`eaob_teleop.safety.InputGate`; this module only
-translates messages and parameters.
+``build_estimator``), input checks are :class:`eaob_teleop.safety.InputGate` with the model's
+:class:`eaob_teleop.safety.PhysicalBounds`; this module only translates messages and parameters.
 
 Topics (relative, so ``-r __ns:=/master`` places them):
 - sub ``joint_states`` (sensor_msgs/JointState): ``position`` = encoder sample y_k, ``effort`` =
   the torque the device applied over the interval that ends at this sample (DESIGN's causal
-  order), ``header.stamp`` = sample time.
+  order), ``header.stamp`` = sample time. Rejected (counted, never reaching the filter): a wrong
+  size, NaN/inf, a position beyond the joint range by more than ``position_margin``, |effort|
+  above ``max_torque``, a stamp ahead of the node clock by more than ``future_tolerance_s`` or
+  older than ``max_sample_age_s``, not newer than the last, a gap over ``max_gap_s``.
 - pub ``estimate`` (eaob_teleop_msgs/Estimate), stamped with the sample's stamp.
-- pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz.
+- pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz: counters, resets by cause, the
+  last rejection; ERROR while the estimates are invalid, for a duplicate node or a second
+  publisher on ``joint_states``.
 - srv ``~/reset`` (std_srvs/Trigger): restart from ``x0`` / ``P0``.
+
+Recovery: a step that raises, or an estimate that is non-finite, flagged unhealthy by the filter,
+or diverged (a position beyond the bounds, |qd| above ``max_velocity``) resets the estimator by
+itself (counted per cause, logged, ``last_reset_cause`` on /diagnostics); nothing is published for
+that sample, and the next ``reconverge_samples`` estimates go out with ``healthy = false`` (the
+controller then uses its safe torque) until the filter has re-converged.
 
 Scenario (one loader, :func:`eaob_teleop.config.load_scenario`): with ``scenario`` set (a name in
 config/scenarios/ or a path; ``scenario_overrides`` = ``key=value`` as ``eaob-scenario --set``)
@@ -24,8 +35,12 @@ build an :class:`~eaob_teleop.estimation.ieaob.IEAOB`.
 Parameters (every one with a ParameterDescriptor): structure (``model``, ``order``,
 ``estimate_theta``, ``estimate_friction``, ``form``, ``kind``) is read-only after start;
 ``Q`` and ``R`` (diagonals, or full matrices as n*n) take effect on the next step; ``x0`` and
-``P0`` on ``~/reset``. A set with a wrong length, a non-finite or a negative entry is rejected
-with the reason and nothing changes.
+``P0`` on ``~/reset``. A set with a wrong length, a non-finite or a negative entry, or an entry
+outside the stated ranges (:data:`TUNABLE_RANGES`: Q and P0 in [0, 1e8], R in [1e-14, 1e2], x0
+in [-1e6, 1e6]) is rejected with the reason and nothing changes. The safety settings
+(``future_tolerance_s``, ``max_sample_age_s``, ``position_margin``, ``max_velocity``,
+``max_torque``, ``reconverge_samples``) are read-only; ``use_sim_time`` cannot be changed on a
+running node.
 """
 
 from __future__ import annotations
@@ -46,8 +61,9 @@ from ..config import load_scenario
 from ..estimation.covariance import as_covariance, as_vector
 from ..estimation.ieaob import IEAOB
 from ..models import make_model
-from ..safety import InputGate
-from ._common import run_node, publish_diagnostics
+from ..safety import BOUND_DEFAULTS, InputGate, PhysicalBounds
+from ._common import (callback_error_values, graph_health, guarded, guarded_service,
+                      lock_use_sim_time, now_ns, publish_diagnostics, run_node)
 
 __all__ = ["ObserverNode", "main"]
 
@@ -64,6 +80,26 @@ _READ_ONLY = {
 _RANGES = {
     "order": {"integer_range": [IntegerRange(from_value=1, to_value=10, step=1)]},
     "max_gap_s": {"floating_point_range": [FloatingPointRange(from_value=1e-4, to_value=3600.0)]},
+}
+
+
+#: stated finite ranges of the tunables (entries of the diagonal, or of the full matrix): a set
+#: outside them is refused (Q = 1e300 made NaN estimates within 0.14 s, R = 1e-300 a singular S)
+TUNABLE_RANGES = {"Q": (0.0, 1e8), "P0": (0.0, 1e8), "R": (1e-14, 1e2), "x0": (-1e6, 1e6)}
+
+#: read-only safety parameters: name -> (default, description)
+_SAFETY = {
+    "future_tolerance_s": (0.005, "a joint_states sample stamped later than the node clock plus "
+                                  "this (s) is rejected"),
+    "max_sample_age_s": (1.0, "a joint_states sample older than this on the node clock (s) is rejected"),
+    "position_margin": (BOUND_DEFAULTS["position_margin"],
+                        "positions beyond the model's joint range by more than this (rad) are "
+                        "rejected; an estimate beyond it is a divergence (reset)"),
+    "max_velocity": (BOUND_DEFAULTS["max_velocity"],
+                     "an estimated |velocity| above this (rad/s) is a divergence (reset)"),
+    "max_torque": (BOUND_DEFAULTS["max_torque"], "|effort| above this (N m) is rejected"),
+    "reconverge_samples": (100, "after an automatic reset, estimates are published with "
+                                "healthy = false until this many healthy steps in a row"),
 }
 
 
@@ -90,9 +126,27 @@ class ObserverNode(Node):
             self._init_from_parameters(p)
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
-        self.gate = InputGate({"position": self.model.n, "effort": self.model.n}, max_gap_s=p["max_gap_s"])
+        lock_use_sim_time(self)
+        for name, (default, desc) in _SAFETY.items():
+            self.declare_parameter(name, default, ParameterDescriptor(description=desc, read_only=True))
+        sp = {name: self.get_parameter(name).value for name in _SAFETY}
+        n = self.model.n
+        self.bounds = PhysicalBounds.for_model(self.model, position_margin=sp["position_margin"],
+                                               max_velocity=sp["max_velocity"],
+                                               max_torque=sp["max_torque"])
+        self.gate = InputGate({"position": n, "effort": n}, max_gap_s=p["max_gap_s"],
+                              bounds=self.bounds.fields({"position": "position", "effort": "torque"}),
+                              future_tolerance_s=float(sp["future_tolerance_s"]),
+                              max_age_s=float(sp["max_sample_age_s"]))
+        self.reconverge_samples = int(sp["reconverge_samples"])
+        if self.reconverge_samples < 0:
+            raise ValueError(f"reconverge_samples: expected >= 0, got {self.reconverge_samples}")
         self._last = None
         self.estimator_errors = 0
+        #: automatic resets (non-finite, unhealthy or diverged estimates) by cause
+        self.resets: dict[str, int] = {}
+        self.last_reset_cause = ""
+        self._invalid_left = 0                 # > 0: healthy steps still needed after a reset
         self.pub = self.create_publisher(EstimateMsg, "estimate", 10)
         # one outgoing Estimate, refilled every step (publish() copies it out at once)
         self._out = EstimateMsg()
@@ -168,6 +222,10 @@ class ObserverNode(Node):
         defaults = self._declare_tunables(template)
         self._nx, self._n = template.nx, n
         v = {name: list(self.get_parameter(name).value) for name in defaults}
+        for name, value in v.items():               # the stated ranges hold at start too
+            reason = self._check(Parameter(name, value=value))
+            if reason is not None:
+                raise ValueError(reason)
         self.est = IEAOB(self.model, **structure, x0=v["x0"], P0=v["P0"], Q=v["Q"], R=v["R"])
 
     # --- parameters -------------------------------------------------------------------
@@ -184,11 +242,28 @@ class ObserverNode(Node):
                 as_vector("x0", list(param.value), self._nx)
         except (ValueError, TypeError) as exc:
             return str(exc)
+        if param.name in TUNABLE_RANGES:
+            lo, hi = TUNABLE_RANGES[param.name]
+            v = np.asarray(list(param.value), dtype=float)
+            size = self._n if param.name == "R" else self._nx
+            if v.size == size * size and size > 1:          # a full matrix: its diagonal, and
+                m = v.reshape(size, size)                   # |off-diagonal| <= the upper end
+                if np.any(np.abs(m - np.diag(np.diag(m))) > hi):
+                    return f"{param.name}: an off-diagonal entry exceeds {hi:g} in magnitude"
+                v = np.diag(m)
+            bad = (v < lo) | (v > hi)
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                return (f"{param.name}: entry {i} = {float(v[i])!r} outside the stated range "
+                        f"[{lo:g}, {hi:g}]")
         return None
 
     def _validate(self, params: list[Parameter]) -> SetParametersResult:
         for param in params:
-            reason = self._check(param)
+            try:
+                reason = self._check(param)
+            except Exception as exc:  # noqa: BLE001 - a bad value is a refusal, never a crash
+                reason = f"{param.name}: {type(exc).__name__}: {exc}"
             if reason is not None:
                 self.get_logger().warning(f"rejected {param.name}: {reason}")
                 return SetParametersResult(successful=False, reason=reason)
@@ -206,6 +281,7 @@ class ObserverNode(Node):
             elif param.name == "P0":
                 self.est.set_initial(P0=value)
 
+    @guarded_service
     def _on_reset(self, request, response):
         self.est.reset()
         self.gate.reset()
@@ -214,9 +290,48 @@ class ObserverNode(Node):
         return response
 
     # --- data -------------------------------------------------------------------------
+    def _auto_reset(self, cause: str) -> None:
+        """A non-finite, unhealthy or diverged estimate: restart from x0/P0 by itself (counted,
+        logged with the cause); estimates are marked invalid until re-converged."""
+        key = cause.split(":", 1)[0]
+        self.resets[key] = self.resets.get(key, 0) + 1
+        self.last_reset_cause = cause
+        self.get_logger().error(f"estimator reset ({cause}); estimates invalid until "
+                                f"{self.reconverge_samples} healthy steps", throttle_duration_sec=1.0)
+        self.est.reset()
+        self.gate.reset()
+        self._invalid_left = max(1, self.reconverge_samples)
+
+    def _divergence(self, e) -> str | None:
+        """Why the estimate ``e`` is unusable (a cause for :meth:`_auto_reset`), or None."""
+        for name in ("q", "qd", "qdd", "te", "tf"):
+            v = np.asarray(getattr(e, name), dtype=float)
+            if not np.all(np.isfinite(v)):
+                return f"non_finite: {name} = {v.tolist()}"
+        if not np.all(np.isfinite(np.asarray(e.p_diag, dtype=float))):
+            return "non_finite: covariance"
+        if not e.healthy:
+            return "unhealthy: the estimator flagged its estimate (indefinite or non-finite)"
+        lo, hi = self.bounds.interval("position")
+        bad = (e.q < lo) | (e.q > hi)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            return f"diverged: q[{i}] = {float(e.q[i]):.6g} rad outside [{lo[i]:g}, {hi[i]:g}]"
+        bad = np.abs(e.qd) > self.bounds.qd_max
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            return f"diverged: |qd[{i}]| = {abs(float(e.qd[i])):.6g} rad/s > {self.bounds.qd_max[i]:g}"
+        return None
+
+    @property
+    def estimates_valid(self) -> bool:
+        """False from an automatic reset until re-converged."""
+        return self._invalid_left == 0
+
+    @guarded
     def _on_joint_states(self, msg: JointState) -> None:
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        ok, dt = self.gate.check(stamp_ns, position=msg.position, effort=msg.effort)
+        ok, dt = self.gate.check(stamp_ns, now_ns(self), position=msg.position, effort=msg.effort)
         if not ok:
             return
         if dt is None:                       # first sample (or after a gap): re-initialize
@@ -229,10 +344,15 @@ class ObserverNode(Node):
             # node down: count it, publish nothing for this sample (the device watchdog covers the
             # gap) and restart the filter from x0/P0 on the next sample
             self.estimator_errors += 1
-            self.get_logger().error(f"estimator step failed ({type(exc).__name__}: {exc}); "
-                                    "restarting from x0/P0", throttle_duration_sec=1.0)
-            self.gate.reset()
+            self._auto_reset(f"step_failed: {type(exc).__name__}: {exc}")
             return
+        cause = self._divergence(e)
+        if cause is not None:
+            self._auto_reset(cause)
+            return                           # nothing published: the controller sees a gap
+        valid = self._invalid_left == 0
+        if not valid:
+            self._invalid_left -= 1          # one more healthy step since the reset
         self._last = e
         out = self._out
         out.header = msg.header
@@ -249,20 +369,37 @@ class ObserverNode(Node):
         out.innovation = np.asarray(e.innovation).tolist()
         out.nis = float(e.nis)
         out.contact = bool(e.contact)
-        out.healthy = bool(e.healthy)
+        out.healthy = bool(e.healthy) and valid
         self.pub.publish(out)
 
+    @guarded
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus()
         status.name = f"{self.get_namespace().rstrip('/')}/observer"
         status.hardware_id = self.model.name
         healthy = self._last is None or self._last.healthy
-        status.level = DiagnosticStatus.OK if healthy else DiagnosticStatus.ERROR
-        status.message = "ok" if healthy else "estimate unhealthy (non-finite or indefinite)"
+        if not self.estimates_valid:
+            status.level = DiagnosticStatus.ERROR
+            status.message = (f"estimates invalid until re-converged ({self._invalid_left} healthy "
+                              f"steps to go) after a reset: {self.last_reset_cause}")
+        elif not healthy:
+            status.level = DiagnosticStatus.ERROR
+            status.message = "estimate unhealthy (non-finite or indefinite)"
+        else:
+            status.level, status.message = DiagnosticStatus.OK, "ok"
+        problems, graph = graph_health(self, {"joint_states": 1})
+        if problems:
+            status.level = DiagnosticStatus.ERROR
+            status.message = "; ".join([status.message] + problems)
         values = {"steps": getattr(self.est, "k", self.gate.accepted), "accepted": self.gate.accepted, "kernel": getattr(self.est, "kernel", None),
                   "scenario": self.cfg.name if self.cfg is not None else "",
                   "estimator_errors": self.estimator_errors,
-                  **self.gate.rejected.as_dict()}
+                  "estimates_valid": self.estimates_valid,
+                  "resets_total": sum(self.resets.values()),
+                  **{f"resets_{k}": v for k, v in sorted(self.resets.items())},
+                  "last_reset_cause": self.last_reset_cause,
+                  "last_rejection": self.gate.rejected.last_reason,
+                  **self.gate.rejected.as_dict(), **graph, **callback_error_values(self)}
         if self._last is not None:
             values["nis"] = round(float(self._last.nis), 6)
         publish_diagnostics(self, self.diag_pub, status, values)

@@ -24,7 +24,8 @@ Topics (relative; with ``role: both`` the node runs in the root namespace and pr
   ``effort`` = the true external torque T_ext(t_k, q, qd) of (3.9): T_e on the slave, -T_h on the
   master). For metrics and recording only; no observer or controller may read it.
 - sub ``hw/torque`` (sensor_msgs/JointState: ``effort``), from the ``device`` node. A torque of
-  the wrong size or with NaN/inf is rejected and counted (zero / the last good one is applied).
+  the wrong size, with NaN/inf or beyond ``max_torque`` (the simulated actuators' physical maximum)
+  is rejected and counted (zero / the last good one is applied).
 - pub ``/clock`` (rosgraph_msgs/Clock), lockstep only.
 - pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz wall time: the counters; in
   realtime also the sensor-to-torque latency of every ``hw/torque`` that reaches the simulator
@@ -88,7 +89,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from ..config import Scenario, load_scenario
-from ._common import run_node, publish_diagnostics
+from ._common import callback_error_values, guarded, publish_diagnostics, run_node
 
 __all__ = ["PhantomSimNode", "SimDevice", "build_devices", "latency_summary", "main", "SIDES"]
 
@@ -224,6 +225,9 @@ class PhantomSimNode(Node):
         self.declare_parameter("max_steps", 0, ParameterDescriptor(
             description="samples to simulate; 0 = the scenario's duration (round(duration_s/dt) + 1)",
             integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)], **ro))
+        self.declare_parameter("max_torque", 10.0, ParameterDescriptor(
+            description="the simulated actuators' physical maximum (N m): an hw/torque beyond it "
+                        "(or of the wrong size, or non-finite) is rejected and counted", **ro))
         g = {k: self.get_parameter(k).value for k in ("scenario", "role", "mode", "seed", "max_steps")}
         try:
             g["scenario_overrides"] = [s for s in self.get_parameter("scenario_overrides").value if s]
@@ -261,6 +265,9 @@ class PhantomSimNode(Node):
                        "relay_tick_timeouts": 0,
                        **{f"lockstep_timeouts_{s}": 0 for s in self.sides}}
         self._await_tick: int | None = None          # lockstep: sample k waiting for /relay/tick k
+        self._max_torque = float(self.get_parameter("max_torque").value)
+        if not math.isfinite(self._max_torque) or self._max_torque <= 0:
+            raise ValueError(f"max_torque: expected a finite value > 0, got {self._max_torque!r}")
         runner = self.cfg.data.get("runner") or {}
         self._divergence_bound = float(runner.get("divergence_bound", 50.0))
 
@@ -297,8 +304,12 @@ class PhantomSimNode(Node):
         return msg
 
     def _check(self, msg: JointState) -> np.ndarray | None:
-        tau = np.asarray(msg.effort, dtype=float)
-        if tau.shape != (self.n,) or not np.all(np.isfinite(tau)):
+        try:
+            tau = np.asarray(msg.effort, dtype=float)
+        except (TypeError, ValueError):
+            tau = np.zeros(0)
+        if (tau.shape != (self.n,) or not np.all(np.isfinite(tau))
+                or np.any(np.abs(tau) > self._max_torque)):
             self.counts["torque_rejected"] += 1
             return None
         return tau
@@ -327,6 +338,7 @@ class PhantomSimNode(Node):
         self.k = k
         self.counts["steps"] = k + 1
 
+    @guarded
     def _on_torque(self, side: str, msg: JointState) -> None:
         if self.mode == "realtime":
             # sensor-to-torque latency: now (system clock, what the encoder stamps are) minus the
@@ -379,6 +391,7 @@ class PhantomSimNode(Node):
         self._deadline_ns = (self._wall.now().nanoseconds
                              + int(self.get_parameter("lockstep_timeout_s").value * 1e9))
 
+    @guarded
     def _on_relay_tick(self, msg: ClockMsg) -> None:
         k = self._await_tick
         if k is not None and msg.clock.sec * 1_000_000_000 + msg.clock.nanosec == k * self.dt_ns:
@@ -451,6 +464,7 @@ class PhantomSimNode(Node):
                 return False
         return True
 
+    @guarded
     def _lockstep_tick(self) -> None:
         if self.finished:
             return
@@ -482,6 +496,7 @@ class PhantomSimNode(Node):
             self._advance()
 
     # --- realtime ---------------------------------------------------------------------
+    @guarded
     def _realtime_tick(self) -> None:
         if self.finished:
             return
@@ -507,6 +522,7 @@ class PhantomSimNode(Node):
         self._publish_sample(self.k + 1, self.get_clock().now().nanoseconds)
 
     # --- diagnostics --------------------------------------------------------------------
+    @guarded
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus()
         status.name = f"{self.get_namespace().rstrip('/')}/phantom_sim"
@@ -517,7 +533,8 @@ class PhantomSimNode(Node):
             status.message = f"{timeouts} lockstep timeouts, {self.counts['torque_rejected']} torques rejected"
         else:
             status.level, status.message = DiagnosticStatus.OK, "ok"
-        values = {"t_s": round(self._t(max(self.k, 0)), 9), "finished": self.finished, **self.counts}
+        values = {"t_s": round(self._t(max(self.k, 0)), 9), "finished": self.finished, **self.counts,
+                  **callback_error_values(self)}
         if self.mode == "realtime":
             for s in self.sides:
                 values.update({f"torque_latency_{k}_{s}": v for k, v in latency_summary(self._lat_hist[s]).items()})

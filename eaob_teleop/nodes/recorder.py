@@ -71,7 +71,7 @@ from ..bag import BagWriter
 from ..bag import metadata as md
 from ..bag.errors import BagError
 from ..bag.writer import BagIOError
-from ._common import publish_diagnostics, run_node
+from ._common import lock_use_sim_time, publish_diagnostics, run_node
 
 __all__ = ["RecorderNode", "main"]
 
@@ -139,9 +139,9 @@ class RecorderNode(Node):
             self._stop(exc, "nothing recorded")
         # receive stamps: without sim time the node clock IS the system clock (RCL_ROS_TIME with
         # no /clock override = CLOCK_REALTIME), read as time.time_ns() (~0.05 us instead of
-        # ~3.4 us for clock.now() per message); use_sim_time set at run time switches back
+        # ~3.4 us for clock.now() per message); use_sim_time cannot change on a running node
         self._system_stamps = not self.get_parameter("use_sim_time").value
-        self.add_post_set_parameters_callback(self._on_params)
+        lock_use_sim_time(self)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._discover()
         # wall-clock timers: under use_sim_time the sim clock stands still until the first
@@ -206,11 +206,6 @@ class RecorderNode(Node):
                 cls, topic, functools.partial(self._on_message, topic), qos, raw=True)
             _with_message_info(sub)
             self._subs[topic] = sub
-
-    def _on_params(self, params) -> None:
-        for p in params:
-            if p.name == "use_sim_time":
-                self._system_stamps = not p.value
 
     # -- messages -------------------------------------------------------------------------------
     def _on_message(self, topic: str, data, info=None) -> None:

@@ -170,7 +170,7 @@ def run(request, tmp_path_factory):
         state = {
             "sim": dict(g.sim.counts), "published": dict(g.sim.published),
             "controller": {s: dict(g.controller[s].counts) for s in SIDES},
-            "pkt_rejected": {s: (g.controller[s].pkt_gate.rejected.total, g.controller[s].pkt_seq_rejected,
+            "pkt_rejected": {s: (g.controller[s].pkt_gate.rejected.total, g.controller[s].pkt_gate.rejected_seq,
                                  g.controller[s].est_gate.rejected.total) for s in SIDES},
             "observer_rejected": {s: g.observer[s].gate.rejected.total for s in SIDES},
             "device": {s: g.device[s].safety.counts.as_dict() for s in SIDES},

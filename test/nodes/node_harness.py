@@ -2,7 +2,16 @@
 
 :class:`NodeHarness`: the node under test (``self.node``) and a helper node (``self.h``, which the
 test's subclass gives its publishers and subscriptions) on a private rclpy Context and one
-SingleThreadedExecutor, with ``spin_until``, ``settle`` and ``close``."""
+SingleThreadedExecutor, with ``spin_until``, ``settle`` and ``close``.
+
+Sim time (opt-in, ``sim_time=True``): the nodes check every message stamp against their own
+clock (too far ahead: rejected; too old: stale), so a test that publishes stamps like k * 1 ms
+runs the node under test with ``use_sim_time`` (the subclass passes
+``Parameter("use_sim_time", value=True)``; checked here) and sets that clock with
+:meth:`clock`: the helper publishes rosgraph_msgs/Clock on /clock (rclpy's TimeSource subscribes
+it) and spins until the node's clock reads exactly that time, so clock and stamps are equal and
+the test stays deterministic. The node's timers (e.g. the 1 Hz /diagnostics) then fire only when
+the test moves the clock past them."""
 
 from __future__ import annotations
 
@@ -11,6 +20,7 @@ from collections.abc import Callable
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rosgraph_msgs.msg import Clock as ClockMsg
 
 
 class NodeHarness:
@@ -20,10 +30,14 @@ class NodeHarness:
     #: settle(): how many spin_once calls of which timeout
     settle_steps = 5
     settle_period = 0.01
+    #: clock(): re-publish the /clock message this often (wall s) while waiting (the TimeSource
+    #: subscription is best effort, depth 1)
+    clock_republish_s = 0.2
 
     def __init__(self, make_node: Callable, *, domain_id: int | None = None,
-                 helper: str = "harness") -> None:
-        """``make_node(context)`` builds the node under test."""
+                 helper: str = "harness", sim_time: bool = False) -> None:
+        """``make_node(context)`` builds the node under test (with ``use_sim_time`` True if
+        ``sim_time``)."""
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, **({} if domain_id is None else {"domain_id": domain_id}))
         self.node = make_node(self.ctx)
@@ -31,6 +45,13 @@ class NodeHarness:
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
         self.ex.add_node(self.h)
+        self.sim_time = sim_time
+        self.clock_pub = None
+        if sim_time:
+            assert self.node.get_parameter("use_sim_time").value, \
+                "sim_time=True: build the node with use_sim_time=True"
+            self.clock_pub = self.h.create_publisher(ClockMsg, "/clock", 10)
+            self.spin_until(lambda: self.clock_pub.get_subscription_count() > 0)
 
     def spin_until(self, cond: Callable[[], bool], timeout: float | None = None) -> None:
         t_end = time.monotonic() + (self.spin_timeout if timeout is None else timeout)
@@ -41,6 +62,26 @@ class NodeHarness:
     def settle(self, n: int | None = None) -> None:
         for _ in range(self.settle_steps if n is None else n):
             self.ex.spin_once(timeout_sec=self.settle_period)
+
+    def now_ns(self) -> int:
+        """The node under test's clock (ns)."""
+        return self.node.get_clock().now().nanoseconds
+
+    def clock(self, ns: int) -> None:
+        """Publish /clock ``ns`` and spin until the node under test's clock reads exactly ``ns``
+        (sim_time harnesses only)."""
+        assert self.clock_pub is not None, "clock(): the harness was made without sim_time=True"
+        ns = int(ns)
+        msg = ClockMsg()
+        msg.clock.sec, msg.clock.nanosec = divmod(ns, 1_000_000_000)
+        t_end = time.monotonic() + self.spin_timeout
+        while self.now_ns() != ns:
+            self.clock_pub.publish(msg)
+            t_next = min(t_end, time.monotonic() + self.clock_republish_s)
+            while self.now_ns() != ns and time.monotonic() < t_next:
+                self.ex.spin_once(timeout_sec=self.spin_period)
+            assert self.now_ns() == ns or time.monotonic() < t_end, \
+                f"timed out waiting for the node clock to read {ns} ns (reads {self.now_ns()} ns)"
 
     def close(self) -> None:
         self.ex.shutdown()

@@ -1,7 +1,8 @@
 """The delay relay against the core channel model: constant delays on a manual /clock (a packet
 sent at t arrives at the first delivery time >= t + d), FIFO order, the scenario channel with
 loss delivering exactly what a core Link with the same seed delivers, stats that add up, and
-zero-delay forwarding in realtime.
+zero-delay forwarding in realtime; packets whose send stamp is off the node clock (ahead by more
+than future_tolerance_s, older than max_send_age_s) dropped and counted, use_sim_time locked.
 
 Launch-free: the node and a harness node share a private rclpy Context and one executor.
 """
@@ -11,7 +12,9 @@ import math
 import numpy as np
 import pytest
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from eaob_teleop.config import load_scenario
@@ -60,6 +63,20 @@ class Harness(NodeHarness):
         before = ch.stats.sent
         self.out[direction].publish(msg)
         self.spin_until(lambda: ch.stats.sent > before)
+
+    def send_dropped(self, direction: str, seq: int, send_ns: int, kind: str) -> None:
+        """Publish a packet the relay drops at its input as ``kind`` (counted, never sent on)."""
+        msg = TeleopPacket()
+        msg.seq = seq
+        _set(msg.send_stamp, send_ns)
+        _set(msg.header.stamp, send_ns)
+        msg.position = [float(seq), 0.5, -0.5]
+        msg.velocity = msg.acceleration = msg.torque = [0.1] * 3
+        rejected = self.node.rejected[direction]
+        n, sent = rejected[kind], self.node.channels[direction].stats.sent
+        self.out[direction].publish(msg)
+        self.spin_until(lambda: rejected[kind] > n)
+        assert rejected[kind] == n + 1 and self.node.channels[direction].stats.sent == sent
 
     def tick(self, t_ns: int) -> None:
         msg = ClockMsg()
@@ -172,6 +189,48 @@ def test_realtime_zero_delay_forwards_at_once_and_a_delay_waits():
         late = _ns(m.header.stamp) - now
         assert 50 * MS <= late < 50 * MS + 30 * MS                  # first 1 kHz tick after t + d
         assert math.isclose(h.node.channels["slave_to_master"].stats.delay_last, 0.05, abs_tol=1e-9)  # the model's
+    finally:
+        h.close()
+
+
+def test_packets_stamped_off_the_clock_are_dropped_and_counted():
+    h = Harness(use_sim_time=True, delay_forward_s=0.002, delay_backward_s=0.002)
+    diag: list[DiagnosticArray] = []
+    h.h.create_subscription(DiagnosticArray, "/diagnostics", diag.append, 10)
+    try:
+        h.tick(10 * MS)
+        h.spin_until(lambda: h.node.get_clock().now().nanoseconds == 10 * MS)
+        h.send_dropped("master_to_slave", 0, 10 * MS + 10**6 * 10**9, "future")   # +1e6 s
+        h.send_dropped("master_to_slave", 0, 10 * MS + 5 * MS + 1, "future")      # beyond 5 ms
+        h.send_dropped("master_to_slave", 2**64 - 1, 10 * MS, "seq")              # no valid epoch
+        h.send("master_to_slave", 0, 10 * MS + 5 * MS)              # at the tolerance: taken
+        h.send("slave_to_master", 0, 10 * MS)
+        h.tick(6_000 * MS)                                          # both due: delivered
+        h.spin_until(lambda: h.node.get_clock().now().nanoseconds == 6_000 * MS)
+        assert [m.seq for m in h.got["master_to_slave"]] == [0] and len(h.got["slave_to_master"]) == 1
+        h.send_dropped("slave_to_master", 1, 1_000 * MS - 1, "stale")             # > 5 s old
+        h.send("slave_to_master", 2, 6_000 * MS)                    # the next genuine one
+        h.tick(6_002 * MS)
+        assert [m.seq for m in h.got["slave_to_master"]] == [0, 2]
+        assert h.node.rejected == {"master_to_slave": {"future": 2, "stale": 0, "seq": 1},
+                                   "slave_to_master": {"future": 0, "stale": 1, "seq": 0}}
+        assert "stale" in h.node.last_rejection
+        # use_sim_time cannot change on the running relay
+        client = AsyncParameterClient(h.h, "/delay_relay")
+        assert client.wait_for_services(timeout_sec=10.0)
+        fut = client.set_parameters([Parameter("use_sim_time", value=False)])
+        h.spin_until(fut.done)
+        assert not fut.result().results[0].successful and h.node.lockstep
+        # /diagnostics (1 Hz of the node clock) says how many were dropped
+        diag.clear()
+        h.tick(7_002 * MS)
+        h.spin_until(lambda: any(s.name == "/delay_relay" for d in diag for s in d.status), timeout=5.0)
+        status = next(s for d in diag for s in d.status if s.name == "/delay_relay")
+        values = {kv.key: kv.value for kv in status.values}
+        assert status.level == DiagnosticStatus.WARN and "4 packets dropped" in status.message
+        assert values["master_to_slave_rejected_future"] == "2"
+        assert values["slave_to_master_rejected_stale"] == "1"
+        assert values["master_to_slave_rejected_seq"] == "1"
     finally:
         h.close()
 

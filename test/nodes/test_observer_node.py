@@ -1,8 +1,13 @@
-"""The observer node against the core IEAOB on the same data; live Q/R; rejection of bad input.
+"""The observer node against the core IEAOB on the same data; live Q/R within their stated
+ranges; rejection of bad input (sizes, non-finite, physical bounds, stamps against the node
+clock); the automatic reset of a failing, non-finite, unhealthy or diverged estimator and the
+healthy = false estimates until it re-converged.
 
-Launch-free: the node and a harness node share a private rclpy Context and one executor.
+Launch-free: the node and a harness node share a private rclpy Context and one executor. The node
+runs on sim time; the harness sets its clock to each sample's stamp before publishing it.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -34,7 +39,7 @@ PARAMS = {
     "Q": [1e-7] * 3 + [1e-4] * 3 + [1e-7] * 10 + [1e-8] * 6 + [5e-7] * 3,
     "P0": np.r_[[1e-4] * 6, (0.25 * THETA0) ** 2, [4e-6] * 6, [1e-4] * 3].tolist(),
 }
-Y, TAU = observer_data(80)
+Y, TAU = observer_data(240)
 
 
 def reference() -> IEAOB:
@@ -47,10 +52,10 @@ class Harness(NodeHarness):
     spin_period = 0.05
 
     def __init__(self, base=None, **overrides):
-        params = {**(PARAMS if base is None else base), **overrides}
+        params = {**(PARAMS if base is None else base), "use_sim_time": True, **overrides}
         super().__init__(lambda c: ObserverNode(
             context=c, namespace="/slave",
-            parameter_overrides=[Parameter(k, value=v) for k, v in params.items()]))
+            parameter_overrides=[Parameter(k, value=v) for k, v in params.items()]), sim_time=True)
         self.pub = self.h.create_publisher(JointState, "/slave/joint_states", 10)
         self.got: list[EstimateMsg] = []
         self.diag: list[DiagnosticArray] = []
@@ -61,8 +66,12 @@ class Harness(NodeHarness):
         self.spin_until(lambda: self.pub.get_subscription_count() > 0)
 
     def send(self, k, position=None, effort=None, stamp_ns=None, expect=True):
+        """Sample k (stamp (k + 1) ms, the node clock set to it first; with ``stamp_ns`` the
+        clock stays where it is)."""
         msg = JointState()
         ns = (k + 1) * 1_000_000 if stamp_ns is None else stamp_ns
+        if stamp_ns is None:
+            self.clock(ns)
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
         msg.position = list(Y[k]) if position is None else position
         msg.effort = list(TAU[k]) if effort is None else effort
@@ -75,6 +84,16 @@ class Harness(NodeHarness):
                 self.ex.spin_once(timeout_sec=0.01)
             assert len(self.got) == before
         return self.got[-1] if self.got else None
+
+    def diagnostics(self, at_ns=1_000_000_000):
+        """Move the node clock to ``at_ns`` (the 1 Hz diagnostics timer runs on it) and return
+        the observer's next status values."""
+        self.diag.clear()
+        self.clock(at_ns)
+        self.spin_until(lambda: any(s.name == "/slave/observer" for d in self.diag for s in d.status),
+                        timeout=5.0)
+        status = next(s for d in self.diag for s in d.status if s.name == "/slave/observer")
+        return {kv.key: kv.value for kv in status.values}
 
     def set(self, name, value):
         fut = self.params.set_parameters([Parameter(name, value=value)])
@@ -117,6 +136,15 @@ def test_live_q_takes_effect_on_the_next_step_and_bad_q_is_rejected(harness):
                      ([math.nan] + PARAMS["Q"][1:], "non-finite")):
         result = harness.set("Q", bad)
         assert not result.successful and why in result.reason
+    # outside the stated ranges (Q, P0 in [0, 1e8], R in [1e-14, 1e2], x0 in [-1e6, 1e6])
+    nx = harness.node.est.nx
+    for name, bad in (("Q", [1e300] * nx), ("Q", PARAMS["Q"][:-1] + [1.1e8]), ("R", [1e-300] * 3),
+                      ("R", [1e3] * 3), ("P0", [1e9] * nx), ("x0", [2e6] + [0.0] * (nx - 1))):
+        result = harness.set(name, bad)
+        assert not result.successful and "outside the stated range" in result.reason, (name, bad)
+    np.testing.assert_array_equal(np.diag(harness.node.est.Q), PARAMS["Q"])
+    np.testing.assert_array_equal(np.diag(harness.node.est.R), PARAMS["R"])
+    assert not harness.set("use_sim_time", False).successful     # the clock source is fixed
     msg = harness.send(20)
     _same(msg, ref, ref.step(Y[20], TAU[20], 1e-3))          # unchanged
     ref_changed.step(Y[20], TAU[20], 1e-3)
@@ -140,14 +168,29 @@ def test_bad_samples_are_rejected_counted_and_do_not_reach_the_filter(harness):
     harness.send(10, position=[0.1, math.nan, 0.0], expect=False)
     harness.send(10, position=[0.1, 0.2], expect=False)
     harness.send(10, stamp_ns=5 * 1_000_000, expect=False)     # older than the last accepted
+    # physical bounds: position beyond the joint range + 1 rad, |effort| > 20 N m
+    lo, hi = harness.node.model.joint_limits()
+    harness.send(10, position=[0.0, float(hi[1]) + 1.01, 0.0], expect=False)
+    harness.send(10, effort=[0.0, 0.0, -20.5], expect=False)
+    # stamps against the node clock: far ahead (+1e6 s), beyond the 5 ms tolerance, older than
+    # max_sample_age_s (1 s); none of them is remembered
+    harness.send(10, stamp_ns=10**6 * 10**9, expect=False)
+    harness.send(10, stamp_ns=11 * 1_000_000 + 5 * 1_000_000 + 1, expect=False)
     msg = harness.send(10)
     _same(msg, ref, ref.step(Y[10], TAU[10], 1e-3))
     rej = harness.node.gate.rejected
-    assert (rej.non_finite, rej.size, rej.out_of_order) == (1, 1, 1)
-    harness.spin_until(lambda: any(s.name == "/slave/observer" for d in harness.diag for s in d.status),
-                        timeout=15.0)
-    values = {kv.key: kv.value for kv in harness.diag[-1].status[0].values}
-    assert values["rejected_non_finite"] == "1" and values["steps"] == "10"
+    assert (rej.non_finite, rej.size, rej.out_of_order, rej.bound, rej.future) == (1, 1, 1, 2, 2)
+    msg = harness.send(11)                                       # the next genuine one
+    _same(msg, ref, ref.step(Y[11], TAU[11], 1e-3))
+    harness.clock(1_012 * 1_000_000 + 1)
+    harness.send(12, stamp_ns=12 * 1_000_000, expect=False)      # 1 s + 1 ns old
+    assert rej.stale == 1
+    values = harness.diagnostics(2_000_000_000)
+    assert values["rejected_non_finite"] == "1" and values["steps"] == "11"
+    assert values["accepted"] == "12"
+    assert values["rejected_bound"] == "2" and values["rejected_future"] == "2"
+    assert values["rejected_stale"] == "1" and values["last_rejection"].startswith("stale")
+    assert values["resets_total"] == "0" and values["callback_errors"] == "0"
 
 
 def test_x0_waits_for_reset_and_parameters_are_described(harness):
@@ -232,6 +275,22 @@ def test_scenario_builds_the_runners_estimator():
             ctx.try_shutdown()
 
 
+@pytest.mark.parametrize("name", ["Q", "R", "P0", "x0"])
+def test_tunables_outside_the_stated_ranges_are_refused_at_start(name):
+    x0 = list(reference().x0)
+    x0[0] = 2e6
+    bad = {"Q": [1e300] * 25, "R": [1e-300] * 3, "P0": [1e9] * 25, "x0": x0}[name]
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        with pytest.raises(ValueError, match="outside the stated range"):
+            node = ObserverNode(context=ctx, namespace="/slave", parameter_overrides=[
+                Parameter(k, value=v) for k, v in {**PARAMS, name: bad}.items()])
+            node.destroy_node()
+    finally:
+        ctx.try_shutdown()
+
+
 def test_a_failing_estimator_step_is_counted_and_the_node_survives(harness):
     for k in range(3):
         harness.send(k)
@@ -243,6 +302,50 @@ def test_a_failing_estimator_step_is_counted_and_the_node_survives(harness):
     harness.node.est.step = boom
     harness.send(3, expect=False)                     # no estimate for that sample, no crash
     assert harness.node.estimator_errors == 1
+    assert harness.node.resets == {"step_failed": 1}
+    assert harness.node.last_reset_cause.startswith("step_failed: ValueError")
     harness.node.est.step = real
     msg = harness.send(4)                             # the next sample restarts the filter
     np.testing.assert_allclose(msg.position, Y[4], rtol=0, atol=0)   # initialized from y
+    assert not msg.healthy and not harness.node.estimates_valid       # not re-converged yet
+
+
+@pytest.mark.parametrize("cause,corrupt", [
+    ("non_finite", lambda e: dataclasses.replace(e, te=np.array([0.0, math.nan, 0.0]))),
+    ("unhealthy", lambda e: dataclasses.replace(e, healthy=False)),
+    ("diverged", lambda e: dataclasses.replace(e, qd=np.array([0.0, 0.0, 60.0]))),
+    ("diverged", lambda e: dataclasses.replace(e, q=np.array([0.0, 3.0, 0.0]))),
+])
+def test_a_bad_estimate_resets_the_estimator_by_itself(harness, cause, corrupt):
+    """A non-finite, unhealthy or diverged estimate (position beyond the joint range + margin,
+    |qd| > max_velocity): nothing published for that sample, the estimator restarts from x0/P0
+    by itself (counted by cause), and the next estimates say healthy = false until re-converged."""
+    for k in range(3):
+        assert harness.send(k).healthy
+    real = harness.node.est.step
+    harness.node.est.step = lambda *a, **kw: corrupt(real(*a, **kw))
+    harness.send(3, expect=False)                     # nothing for the failing sample
+    harness.node.est.step = real
+    assert harness.node.resets == {cause: 1} and harness.node.last_reset_cause.startswith(cause)
+    assert not harness.node.estimates_valid
+    msg = harness.send(4)                             # restarted: initialized from y
+    np.testing.assert_allclose(msg.position, Y[4], rtol=0, atol=0)
+    assert not msg.healthy
+    values = harness.diagnostics()
+    assert values[f"resets_{cause}"] == "1" and values["resets_total"] == "1"
+    assert values["estimates_valid"] == "False" and values["last_reset_cause"].startswith(cause)
+
+
+def test_reconverge_samples_estimates_after_a_reset_say_unhealthy(harness):
+    """Exactly reconverge_samples (100) estimates after an automatic reset say healthy = false."""
+    for k in range(3):
+        harness.send(k)
+    real = harness.node.est.step
+    harness.node.est.step = lambda *a, **kw: dataclasses.replace(real(*a, **kw), healthy=False)
+    harness.send(3, expect=False)
+    harness.node.est.step = real
+    n = harness.node.reconverge_samples
+    assert n == 100
+    flags = [harness.send(k).healthy for k in range(4, 4 + n + 1)]
+    assert flags.count(False) == n and flags[-1]      # exactly reconverge_samples, then healthy
+    assert flags == [False] * n + [True]

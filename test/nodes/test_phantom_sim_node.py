@@ -259,6 +259,7 @@ def test_lockstep_through_device_nodes_and_a_dead_controller_trips_the_watchdog(
     devs = {s: DeviceNode(context=ctx, namespace=f"/{s}", parameter_overrides=[
         Parameter("role", value=s), Parameter("joint_names", value=["j1", "j2"]),
         Parameter("torque_limits", value=[50.0, 50.0]), Parameter("damping", value=[0.5, 0.5]),
+        Parameter("max_torque_limits", value=[50.0]), Parameter("max_damping", value=[0.5]),
         Parameter("watchdog_timeout_s", value=WD), Parameter("use_sim_time", value=True)]) for s in SIDES}
     h = rclpy.create_node("fake_controller", context=ctx)
     js = {s: [] for s in SIDES}

@@ -21,8 +21,6 @@ checks that they are counted from the publication sequence gaps.
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 import time
 
 import numpy as np
@@ -47,35 +45,10 @@ RELIABLE = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 KEY = "eaob_teleop.recorder."
 
 
-def _mounted(path) -> bool:
-    return os.path.ismount(str(path))
-
-
 @pytest.fixture
-def small_disk(tmp_path):
-    """A 512 KiB tmpfs on a fresh directory; unmounted and removed afterwards, whatever
-    happened (lazily if something still holds a file open on it)."""
-    mnt = tmp_path / "disk"
-    mnt.mkdir()
-    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=512k", "tmpfs", str(mnt)],
-                          capture_output=True, text=True)
-    if proc.returncode != 0:
-        if os.geteuid() != 0:
-            pytest.skip(f"mounting a tmpfs needs root (euid {os.geteuid()}): "
-                        f"{proc.stderr.strip()}")
-        pytest.fail(f"mount -t tmpfs failed although root: {proc.stderr.strip()}")
-    try:
-        yield mnt
-    finally:
-        for _ in range(20):
-            if not _mounted(mnt) or subprocess.run(["umount", str(mnt)],
-                                                   capture_output=True).returncode == 0:
-                break
-            time.sleep(0.1)
-        if _mounted(mnt):
-            subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
-        assert not _mounted(mnt), f"{mnt} is still mounted"
-        mnt.rmdir()
+def small_disk(tmpfs):
+    """A 512 KiB tmpfs (test/conftest.py ``tmpfs``: always unmounted and removed)."""
+    return tmpfs("512k")
 
 
 def _spin_until(ex, cond, timeout_s: float = 20.0) -> bool:

@@ -117,17 +117,20 @@ def test_composed_site_exchange(site):
     try:
         assert spin_until(lambda: enc.get_subscription_count() > 0
                           and all(h.count_publishers(f"/master/{t}") > 0 for t in got))
-        t0 = 1_000_000_000
+        # stamps from the system clock, the realtime nodes' own clock: the gates reject stamps
+        # off their clock (a fixed 1 s stamp would be stale)
+        sent = []
         for k in range(5):
             msg = JointState()
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(t0 + k * 1_000_000, 1_000_000_000)
+            sent.append(max(time.time_ns(), sent[-1] + 1_000_000 if sent else 0))
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(sent[-1], 1_000_000_000)
             msg.name = ["joint1", "joint2"]
             msg.position = [0.1, -0.2]
             enc.publish(msg)
             assert spin_until(lambda: len(got["hw/torque"]) > k), {t: len(v) for t, v in got.items()}
         assert all(len(v) == 5 for v in got.values()), {t: len(v) for t, v in got.items()}
-        stamps = [m.header.stamp.nanosec for m in got["hw/torque"]]
-        assert stamps == [(t0 + k * 1_000_000) % 1_000_000_000 for k in range(5)]
+        stamps = [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in got["hw/torque"]]
+        assert stamps == sent
         assert all(len(m.effort) == 2 and all(math.isfinite(x) for x in m.effort) for m in got["hw/torque"])
         assert list(got["joint_states"][0].position) == [0.1, -0.2]
     finally:
