@@ -187,6 +187,8 @@ def as_array(values) -> np.ndarray:
 #: every bilateral scenario here are far inside them (docs/NOTES.md, 2026-12-17)
 BOUND_DEFAULTS = {"position_margin": 1.0, "max_velocity": 50.0, "max_acceleration": 1.0e5,
                   "max_torque": 20.0}
+#: |theta_i| of an estimate may not exceed this many times the model's largest nominal |theta|
+THETA_FACTOR = 100.0
 
 
 @dataclass(frozen=True)
@@ -196,7 +198,10 @@ class PhysicalBounds:
     Attributes:
         q_lo, q_hi: position range (rad): the model's joint range widened by a margin.
         qd_max, qdd_max: |velocity| and |acceleration| maxima.
-        tau_max: |torque| maximum for every torque field (external, friction, commanded).
+        tau_max: |torque| maximum for every torque field (external, friction, commanded), and
+            for the friction coefficients (Coulomb in N m, viscous in N m s/rad).
+        theta_max: |theta_i| maximum of an inertial-parameter estimate: :data:`THETA_FACTOR`
+            times the model's largest nominal |theta|.
     """
 
     q_lo: np.ndarray
@@ -204,6 +209,7 @@ class PhysicalBounds:
     qd_max: np.ndarray
     qdd_max: np.ndarray
     tau_max: np.ndarray
+    theta_max: float = math.inf
 
     @classmethod
     def for_model(cls, model, *, position_margin: float | None = None,
@@ -225,12 +231,18 @@ class PhysicalBounds:
             vals[k] = arr
         lo, hi = (np.asarray(x, dtype=float) for x in model.joint_limits())
         m = vals["position_margin"]
-        return cls(lo - m, hi + m, vals["max_velocity"], vals["max_acceleration"], vals["max_torque"])
+        nominal = np.abs(np.asarray(getattr(model, "theta_nominal", []), dtype=float))
+        theta_max = THETA_FACTOR * float(nominal.max()) if nominal.size and nominal.max() > 0 else math.inf
+        return cls(lo - m, hi + m, vals["max_velocity"], vals["max_acceleration"], vals["max_torque"],
+                   theta_max)
 
     def interval(self, kind: str) -> tuple[np.ndarray, np.ndarray]:
-        """``(lo, hi)`` of ``"position"``, ``"velocity"``, ``"acceleration"`` or ``"torque"``."""
+        """``(lo, hi)`` of ``"position"``, ``"velocity"``, ``"acceleration"``, ``"torque"`` or
+        ``"theta"``."""
         if kind == "position":
             return self.q_lo, self.q_hi
+        if kind == "theta":
+            return -self.theta_max, self.theta_max
         m = {"velocity": self.qd_max, "acceleration": self.qdd_max, "torque": self.tau_max}[kind]
         return -m, m
 

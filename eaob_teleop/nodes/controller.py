@@ -192,7 +192,8 @@ class ControllerNode(Node):
             max_gap_s=math.inf,
             bounds=self.bounds.fields({"position": "position", "velocity": "velocity",
                                        "acceleration": "acceleration", "external_torque": "torque",
-                                       "friction_torque": "torque"}),
+                                       "friction_torque": "torque", "theta": "theta",
+                                       "viscous": "torque", "coulomb": "torque"}),
             future_tolerance_s=sp["future_tolerance_s"], max_age_s=sp["max_estimate_age_s"])
         self.pkt_gate = PacketGate(
             {"position": n, "velocity": n, "acceleration": n, "torque": n},

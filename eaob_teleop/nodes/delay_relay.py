@@ -10,7 +10,13 @@ Topics (absolute):
 - sub ``/master/outbound`` -> forward channel -> pub ``/slave/inbound``;
   sub ``/slave/outbound`` -> backward channel -> pub ``/master/inbound``
   (eaob_teleop_msgs/TeleopPacket). A packet enters its channel at its ``send_stamp`` and is
-  forwarded unchanged except ``header.stamp``, which becomes the delivery time.
+  forwarded unchanged except ``header.stamp``, which becomes the delivery time. Dropped at the
+  input and counted per direction (``<direction>_rejected_<why>`` on /diagnostics), so garbage
+  never enters (or holds up) a FIFO channel: a send stamp ahead of the node clock by more than
+  ``future_tolerance_s`` (it would hold every later packet) or older than ``max_send_age_s``, a
+  seq without a valid session epoch (:func:`eaob_teleop.safety.split_seq`), arrays of the wrong
+  length (the scenario model's n; without a scenario: unequal lengths), non-finite or outside
+  the model's physical bounds.
 - pub ``/relay/stats`` (eaob_teleop_msgs/RelayStats), one per direction (``master_to_slave``,
   ``slave_to_master``) at ``stats_rate_hz`` of the node clock; ``sent`` = packets received from
   the sender, ``delivered`` = forwarded (duplicates included), ``dropped`` = lost by the loss
@@ -57,7 +63,7 @@ from eaob_teleop_msgs.msg import RelayStats, TeleopPacket
 
 from ..config import load_scenario
 from ..network import Link, Packet
-from ..safety import MAX_EPOCH, split_seq
+from ..safety import MAX_EPOCH, PhysicalBounds, check_fields, split_seq
 from ._common import (callback_error_values, graph_health, guarded, lock_use_sim_time, now_ns,
                       publish_diagnostics, run_node)
 
@@ -68,6 +74,11 @@ DIRECTIONS = {
     "master_to_slave": ("forward", "/master/outbound", "/slave/inbound"),
     "slave_to_master": ("backward", "/slave/outbound", "/master/inbound"),
 }
+
+
+#: the packet's arrays and the physical bound each one has
+_PACKET_KINDS = {"position": "position", "velocity": "velocity", "acceleration": "acceleration",
+                 "torque": "torque"}
 
 
 def _ns(stamp) -> int:
@@ -110,6 +121,8 @@ class DelayRelayNode(Node):
                         "dropped (counted)",
             floating_point_range=[FloatingPointRange(from_value=0.001, to_value=60.0)], **ro))
         self._tol_ns = int(round(self.get_parameter("future_tolerance_s").value * 1e9))
+        self._n: int | None = None          # joints (from the scenario's model; None: any)
+        self._bounds: dict = {}
         self._max_age_ns = int(round(self.get_parameter("max_send_age_s").value * 1e9))
         scenario = self.get_parameter("scenario").value
         seed = int(self.get_parameter("seed").value)
@@ -121,6 +134,9 @@ class DelayRelayNode(Node):
             cfg = load_scenario(scenario, overrides=overrides)
             if "channel" not in cfg.data:
                 raise ValueError(f"scenario {cfg.name!r} has no channel section")
+            model = cfg.build_model()
+            self._n = model.n
+            self._bounds = PhysicalBounds.for_model(model).fields(_PACKET_KINDS)
             base_dir = cfg.path.parent if cfg.path is not None else None
             self.source = cfg.name
             self.link = Link.from_spec(cfg.data["channel"], cfg.seed if seed < 0 else seed,
@@ -133,7 +149,7 @@ class DelayRelayNode(Node):
         self.lockstep = bool(self.get_parameter("use_sim_time").value)
         lock_use_sim_time(self)
         #: per direction: packets dropped at the input, by reason
-        self.rejected = {name: {"future": 0, "stale": 0, "seq": 0} for name in DIRECTIONS}
+        self.rejected = {name: {"future": 0, "stale": 0, "seq": 0, "fields": 0} for name in DIRECTIONS}
         self.last_rejection = ""
         self.channels = {name: getattr(self.link, attr) for name, (attr, _, _) in DIRECTIONS.items()}
         self.pubs = {name: self.create_publisher(TeleopPacket, dst, 100)
@@ -175,6 +191,13 @@ class DelayRelayNode(Node):
         if split_seq(msg.seq)[0] > MAX_EPOCH:         # no sender of this package makes such a seq
             self.rejected[direction]["seq"] += 1
             self.last_rejection = f"{direction}: seq {msg.seq} has no valid session epoch"
+            return
+        fields = {k: getattr(msg, k) for k in _PACKET_KINDS}
+        n = self._n if self._n is not None else len(msg.position)
+        problem = check_fields({k: n for k in fields}, self._bounds, fields)
+        if problem is not None:                       # garbage never enters (or delays) a channel
+            self.rejected[direction]["fields"] += 1
+            self.last_rejection = f"{direction}: seq {msg.seq}: {problem[1]}"
             return
         t_send = self._s(send_ns)
         self.channels[direction].send(Packet(int(msg.seq), t_send, {"msg": msg}), t_send)

@@ -60,6 +60,13 @@ ATTACKS = {
     257: lambda g: g.packet("/slave/outbound", 2**64 - 1, _t(257)),
     # phantom_sim (the plant): hw/torque
     260: lambda g: g.joint_state("/slave/hw/torque", _t(260), effort=[BIG, 0.0]),
+    263: lambda g: g.joint_state("/master/hw/torque", _t(263), effort=[0.1]),
+    # relay input: absurd and wrong-length arrays (dropped before they take a channel's draw)
+    266: lambda g: g.packet("/master/outbound", 266, _t(266), velocity=[BIG, 0.0]),
+    269: lambda g: g.packet("/slave/outbound", 269, _t(269), acceleration=[0.0]),
+    # controller: absurd inertial parameters and friction coefficients in an estimate
+    272: lambda g: g.estimate("slave", _t(272), theta=[BIG] * 8),
+    275: lambda g: g.estimate("master", _t(275), coulomb=[BIG, 0.0]),
 }
 DURATION = 0.35
 
@@ -138,8 +145,8 @@ def test_bad_joint_states_never_reach_the_observer(gates):
 
 def test_bad_estimates_never_reach_a_law(gates):
     c = gates["controller"]
-    assert c["slave"]["est_rejected_future"] == 1 and c["slave"]["est_rejected_bound"] == 1
-    assert c["master"]["est_rejected_size"] == 1 and c["master"]["est_rejected_bound"] == 1
+    assert c["slave"]["est_rejected_future"] == 1 and c["slave"]["est_rejected_bound"] == 2
+    assert c["master"]["est_rejected_size"] == 1 and c["master"]["est_rejected_bound"] == 2
     for s in SIDES:
         assert c[s]["estimates"] == c[s]["torques"] == gates["N"]
 
@@ -159,13 +166,14 @@ def test_bad_packets_are_rejected_and_the_real_sender_is_not_locked_out(gates):
 def test_the_relay_drops_future_stamps_and_wild_seqs(gates):
     r = gates["relay"]
     assert r["master_to_slave"]["future"] == 1 and r["slave_to_master"]["seq"] == 1
+    assert r["master_to_slave"]["fields"] == 1 and r["slave_to_master"]["fields"] == 1
     fwd = gates["relay_stats"]["master_to_slave"]
     assert fwd["sent"] == gates["N"]                     # the channel saw only the genuine packets
 
 
 def test_the_plant_rejects_an_absurd_torque(gates):
     sim = gates["sim"]
-    assert sim["torque_rejected"] + sim["torque_duplicate"] == 1
+    assert sim["torque_rejected"] + sim["torque_duplicate"] == 2
     assert sim["lockstep_timeouts_master"] == sim["lockstep_timeouts_slave"] == 0
 
 
@@ -178,7 +186,7 @@ def test_the_bag_is_complete(gates):
     # the stranger's messages are in the bag too: genuine + the attacks on each topic
     assert counts["/slave/torque_cmd"] == N + 2 and counts["/master/torque_cmd"] == N + 2
     assert counts["/slave/hw/encoder"] == N + 2 and counts["/master/hw/encoder"] == N + 1
-    assert counts["/slave/estimate"] == N + 2 and counts["/master/estimate"] == N + 2
+    assert counts["/slave/estimate"] == N + 3 and counts["/master/estimate"] == N + 3
 
 
 # --- the e-stop after a future stamp ---------------------------------------------------------

@@ -57,8 +57,8 @@ class Harness(NodeHarness):
         msg.seq = seq
         _set(msg.send_stamp, send_ns)
         _set(msg.header.stamp, send_ns)
-        msg.position = [float(seq), 0.5, -0.5]
-        msg.velocity = msg.acceleration = msg.torque = [0.1 * seq] * 3
+        msg.position = [_tag(seq), 0.5, -0.5]          # within the model's bounds (the relay
+        msg.velocity = msg.acceleration = msg.torque = [_tag(seq)] * 3   # drops what is not)
         ch = self.node.channels[direction]
         before = ch.stats.sent
         self.out[direction].publish(msg)
@@ -70,7 +70,7 @@ class Harness(NodeHarness):
         msg.seq = seq
         _set(msg.send_stamp, send_ns)
         _set(msg.header.stamp, send_ns)
-        msg.position = [float(seq), 0.5, -0.5]
+        msg.position = [_tag(seq), 0.5, -0.5]
         msg.velocity = msg.acceleration = msg.torque = [0.1] * 3
         rejected = self.node.rejected[direction]
         n, sent = rejected[kind], self.node.channels[direction].stats.sent
@@ -88,6 +88,11 @@ class Harness(NodeHarness):
 
 
 MS = 1_000_000
+
+
+def _tag(seq: int) -> float:
+    """A packet's seq as a position value inside every model's joint range."""
+    return 1e-3 * seq
 
 
 def test_constant_delay_on_a_manual_clock_and_fifo():
@@ -114,7 +119,7 @@ def test_constant_delay_on_a_manual_clock_and_fifo():
             for m, (seq, ms) in zip(got, sent):
                 expected = min(t for t in ticks if t >= ms + delay[d] and t > ms)   # first tick >= t + d
                 assert _ns(m.header.stamp) == expected * MS, (d, seq)
-                assert _ns(m.send_stamp) == ms * MS and m.position[0] == float(seq)
+                assert _ns(m.send_stamp) == ms * MS and m.position[0] == _tag(seq)
         # nothing is delivered between ticks (lockstep): a packet due now waits for the next tick
         h.send("master_to_slave", 5, 20 * MS - 5 * MS)
         h.settle(20)
@@ -212,8 +217,8 @@ def test_packets_stamped_off_the_clock_are_dropped_and_counted():
         h.send("slave_to_master", 2, 6_000 * MS)                    # the next genuine one
         h.tick(6_002 * MS)
         assert [m.seq for m in h.got["slave_to_master"]] == [0, 2]
-        assert h.node.rejected == {"master_to_slave": {"future": 2, "stale": 0, "seq": 1},
-                                   "slave_to_master": {"future": 0, "stale": 1, "seq": 0}}
+        assert h.node.rejected == {"master_to_slave": {"future": 2, "stale": 0, "seq": 1, "fields": 0},
+                                   "slave_to_master": {"future": 0, "stale": 1, "seq": 0, "fields": 0}}
         assert "stale" in h.node.last_rejection
         # use_sim_time cannot change on the running relay
         client = AsyncParameterClient(h.h, "/delay_relay")
