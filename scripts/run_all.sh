@@ -17,8 +17,9 @@
 # of wall time (default: until Ctrl-C). Recorded sessions hold BAG_DIR/SESSION/scenario.yaml, the
 # resolved scenario every node loaded (eaob_teleop.config.load_scenario reads it back); SESSION
 # defaults to session_<UTC time>. ROS_DOMAIN_ID from the environment. Ctrl-C, SIGTERM or
-# the end of --duration stop every process cleanly (exit 0); a process that dies first stops the
-# rest and the script exits 1 naming it.
+# the end of --duration stop every process cleanly (exit 0). A device, controller or phantom_sim
+# that dies stops the rest and the script exits 1 naming it; a dead recorder, relay or observer
+# is reported and the session runs on, then exits 1 (DEGRADED): README "When a node dies".
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/_launch.sh"
 source "$(dirname "${BASH_SOURCE[0]}")/_composed.sh"
