@@ -31,7 +31,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["InputGate", "Rejections", "PhysicalBounds", "BOUND_DEFAULTS", "PacketGate", "make_seq", "split_seq",
-           "session_epoch", "SEQ_COUNTER_BITS", "MAX_EPOCH", "check_fields", "HardwareLimits",
+           "session_epoch", "SEQ_COUNTER_BITS", "MAX_EPOCH", "check_fields", "prepare_bounds",
+           "HardwareLimits",
            "TorqueLimiter", "Watchdog", "DeviceSafety", "SafetyCounts", "STAMP_DEFAULTS"]
 
 #: defaults of the stamp checks against the node clock (s): a few control periods at 1 kHz
@@ -63,33 +64,47 @@ class Rejections:
                 "rejected_stale": self.stale}
 
 
+def prepare_bounds(sizes: dict[str, int], bounds: dict) -> dict[str, tuple[list, list]]:
+    """``bounds`` (per field ``(lo, hi)``, scalars or arrays) as per-index float lists of each
+    field's size: what :func:`check_fields` reads (plain floats: a 1 kHz gate must not pay for
+    numpy on a handful of numbers). Fields without a size in ``sizes`` are dropped."""
+    out = {}
+    for name, (lo, hi) in bounds.items():
+        n = sizes.get(name)
+        if n is None:
+            continue
+        out[name] = (np.broadcast_to(np.asarray(lo, dtype=float), (n,)).tolist(),
+                     np.broadcast_to(np.asarray(hi, dtype=float), (n,)).tolist())
+    return out
+
+
 def check_fields(sizes: dict[str, int], bounds: dict, fields: dict) -> tuple[str, str] | None:
     """``(kind, reason)`` of the first problem of ``fields`` or None.
 
     kind is ``"size"`` (a field missing or of the wrong length), ``"non_finite"`` or ``"bound"``
-    (an entry outside ``bounds[name] = (lo, hi)``, arrays or scalars); the reason names the
-    field, the index and the value.
+    (an entry outside ``bounds[name] = (lo, hi)``, per-index lists from :func:`prepare_bounds`);
+    the reason names the field, the index and the value.
     """
     for name, n in sizes.items():
         v = fields.get(name)
         if v is None or len(v) != n:
             got = "none" if v is None else f"{len(v)} values"
             return "size", f"{name}: expected {n} values, got {got}"
+    isfinite = math.isfinite
     for name in sizes:
-        for i, x in enumerate(fields[name]):
-            if not math.isfinite(x):
-                return "non_finite", f"{name}[{i}] = {x!r} is not finite"
-    for name, (lo, hi) in bounds.items():
-        v = fields.get(name)
-        if v is None or len(v) == 0:
+        v = fields[name]
+        b = bounds.get(name)
+        if b is None:
+            for i, x in enumerate(v):
+                if not isfinite(x):
+                    return "non_finite", f"{name}[{i}] = {x!r} is not finite"
             continue
-        a = np.asarray(v, dtype=float)
-        bad = (a < lo) | (a > hi)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            lo_i = float(np.broadcast_to(lo, a.shape)[i])
-            hi_i = float(np.broadcast_to(hi, a.shape)[i])
-            return "bound", f"{name}[{i}] = {float(a[i])!r} outside [{lo_i:g}, {hi_i:g}]"
+        lo, hi = b
+        for i, x in enumerate(v):
+            if not lo[i] <= x <= hi[i]:          # NaN fails both comparisons
+                if not isfinite(x):
+                    return "non_finite", f"{name}[{i}] = {x!r} is not finite"
+                return "bound", f"{name}[{i}] = {float(x)!r} outside [{lo[i]:g}, {hi[i]:g}]"
     return None
 
 
@@ -138,6 +153,11 @@ class InputGate:
     accepted: int = 0
     last_stamp_ns: int | None = None
 
+    def __post_init__(self) -> None:
+        self._bounds = prepare_bounds(self.sizes, self.bounds)
+        self._tol_ns = _ns_or_none(self.future_tolerance_s)
+        self._age_ns = _ns_or_none(self.max_age_s)
+
     def _reject(self, kind: str, reason: str) -> tuple[bool, None]:
         setattr(self.rejected, kind, getattr(self.rejected, kind) + 1)
         self.rejected.last_reason = f"{kind}: {reason}"
@@ -149,11 +169,10 @@ class InputGate:
         ``now_ns`` is the receiving node's clock (ns, the same time base as the stamps); without
         it the stamp is only checked against the last accepted one.
         """
-        problem = check_fields(self.sizes, self.bounds, fields)
+        problem = check_fields(self.sizes, self._bounds, fields)
         if problem is not None:
             return self._reject(*problem)
-        problem = _stamp_problem(stamp_ns, now_ns, _ns_or_none(self.future_tolerance_s),
-                                 _ns_or_none(self.max_age_s))
+        problem = _stamp_problem(stamp_ns, now_ns, self._tol_ns, self._age_ns)
         if problem is not None:
             return self._reject(*problem)
         if self.last_stamp_ns is not None:
@@ -304,10 +323,11 @@ class PacketGate:
                  future_tolerance_s: float | None = STAMP_DEFAULTS["future_tolerance_s"],
                  max_age_s: float | None = None) -> None:
         self.sizes = dict(sizes)
-        self.bounds = dict(bounds or {})
+        self.bounds = prepare_bounds(self.sizes, dict(bounds or {}))
         self.period_ns = max(1, int(round(float(period_s) * 1e9)))
         self.future_tolerance_s = future_tolerance_s
         self.max_age_s = max_age_s
+        self._tol_ns, self._age_ns = _ns_or_none(future_tolerance_s), _ns_or_none(max_age_s)
         self.rejected = Rejections()
         self.rejected_seq = 0
         self.accepted = 0
@@ -338,8 +358,7 @@ class PacketGate:
         problem = check_fields(self.sizes, self.bounds, fields)
         if problem is not None:
             return self._reject(*problem)
-        problem = _stamp_problem(send_ns, now_ns, _ns_or_none(self.future_tolerance_s),
-                                 _ns_or_none(self.max_age_s))
+        problem = _stamp_problem(send_ns, now_ns, self._tol_ns, self._age_ns)
         if problem is not None:
             return self._reject(*problem)
         epoch, counter = split_seq(seq)
@@ -599,6 +618,12 @@ class DeviceSafety:
         self.future_tolerance_s = future_tolerance_s
         self.max_command_age_s = max_command_age_s
         self.max_sample_age_s = max_sample_age_s
+        self._tol_ns = _ns_or_none(future_tolerance_s)
+        self._cmd_age_ns = _ns_or_none(max_command_age_s)
+        self._sample_age_ns = _ns_or_none(max_sample_age_s)
+        self._pos_lo = hardware.position_lo.tolist()
+        self._pos_hi = hardware.position_hi.tolist()
+        self._max_torque = hardware.max_torque.tolist()
         self.counts = SafetyCounts()
         self.estopped = False
         self.applied = np.zeros(self.n)
@@ -746,7 +771,7 @@ class DeviceSafety:
             if self.estopped:
                 return False, self._emit(now, np.zeros(self.n), safe=True)
             return False, None
-        y = np.asarray(position, dtype=float).ravel()
+        y = np.array(position, dtype=float)
         if self._y is not None:
             self.qd = (y - self._y) / (t - self._t_y)          # backward difference
         self._y, self._t_y = y, float(t)
@@ -770,19 +795,16 @@ class DeviceSafety:
         return last <= now + (self.future_tolerance_s or 0.0) + _EPS_S
 
     def _encoder_problem(self, t: float, position, now: float) -> tuple[str, str] | None:
-        y = np.asarray(position, dtype=float).ravel() if position is not None else np.zeros(0)
-        if y.shape != (self.n,):
-            return "size", f"position: expected {self.n} values, got {y.size}"
-        if not np.all(np.isfinite(y)):
-            return "non_finite", f"position {y.tolist()!r} not finite"
-        hw = self.hardware
-        bad = (y < hw.position_lo) | (y > hw.position_hi)
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            return "bound", (f"position[{i}] = {y[i]!r} outside the hardware range "
-                             f"[{hw.position_lo[i]:g}, {hw.position_hi[i]:g}]")
-        p = _stamp_problem(_ns(t), _ns(now), _ns_or_none(self.future_tolerance_s),
-                           _ns_or_none(self.max_sample_age_s))
+        if position is None or len(position) != self.n:
+            return "size", f"position: expected {self.n} values, got {0 if position is None else len(position)}"
+        lo, hi = self._pos_lo, self._pos_hi
+        for i, x in enumerate(position):             # plain floats: a few numbers at 1 kHz
+            if not lo[i] <= x <= hi[i]:               # NaN fails both comparisons
+                if not math.isfinite(x):
+                    return "non_finite", f"position[{i}] = {x!r} not finite"
+                return "bound", (f"position[{i}] = {x!r} outside the hardware range "
+                                 f"[{lo[i]:g}, {hi[i]:g}]")
+        p = _stamp_problem(_ns(t), _ns(now), self._tol_ns, self._sample_age_ns)
         if p is not None:
             return p
         if self._t_y is not None and t <= self._t_y:
@@ -797,21 +819,20 @@ class DeviceSafety:
         by a blocked-state output.
         """
         now = float(t) if now is None else float(now)
-        tau = np.asarray(effort, dtype=float).ravel() if effort is not None else np.zeros(0)
-        if tau.shape != (self.n,):
-            self._fail("commands_rejected_size", f"command: expected {self.n} values, got {tau.size}")
+        if effort is None or len(effort) != self.n:
+            got = 0 if effort is None else len(effort)
+            self._fail("commands_rejected_size", f"command: expected {self.n} values, got {got}")
             return None
-        if not np.all(np.isfinite(tau)):
-            self._fail("commands_rejected_non_finite", f"command {tau.tolist()!r} not finite")
-            return None
-        over = np.abs(tau) > self.hardware.max_torque
-        if over.any():
-            i = int(np.flatnonzero(over)[0])
-            self._fail("commands_rejected_bound", f"command[{i}] = {tau[i]!r} beyond the hardware "
-                                                  f"maximum {self.hardware.max_torque[i]:g} N m")
-            return None
-        p = _stamp_problem(_ns(t), _ns(now), _ns_or_none(self.future_tolerance_s),
-                           _ns_or_none(self.max_command_age_s))
+        for i, (x, m) in enumerate(zip(effort, self._max_torque)):
+            if not -m <= x <= m:                      # NaN fails both comparisons
+                if not math.isfinite(x):
+                    self._fail("commands_rejected_non_finite", f"command[{i}] = {x!r} not finite")
+                else:
+                    self._fail("commands_rejected_bound", f"command[{i}] = {x!r} beyond the "
+                                                          f"hardware maximum {m:g} N m")
+                return None
+        tau = np.array(effort, dtype=float)
+        p = _stamp_problem(_ns(t), _ns(now), self._tol_ns, self._cmd_age_ns)
         if p is not None:
             self._fail(f"commands_rejected_{p[0]}", f"command {p[1]}")
             return None

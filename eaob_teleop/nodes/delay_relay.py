@@ -63,7 +63,7 @@ from eaob_teleop_msgs.msg import RelayStats, TeleopPacket
 
 from ..config import load_scenario
 from ..network import Link, Packet
-from ..safety import MAX_EPOCH, PhysicalBounds, check_fields, split_seq
+from ..safety import MAX_EPOCH, PhysicalBounds, check_fields, prepare_bounds, split_seq
 from ._common import (callback_error_values, graph_health, guarded, lock_use_sim_time, now_ns,
                       publish_diagnostics, run_node)
 
@@ -136,7 +136,8 @@ class DelayRelayNode(Node):
                 raise ValueError(f"scenario {cfg.name!r} has no channel section")
             model = cfg.build_model()
             self._n = model.n
-            self._bounds = PhysicalBounds.for_model(model).fields(_PACKET_KINDS)
+            self._bounds = prepare_bounds({k: model.n for k in _PACKET_KINDS},
+                                          PhysicalBounds.for_model(model).fields(_PACKET_KINDS))
             base_dir = cfg.path.parent if cfg.path is not None else None
             self.source = cfg.name
             self.link = Link.from_spec(cfg.data["channel"], cfg.seed if seed < 0 else seed,
