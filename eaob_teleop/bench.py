@@ -10,6 +10,7 @@ Jacobian for all three.
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import time
 
@@ -17,6 +18,11 @@ import numpy as np
 
 __all__ = ["bench_observer", "bench_scenario", "bench_graph", "bench_graph_config", "graph_configs",
            "observer_data"]
+
+
+def _default_sigint() -> None:
+    """In a child before exec: SIGINT back to its default (see :func:`bench_graph`'s start)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def observer_data(steps: int, seed: int = 0, noise_std: float = 1e-2) -> tuple[np.ndarray, np.ndarray]:
@@ -498,8 +504,10 @@ def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *,
         exe = shutil.which(argv[0], path=env["PATH"])
         if exe is None:
             raise RuntimeError(f"executable {argv[0]} not found; run: bash scripts/setup.sh")
+        # SIGINT at its default in the child: the graph is stopped with SIGINT, and a benchmark
+        # started where SIGINT is ignored (a background job) would hand the ignoring on
         p = subprocess.Popen([exe, *argv[1:]], env=env, stdout=logf, stderr=subprocess.STDOUT,
-                             start_new_session=True)
+                             start_new_session=True, preexec_fn=_default_sigint)
         procs.append((name, p))
         say(f"started {name} (pid {p.pid})")
 

@@ -14,6 +14,9 @@ def main() -> int:
     ap.add_argument("nodes", nargs="+", help="fully qualified node names, e.g. /master/controller")
     ap.add_argument("--timeout", type=float, default=60.0)
     a = ap.parse_args()
+    from eaob_teleop.nodes._common import die_with_parent
+
+    die_with_parent()                     # a launcher killed with SIGKILL takes this along too
     rclpy.init(args=[])
     node = rclpy.create_node("_graph_up")
     want = set(a.nodes)

@@ -5,10 +5,14 @@
 #   launch_env                  ROOT, the venv's bin on PATH, localhost discovery by default;
 #                               ROS_DOMAIN_ID is taken from the environment as it is (default 0)
 #   start NAME CMD [ARGS...]    start CMD in the background (its output prefixed with [NAME])
-#   supervise [DURATION_S]      wait until Ctrl-C / SIGTERM, DURATION_S seconds (0 = forever), a
-#                               critical child's exit, or no child left; then stop every child:
-#                               SIGINT (rclpy shuts down cleanly), in reverse start order; after
-#                               STOP_TIMEOUT_S (default 5 s) SIGKILL.
+#   supervise [DURATION_S]      wait until Ctrl-C / SIGTERM / SIGHUP (a closed terminal),
+#                               DURATION_S seconds (0 = forever), a critical child's exit, or no
+#                               child left; then stop every child: SIGINT (rclpy shuts down
+#                               cleanly), in reverse start order; after STOP_TIMEOUT_S (default
+#                               5 s) SIGKILL. A second signal during the stop does not cut it
+#                               short. Every child dies with this script however it ends (SIGKILL
+#                               included): launch_env exports EAOB_DIE_WITH_PARENT, and each node
+#                               arms a parent-death SIGTERM (nodes/_common.die_with_parent).
 #                               When a child exits on its own, _exit_policy (by its start NAME)
 #                               decides whether the session stops:
 #                                 stop      device, controller, a `site` process holding either,
@@ -45,6 +49,9 @@ launch_env() {
     unset _ROS_WHEELS_BOOTSTRAP_COMPLETE
     export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
     export PYTHONUNBUFFERED=1
+    # every node started here dies with this script, however it ends (SIGKILL, a second Ctrl-C
+    # mid-stop): the nodes arm a parent-death signal (eaob_teleop.nodes._common.die_with_parent)
+    export EAOB_DIE_WITH_PARENT=$$
     CONFIG="$ROOT/config/nodes"
     CHILD_PIDS=()
     CHILD_NAMES=()
@@ -63,7 +70,9 @@ start() {
     # own process group (set -m), so a terminal's Ctrl-C reaches only this script, which then
     # stops the children in order; stdout/stderr prefixed with the process name
     set -m
-    ( exec "$@" > >(sed -u "s|^|[$name] |") 2> >(sed -u "s|^|[$name] |" >&2) ) &
+    # env --default-signal=INT: a launcher started where SIGINT is ignored (nohup, a background
+    # job of a script) would hand that on, and its children would not stop on the SIGINT below
+    ( exec env --default-signal=INT "$@" > >(sed -u "s|^|[$name] |") 2> >(sed -u "s|^|[$name] |" >&2) ) &
     set +m
     CHILD_PIDS+=("$!")
     CHILD_NAMES+=("$name")
@@ -106,8 +115,8 @@ _exit_policy() {     # _exit_policy NAME: what the exit of child NAME (start NAM
         phantom_sim|master/phantom_sim|slave/phantom_sim) echo stop ;;   # the simulated hardware
         recorder) echo "continue: nothing more is recorded" ;;
         delay_relay) echo "continue: the link is down; the controllers go to their safe torque" \
-            "on their link timeout (max_packet_age_s or the scenario's controller.max_age_s;" \
-            "with neither set they keep the last packet)" ;;
+            "on their link timeout (max_packet_age_s, the scenario's controller.max_age_s, or" \
+            "link_timeout_s: twice the channel's upper delay bound, at least 0.25 s)" ;;
         master/observer|slave/observer) echo "continue: no estimates, so the controller sends no" \
             "commands and the device's watchdog applies zero torque plus damping" ;;
         recorder+relay) echo "continue: nothing more is recorded and the link is down; the" \
@@ -118,7 +127,7 @@ _exit_policy() {     # _exit_policy NAME: what the exit of child NAME (start NAM
 
 supervise() {
     local duration="${1:-0}" reason="" t_end=0 i pid code policy degraded=() gone=()
-    trap 'reason="signal"' INT TERM
+    trap 'reason="signal"' INT TERM HUP
     local up_pid="" d_ns
     d_ns=$(awk -v d="$duration" 'BEGIN { printf "%.0f", d * 1e9 }')
     if [[ "$d_ns" != 0 ]]; then    # the duration starts once every node is in the graph
@@ -164,7 +173,9 @@ supervise() {
         fi
         [[ -z "$reason" ]] && sleep 0.1
     done
-    trap - INT TERM
+    # a second Ctrl-C (or TERM, HUP) while stopping must not leave half the graph running: the
+    # stop goes on (and a launcher killed outright takes its nodes along: EAOB_DIE_WITH_PARENT)
+    trap '_log "signal while stopping: the stop goes on"' INT TERM HUP
     [[ -n "$up_pid" ]] && { kill -INT "$up_pid" 2> /dev/null; wait "$up_pid" 2> /dev/null || true; }
     _log "stopping (${reason}): ${CHILD_NAMES[*]:-nothing left}"
     local rc=0
@@ -172,6 +183,7 @@ supervise() {
     # what is left of the process groups of the children that exited on their own (their output
     # filters have read the last lines by now)
     for pid in "${gone[@]}"; do kill -TERM -- "-$pid" 2> /dev/null || true; done
+    trap - INT TERM HUP
     if (( ${#degraded[@]} )); then
         local list
         list="$(printf '%s, ' "${degraded[@]}")"

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
 import threading
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ["publish_diagnostics", "run_node", "run_nodes", "make_executor"]
+__all__ = ["publish_diagnostics", "run_node", "run_nodes", "make_executor", "die_with_parent"]
 
 
 def make_executor(kind: str = "single", context=None):
@@ -28,6 +30,32 @@ def run_node(node_cls, args=None, executor: str = "single") -> None:
     run_nodes(lambda nodes: nodes.append(node_cls()), args, executor)
 
 
+#: set by scripts/_launch.sh for the processes it starts: they die with it, however it ends
+DIE_WITH_PARENT_ENV = "EAOB_DIE_WITH_PARENT"
+
+
+def die_with_parent(sig: int = signal.SIGTERM) -> bool:
+    """If the launcher asked for it (``EAOB_DIE_WITH_PARENT`` = the launcher's pid), have the
+    kernel send this process ``sig`` when its parent dies (Linux ``prctl(PR_SET_PDEATHSIG)``), so
+    the nodes of a launcher killed with SIGKILL, or stopped by a second Ctrl-C mid-stop, stop
+    too instead of running on as orphans. A parent already gone when this runs is caught by
+    comparing ``getppid()`` with the launcher's pid. Returns True if armed."""
+    want = os.environ.get(DIE_WITH_PARENT_ENV, "")
+    if not want.isdigit() or not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(1, int(sig), 0, 0, 0) != 0:       # PR_SET_PDEATHSIG = 1
+            return False
+    except (OSError, AttributeError):
+        return False
+    if os.getppid() != int(want):                        # the launcher died before we armed
+        os.kill(os.getpid(), sig)
+    return True
+
+
 def run_nodes(build, args=None, executor: str = "single") -> None:
     """Init, ``build(nodes)`` (appends the nodes to the list it is given, so the ones made before
     a failing one are still destroyed), spin them all on one executor until Ctrl-C or shutdown,
@@ -43,6 +71,7 @@ def run_nodes(build, args=None, executor: str = "single") -> None:
     shut the context down, and any exception raised once ``rclpy.ok()`` is false is a clean stop
     (exit 0); one raised while the context is still up is a real failure and propagates.
     """
+    die_with_parent()
     stop: list = []
     own = executor == "events" and threading.current_thread() is threading.main_thread()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO if own else None)

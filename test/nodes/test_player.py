@@ -355,9 +355,11 @@ def test_sample_bag_from_the_recorder_plays_with_its_counts():
 
 def _cli(*args, **kwargs):
     env = dict(os.environ, MPLBACKEND="Agg")
+    # SIGINT at its default in the child, as from a terminal, however this test run was started
     return subprocess.Popen([sys.executable, "-m", "eaob_teleop.cli.replay", "play", *args],
                             cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, **kwargs)
+                            text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+                            **kwargs)
 
 
 def _dispatcher_complete():
