@@ -25,7 +25,8 @@ Topics (relative; with ``role: both`` the node runs in the root namespace and pr
   master). For metrics and recording only; no observer or controller may read it.
 - sub ``hw/torque`` (sensor_msgs/JointState: ``effort``), from the ``device`` node. A torque of
   the wrong size, with NaN/inf or beyond ``max_torque`` (the simulated actuators' physical maximum)
-  is rejected and counted (zero / the last good one is applied).
+  is rejected and counted (zero / the last good one is applied); in realtime also one stamped
+  more than 5 ms ahead of the system clock (``torque_future``).
 - pub ``/clock`` (rosgraph_msgs/Clock), lockstep only.
 - pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz wall time: the counters; in
   realtime also the sensor-to-torque latency of every ``hw/torque`` that reaches the simulator
@@ -127,6 +128,8 @@ class SimDevice:
 #: 5 us bins up to 0.5 s (the last bin holds everything later)
 _LAT_BIN_NS = 5_000
 _LAT_BINS = 100_000
+#: realtime: an hw/torque stamped more than this ahead of the system clock is rejected (ns)
+_FUTURE_TOL_NS = 5_000_000
 
 
 def latency_summary(hist: np.ndarray) -> dict:
@@ -260,7 +263,8 @@ class PhantomSimNode(Node):
         self._got: dict[str, np.ndarray] = {}
         self._deadline_ns = 0
         self._start_ns = None
-        self.counts = {"steps": 0, "torque_rejected": 0, "torque_late": 0, "torque_early": 0,
+        self.counts = {"steps": 0, "torque_rejected": 0, "torque_future": 0, "torque_late": 0,
+                       "torque_early": 0,
                        "torque_duplicate": 0, "realtime_overruns": 0, "diverged": 0,
                        "relay_tick_timeouts": 0,
                        **{f"lockstep_timeouts_{s}": 0 for s in self.sides}}
@@ -344,6 +348,9 @@ class PhantomSimNode(Node):
             # sensor-to-torque latency: now (system clock, what the encoder stamps are) minus the
             # stamp, which the device copies from the encoder sample it answers
             lat_ns = time.time_ns() - (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+            if lat_ns < -_FUTURE_TOL_NS:             # stamped ahead of the clock: never applied
+                self.counts["torque_future"] += 1
+                return
             self._lat_hist[side][min(max(lat_ns, 0) // _LAT_BIN_NS, _LAT_BINS - 1)] += 1
             tau = self._check(msg)
             if tau is not None:

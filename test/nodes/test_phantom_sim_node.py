@@ -340,3 +340,28 @@ def test_a_diverging_plant_stops_the_simulation_cleanly():
         node.destroy_node()
     finally:
         ctx.try_shutdown()
+
+
+def test_realtime_rejects_a_torque_stamped_ahead_of_the_clock(scenario_file):
+    import time as _time
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN_ID)
+    sim = PhantomSimNode(context=ctx, namespace="/slave", parameter_overrides=[
+        Parameter("scenario", value=str(scenario_file)), Parameter("role", value="slave"),
+        Parameter("mode", value="realtime")])
+    try:
+        def torque(ns, effort):
+            m = JointState()
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(int(ns), 1_000_000_000)
+            m.effort = effort
+            sim._on_torque("slave", m)
+
+        n = sim.n
+        torque(_time.time_ns() + 10**15, [0.5] * n)          # +1e6 s: never applied
+        assert sim.counts["torque_future"] == 1 and np.all(sim.tau["slave"] == 0.0)
+        torque(_time.time_ns(), [0.25] * n)                   # a current one is
+        assert np.all(sim.tau["slave"] == 0.25) and sim.counts["torque_future"] == 1
+    finally:
+        sim.destroy_node()
+        ctx.try_shutdown()
