@@ -1,0 +1,173 @@
+"""The package's import graph: no NEW import cycle and no NEW private name imported across
+packages (DESIGN "Layers": dependencies go one way, no private name crosses a package).
+
+An ``ast`` walk of every import of eaob_teleop, at module level and inside functions, relative
+imports resolved. What the layout redesign still has to remove is listed in ``KNOWN_CYCLE`` and
+``KNOWN_PRIVATE`` (docs/redesign_plan.md); anything beyond them fails, and an entry that no
+longer occurs fails too, so the lists only shrink.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+PKG = Path(__file__).resolve().parents[1] / "eaob_teleop"
+
+#: the one strongly connected component of today's graph (docs/redesign_plan.md)
+KNOWN_CYCLE = {"eaob_teleop.config", "eaob_teleop.sim.bilateral", "eaob_teleop.sim.runner",
+               "eaob_teleop.bag.session", "eaob_teleop.bag.runs"}
+
+#: (importing module, imported module, name): private names imported across packages today
+KNOWN_PRIVATE = {
+    ("eaob_teleop.bag.estimate", "eaob_teleop.plots", "_dec"),
+    ("eaob_teleop.bag.estimate", "eaob_teleop.plots", "_plt"),
+    ("eaob_teleop.bag.estimate", "eaob_teleop.plots", "_save"),
+    ("eaob_teleop.bag.estimate", "eaob_teleop.plots", "_shade_contact"),
+    ("eaob_teleop.bag.report", "eaob_teleop.plots", "_dec"),
+    ("eaob_teleop.bag.report", "eaob_teleop.plots", "_plt"),
+    ("eaob_teleop.bag.report", "eaob_teleop.plots", "_save"),
+    ("eaob_teleop.bag.session", "eaob_teleop.sim.runner", "_estimator_flags"),
+    ("eaob_teleop.bench", "eaob_teleop.nodes._common", "make_executor"),
+    ("eaob_teleop.config", "eaob_teleop.estimation.contact", "_KEYS"),
+    ("eaob_teleop.sim.bilateral", "eaob_teleop.config", "_build_model"),
+    ("eaob_teleop.sim.bilateral", "eaob_teleop.config", "_check_finite_tree"),
+    ("eaob_teleop.sim.bilateral", "eaob_teleop.config", "_mapping"),
+    ("eaob_teleop.sim.bilateral", "eaob_teleop.config", "_number"),
+    ("eaob_teleop.sim.bilateral", "eaob_teleop.config", "_vector"),
+    ("eaob_teleop.sim.bilateral", "eaob_teleop.metrics", "_list"),
+}
+
+
+def _unit(module: str) -> str:
+    """The package a module belongs to: eaob_teleop.<first component>."""
+    parts = module.split(".")
+    return ".".join(parts[:2])
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for f in PKG.rglob("*.py"):
+        rel = f.relative_to(PKG.parent).with_suffix("")
+        parts = list(rel.parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = f
+    return out
+
+
+def _imports(mods: dict[str, Path]):
+    """(importer, imported module, name or None) for every import statement, and for every
+    ``alias._name`` attribute read on an imported package module (``from .. import plots as P;
+    P._plt``: a private name reached across packages all the same)."""
+    for mod, f in mods.items():
+        is_pkg = f.name == "__init__.py"
+        tree = ast.parse(f.read_text(encoding="utf-8"), str(f))
+        aliases: dict[str, str] = {}
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                for a in node.names:
+                    if a.name.startswith("eaob_teleop"):
+                        if a.asname:
+                            aliases[a.asname] = a.name
+                        yield mod, a.name, None
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = mod.split(".") if is_pkg else mod.split(".")[:-1]
+                    base = base[:len(base) - (node.level - 1)]
+                    target = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    target = node.module or ""
+                if not target.startswith("eaob_teleop"):
+                    continue
+                for a in node.names:
+                    sub = f"{target}.{a.name}"
+                    if sub in mods:                    # `from . import config`: a module
+                        aliases[a.asname or a.name] = sub
+                        yield mod, sub, None
+                    else:
+                        yield mod, target, a.name
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                    and node.value.id in aliases and node.attr.startswith("_")
+                    and not node.attr.startswith("__")):
+                yield mod, aliases[node.value.id], node.attr
+
+
+def _graph():
+    mods = _modules()
+    edges: dict[str, set[str]] = {m: set() for m in mods}
+    private = set()
+    for src, dst, name in _imports(mods):
+        while dst not in mods and "." in dst:          # a name of a package's __init__
+            dst = dst.rsplit(".", 1)[0]
+        if dst in mods and dst != src:
+            edges[src].add(dst)
+        if _unit(src) == _unit(dst):
+            continue
+        last = dst.rsplit(".", 1)[-1]
+        if name is not None and name.startswith("_") and not name.startswith("__"):
+            private.add((src, dst, name))
+        elif last.startswith("_") and not last.startswith("__"):
+            private.add((src, dst, name or "*"))
+    return mods, edges, private
+
+
+def _sccs(edges: dict[str, set[str]]) -> list[set[str]]:
+    """Tarjan's strongly connected components with more than one module."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+    counter = [0]
+
+    def visit(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in edges[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = set()
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.add(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(comp)
+
+    import sys
+    old = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(old, 10_000))
+    try:
+        for v in edges:
+            if v not in index:
+                visit(v)
+    finally:
+        sys.setrecursionlimit(old)
+    return out
+
+
+def test_the_walk_sees_the_package():
+    mods, edges, _ = _graph()
+    assert len(mods) > 70 and sum(len(v) for v in edges.values()) > 200
+    assert "eaob_teleop.safety" in edges["eaob_teleop.nodes.device"]      # a known edge
+
+
+def test_no_new_import_cycle():
+    _, edges, _ = _graph()
+    comps = _sccs(edges)
+    assert [c for c in comps if c != KNOWN_CYCLE] == [], comps
+    # the known cycle still exists; when the redesign removes it, empty KNOWN_CYCLE
+    assert comps == [KNOWN_CYCLE] or (not comps and not KNOWN_CYCLE), comps
+
+
+def test_no_new_private_import_across_packages():
+    _, _, private = _graph()
+    assert private - KNOWN_PRIVATE == set(), sorted(private - KNOWN_PRIVATE)
+    assert KNOWN_PRIVATE - private == set(), ("gone: take them off KNOWN_PRIVATE",
+                                              sorted(KNOWN_PRIVATE - private))
