@@ -39,6 +39,14 @@ def _domain_processes(domain: str, exclude: int) -> list[int]:
     return found
 
 
+def _default_signals() -> None:
+    """INT, TERM and HUP at their defaults in the launcher, as a terminal gives them (a test run
+    under nohup or in the background would hand an ignored SIGHUP / SIGINT on, and a shell
+    cannot trap a signal ignored at its start)."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)
+
+
 def _start(tmp_path, domain: str, offset: int):
     env = dict(os.environ)
     env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)
@@ -49,8 +57,8 @@ def _start(tmp_path, domain: str, offset: int):
     proc = subprocess.Popen(["bash", str(ROOT / "scripts" / "run_all.sh"), "--realtime",
                              "--duration", "120", "--bag-dir", str(tmp_path), "--session",
                              f"s{offset}"], env=env, stdout=f, stderr=subprocess.STDOUT,
-                            start_new_session=True,        # as from its own terminal
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                            start_new_session=True,        # as from its own terminal:
+                            preexec_fn=_default_signals)   # however this test run was started
     t_end = time.monotonic() + 90
     while "nodes up; running" not in log.read_text():
         assert proc.poll() is None, log.read_text()[-3000:]
