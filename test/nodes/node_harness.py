@@ -15,8 +15,10 @@ the test moves the clock past them."""
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -88,3 +90,20 @@ class NodeHarness:
         self.node.destroy_node()
         self.h.destroy_node()
         self.ctx.try_shutdown()
+
+
+def domain_processes(domain: str, exclude: tuple[int, ...] = ()) -> list[int]:
+    """pids of live (non-zombie) processes whose environment has ROS_DOMAIN_ID=domain (this
+    test process and ``exclude`` left out): what a stopped graph must leave none of."""
+    found = []
+    for p in Path("/proc").iterdir():
+        if not p.name.isdigit() or int(p.name) == os.getpid() or int(p.name) in exclude:
+            continue
+        try:
+            if f"ROS_DOMAIN_ID={domain}".encode() not in (p / "environ").read_bytes().split(b"\0"):
+                continue
+            if (p / "stat").read_text().split()[2] != "Z":
+                found.append(int(p.name))
+        except OSError:
+            pass
+    return found

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
+from node_harness import domain_processes
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -24,19 +25,7 @@ pytestmark = pytest.mark.skipif(
 
 
 def _domain_processes(domain: str, exclude: int) -> list[int]:
-    """pids of live (non-zombie) processes whose environment has ROS_DOMAIN_ID=domain."""
-    found = []
-    for p in Path("/proc").iterdir():
-        if not p.name.isdigit() or int(p.name) in (os.getpid(), exclude):
-            continue
-        try:
-            if f"ROS_DOMAIN_ID={domain}".encode() not in (p / "environ").read_bytes().split(b"\0"):
-                continue
-            if (p / "stat").read_text().split()[2] != "Z":
-                found.append(int(p.name))
-        except OSError:
-            pass
-    return found
+    return domain_processes(domain, (exclude,))
 
 
 def _default_signals() -> None:

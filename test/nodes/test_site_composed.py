@@ -24,6 +24,8 @@ from eaob_teleop.nodes._common import make_executor
 from eaob_teleop.nodes.site import build_site, parse_site_args
 from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 
+from node_harness import domain_processes
+
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = "thesis_5_4_3"          # 2 joints: the device params file (3 joints) is fitted by -p
 
@@ -139,19 +141,7 @@ def test_composed_site_exchange(site):
 
 
 def _domain_processes(domain: str) -> list[int]:
-    """pids of live (non-zombie) processes whose environment has ROS_DOMAIN_ID=domain."""
-    found = []
-    for p in Path("/proc").iterdir():
-        if not p.name.isdigit() or int(p.name) == os.getpid():
-            continue
-        try:
-            if f"ROS_DOMAIN_ID={domain}".encode() not in (p / "environ").read_bytes().split(b"\0"):
-                continue
-            if (p / "stat").read_text().split()[2] != "Z":
-                found.append(int(p.name))
-        except OSError:
-            pass
-    return found
+    return domain_processes(domain)
 
 
 @pytest.mark.skipif(not shutil.which("site", path=str(ROOT / ".venv" / "bin")),
