@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["InputGate", "Rejections", "PhysicalBounds", "BOUND_DEFAULTS", "PacketGate", "make_seq", "split_seq",
-           "session_epoch", "SEQ_COUNTER_BITS", "MAX_EPOCH", "check_fields", "prepare_bounds",
+           "session_epoch", "SEQ_COUNTER_BITS", "MAX_EPOCH", "check_fields", "prepare_bounds", "stamp_problem",
            "HardwareLimits",
            "TorqueLimiter", "Watchdog", "DeviceSafety", "SafetyCounts", "STAMP_DEFAULTS"]
 
@@ -108,9 +108,11 @@ def check_fields(sizes: dict[str, int], bounds: dict, fields: dict) -> tuple[str
     return None
 
 
-def _stamp_problem(stamp_ns: int, now_ns: int | None, future_tol_ns: int | None,
-                   max_age_ns: int | None) -> tuple[str, str] | None:
-    """``("future" | "stale", reason)`` of a stamp against the clock ``now_ns``, or None."""
+def stamp_problem(stamp_ns: int, now_ns: int | None, future_tol_ns: int | None,
+                  max_age_ns: int | None) -> tuple[str, str] | None:
+    """``("future" | "stale", reason)`` of a stamp against the clock ``now_ns`` (None: not
+    checked): later than ``now + future_tol_ns`` or older than ``now - max_age_ns`` (a None
+    limit: that side not checked), or None."""
     if now_ns is None:
         return None
     if future_tol_ns is not None and stamp_ns > now_ns + future_tol_ns:
@@ -172,7 +174,7 @@ class InputGate:
         problem = check_fields(self.sizes, self._bounds, fields)
         if problem is not None:
             return self._reject(*problem)
-        problem = _stamp_problem(stamp_ns, now_ns, self._tol_ns, self._age_ns)
+        problem = stamp_problem(stamp_ns, now_ns, self._tol_ns, self._age_ns)
         if problem is not None:
             return self._reject(*problem)
         if self.last_stamp_ns is not None:
@@ -358,7 +360,7 @@ class PacketGate:
         problem = check_fields(self.sizes, self.bounds, fields)
         if problem is not None:
             return self._reject(*problem)
-        problem = _stamp_problem(send_ns, now_ns, self._tol_ns, self._age_ns)
+        problem = stamp_problem(send_ns, now_ns, self._tol_ns, self._age_ns)
         if problem is not None:
             return self._reject(*problem)
         epoch, counter = split_seq(seq)
@@ -804,7 +806,7 @@ class DeviceSafety:
                     return "non_finite", f"position[{i}] = {x!r} not finite"
                 return "bound", (f"position[{i}] = {x!r} outside the hardware range "
                                  f"[{lo[i]:g}, {hi[i]:g}]")
-        p = _stamp_problem(_ns(t), _ns(now), self._tol_ns, self._sample_age_ns)
+        p = stamp_problem(_ns(t), _ns(now), self._tol_ns, self._sample_age_ns)
         if p is not None:
             return p
         if self._t_y is not None and t <= self._t_y:
@@ -832,7 +834,7 @@ class DeviceSafety:
                                                           f"hardware maximum {m:g} N m")
                 return None
         tau = np.array(effort, dtype=float)
-        p = _stamp_problem(_ns(t), _ns(now), self._tol_ns, self._cmd_age_ns)
+        p = stamp_problem(_ns(t), _ns(now), self._tol_ns, self._cmd_age_ns)
         if p is not None:
             self._fail(f"commands_rejected_{p[0]}", f"command {p[1]}")
             return None
@@ -845,7 +847,7 @@ class DeviceSafety:
         if self.estopped:
             self.counts.commands_blocked_estop += 1
             return None
-        if self._was_blocked or self.watchdog.is_tripped:
+        if self._was_blocked:                        # a trip is seen (and noted) in encoder()
             self._resuming = True                    # hand back from the safe torque
             self._was_blocked = False
         self.watchdog.command(now)

@@ -350,7 +350,7 @@ class BilateralLaw:
         """
         t = float(t)
         was_called, self._called = self._called, True
-        limit = self.max_age_s if self.max_age_s is not None else self.link_timeout_s
+        limit = self.packet_age_limit
         if remote is not None and limit is not None and remote.age_s > limit:
             remote = None
         if remote is None or not getattr(est, "healthy", True):
@@ -383,6 +383,12 @@ class BilateralLaw:
         if self.tau_max is not None:
             return np.clip(tau, -self.tau_max, self.tau_max)
         return tau
+
+    @property
+    def packet_age_limit(self) -> float | None:
+        """The age (s) beyond which a packet counts as none: ``max_age_s``, else
+        :attr:`link_timeout_s` (None: no limit)."""
+        return self.max_age_s if self.max_age_s is not None else self.link_timeout_s
 
     @property
     def blend(self) -> float:

@@ -295,9 +295,6 @@ class ControllerNode(Node):
                             np.asarray(r.acceleration, dtype=float), np.asarray(r.torque, dtype=float),
                             (t_ns - self._remote_send_ns) / 1e9)   # age from integer ns
 
-    def _link_limit(self) -> float | None:
-        return self.law.max_age_s if self.law.max_age_s is not None else self.law.link_timeout_s
-
     @guarded
     def _on_estimate(self, msg: EstimateMsg) -> None:
         ns = _ns(msg.header.stamp)
@@ -334,7 +331,7 @@ class ControllerNode(Node):
             self._seq += 1
             self.counts["packets_sent"] += 1
         remote = self._remote_sample(ns)
-        limit = self._link_limit()
+        limit = self.law.packet_age_limit
         if remote is not None and limit is not None and remote.age_s > limit:
             self.counts["stale_steps"] += 1
             if self.law.max_age_s is None:
@@ -365,7 +362,7 @@ class ControllerNode(Node):
             why.append("a remote packet")
         elif self._last_est_ns is not None:
             age = (self._last_est_ns - self._remote_send_ns) / 1e9
-            limit = self._link_limit()
+            limit = self.law.packet_age_limit
             if limit is not None and age > limit:
                 why.append(f"the link (no packet for {age:.3f} s > {limit:g} s: link lost)")
         if not self._last_est_healthy:

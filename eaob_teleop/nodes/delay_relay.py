@@ -63,7 +63,8 @@ from eaob_teleop_msgs.msg import RelayStats, TeleopPacket
 
 from ..config import load_scenario
 from ..network import Link, Packet
-from ..safety import MAX_EPOCH, PhysicalBounds, check_fields, prepare_bounds, split_seq
+from ..safety import (MAX_EPOCH, PhysicalBounds, check_fields, prepare_bounds, split_seq,
+                      stamp_problem)
 from ._common import (callback_error_values, graph_health, guarded, lock_use_sim_time, now_ns,
                       publish_diagnostics, run_node)
 
@@ -182,12 +183,11 @@ class DelayRelayNode(Node):
 
     @guarded
     def _on_packet(self, direction: str, msg: TeleopPacket) -> None:
-        send_ns, now = _ns(msg.send_stamp), now_ns(self)
-        if send_ns > now + self._tol_ns or now - send_ns > self._max_age_ns:
-            kind = "future" if send_ns > now else "stale"
-            self.rejected[direction][kind] += 1
-            self.last_rejection = (f"{direction}: seq {msg.seq} send stamp {send_ns} ns is "
-                                   f"{(send_ns - now) / 1e9:+.6g} s from the clock ({kind})")
+        send_ns = _ns(msg.send_stamp)
+        problem = stamp_problem(send_ns, now_ns(self), self._tol_ns, self._max_age_ns)
+        if problem is not None:                       # a future one would hold its FIFO for good
+            self.rejected[direction][problem[0]] += 1
+            self.last_rejection = f"{direction}: seq {msg.seq} {problem[0]}: send {problem[1]}"
             return
         if split_seq(msg.seq)[0] > MAX_EPOCH:         # no sender of this package makes such a seq
             self.rejected[direction]["seq"] += 1

@@ -165,6 +165,7 @@ class DeviceNode(Node):
         self._tq_msg = JointState()
         self._tq_msg.name = self.joint_names
         self._ready = None
+        self._samples = 0                               # hw/encoder messages received
         self._seen = {"samples": 0, "outputs": 0}      # at the last diagnostics
         self._publish_ready()
 
@@ -217,7 +218,7 @@ class DeviceNode(Node):
 
     @guarded
     def _on_encoder(self, msg: JointState) -> None:
-        self._seen_samples = getattr(self, "_seen_samples", 0) + 1
+        self._samples += 1
         applied = self.safety.applied.tolist()   # held over the interval ending at this sample
         now = self._now()
         ok, tau = self.safety.encoder(stamp_s(msg.header.stamp), msg.position, now)
@@ -271,7 +272,7 @@ class DeviceNode(Node):
         status = DiagnosticStatus()
         status.name = f"{self.get_namespace().rstrip('/')}/device"
         status.hardware_id = self.role
-        samples = getattr(self, "_seen_samples", 0)
+        samples = self._samples
         new_samples = samples - self._seen["samples"]
         new_outputs = s.counts.outputs - self._seen["outputs"]
         self._seen = {"samples": samples, "outputs": s.counts.outputs}

@@ -90,6 +90,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from ..config import Scenario, load_scenario
+from ..safety import stamp_problem
 from ._common import callback_error_values, guarded, publish_diagnostics, run_node
 
 __all__ = ["PhantomSimNode", "SimDevice", "build_devices", "latency_summary", "main", "SIDES"]
@@ -347,10 +348,12 @@ class PhantomSimNode(Node):
         if self.mode == "realtime":
             # sensor-to-torque latency: now (system clock, what the encoder stamps are) minus the
             # stamp, which the device copies from the encoder sample it answers
-            lat_ns = time.time_ns() - (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
-            if lat_ns < -_FUTURE_TOL_NS:             # stamped ahead of the clock: never applied
-                self.counts["torque_future"] += 1
+            now = time.time_ns()
+            stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            if stamp_problem(stamp_ns, now, _FUTURE_TOL_NS, None) is not None:
+                self.counts["torque_future"] += 1    # stamped ahead of the clock: never applied
                 return
+            lat_ns = now - stamp_ns
             self._lat_hist[side][min(max(lat_ns, 0) // _LAT_BIN_NS, _LAT_BINS - 1)] += 1
             tau = self._check(msg)
             if tau is not None:
