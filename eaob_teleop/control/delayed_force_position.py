@@ -1,4 +1,4 @@
-"""IEAOB teleoperation under time-varying delay, thesis 4.5.2, (4.27), and the reading that runs.
+"""IEAOB teleoperation under time-varying delay, thesis 4.5.2, (4.27), and the variants that run.
 
 Thesis dynamics (4.24): master ``M qdd + V qd + g + T_f = T_m + T_h``, slave
 ``M qdd + V qd + g + T_f = T_s - T_e``. The printed law, all signals estimates::
@@ -12,15 +12,6 @@ In this package's sign (see :mod:`eaob_teleop.control`) T_h_hat = -te on the mas
 te on the slave, and the packet's ``torque`` is the sender's te, so T_e_hat(t - t2) is the
 master's ``remote.torque``. "Delayed" values are the latest packet's (``remote.q`` is
 q_s(t - t2(t)) with t2(t) the packet's age), never the true remote state.
-
-What the printed (4.27a) does. ``-T_h_hat(t)`` cancels the operator's torque in (4.24a), and
-``-[sgn(qd_m) + eps] ||T_h - T_e(t - t2)||^2`` is a Coulomb-like brake as large as the squared
-force mismatch, which in free motion is ||T_h||^2 (up to 5 N m in 4.5.4): whenever qd_m != 0 it
-opposes the motion. With a force-source operator the master does not move: in the test harness
-(planar_2dof, exact RK4 of the true plants, true states in the law, constant 0.2 s delay,
-T_h = (sin t + |sin t|, 0.5 (...)), walls 20 (q_s - 0.3)) |q_m| stays below 7e-4 rad for 10 s
-and the slave never leaves 0, while the thesis' Fig. 4.27 shows the slave reaching the 0.3 rad
-wall. The printed law is kept as ``variant="printed"``.
 
 Variants (the delayed P+d law of [162] is the common core)::
 
@@ -37,51 +28,19 @@ Variants (the delayed P+d law of [162] is the common core)::
   architecture: the slave becomes a position servo through the wall, the master gets the force).
 - ``"printed"``: (4.27) as printed (no friction compensation, brake term, -T_h_hat).
 
-Evidence for the default (test/control/bilateral_harness.py: planar_2dof, exact RK4 of the true
-plants with the thesis' friction, true states as the estimates, 20 s; constant delay 0.2 s with
-the small-delay gains / 0.55 s with the large-delay gains; a prototype with uniform per-packet
-delays in [0.05, 0.35] / [0.1, 1.0] s gave the same picture):
+Why ``"pd"`` is the default: the printed brake term ``[sgn(qd_m) + eps] ||T_h - T_e||^2`` holds a
+force-source master still, so the slave never moves.
 
-===================  ====================  =========================  =========================
-                     printed               pd (default)               pd_reflection
-===================  ====================  =========================  =========================
-master moves         no: max |q_m| 7e-4    yes: q_m1 in [0, 1.18] /   yes, pushed back to
-                     / 7.7e-3 rad          [0, 0.76]                  q_m1 = -9.6 / -2.1 rad
-slave reaches 0.3    no (max 0.002)        yes, first at 5.44/5.56 s  yes, first at 5.44/5.56 s
-slave max q_s1       -                     0.46 / 0.44 (stops)        1.19 / 0.62 (through)
-slave max q_s2       -                     0.37 / 0.36                1.61 / 0.83
-RMS T_h1 - T_e1      -                     1.5 / 1.4 N m              8.2 / 3.0 N m
-over contact
-===================  ====================  =========================  =========================
+Before the first packet every variant outputs the safe ``g(q_hat) - K qd_hat``.
 
-The thesis says that in contact the slave "is no longer able to travel in that direction",
-that T_h and T_e "follow each other", and that link 2 never reaches 0.3 rad. ``"pd"`` matches
-the first two (it stops at the 20 N m/rad wall with the penetration the operator's torque
-causes, and gives T_h = T_e statically), and link 2 ends 0.06-0.07 rad past 0.3 rad instead of
-short of it. ``"pd_reflection"`` fails both: compensating T_e turns the slave into a position
-servo that follows the master through the soft wall, and the reflected T_e then pushes the
-force-source master (which has no hand impedance to resist it) far back. A master reflection
-without the slave's compensation (not offered) gives T_h = 2 T_e statically. None of them
-reproduces the figures' time scale (the master moves ~1e-4 rad in the first 0.2 s with M_11 = 9
-and K_m = 0.9, so no visible "jump" as Fig. 4.27 describes); that is left as found.
+Stability checks (warnings). (a) Theorem 4.2: ``K - (t1max + t2max) I`` positive definite (as
+printed; in the thesis' units). (b) A sampled-data bound that is not in the thesis: with the
+velocity estimate one sample old, the damping loop of the lightest inertia mode is
+``qd_{k+1} = qd_k - a qd_{k-1}``, ``a = K dt / lambda_min(M)``, stable only for ``a < 1`` (two
+samples old: a < 0.618). ``velocity_delay_steps = 1`` puts that one-sample lag into the law (the
+computational delay of a discrete controller).
 
-Before the first packet (the thesis: "for the first 0.2 s the slave receives a zero valued
-signal") every variant outputs the safe ``g(q_hat) - K qd_hat``; for an arm at rest at q = 0, as
-in 4.5.4, that is what the law with a zero remote position gives.
-
-Stability checks. (a) Theorem 4.2: ``K - (t1max + t2max) I`` positive definite (as printed; the
-comparison is of N m s / rad against s, i.e. in the thesis' units). (b) A sampled-data bound
-that is not in the thesis: with the velocity estimate one sample old, the damping loop of the
-lightest inertia mode is ``qd_{k+1} = qd_k - a qd_{k-1}``, ``a = K dt / lambda_min(M)``, stable
-only for ``a < 1`` (two samples old: a < 0.618). The thesis' high-gain case (K = 200,
-lambda_min(M) = 0.185 at q_2 = 0, dt = 1 ms) has a = 1.08; in the harness it stays still with
-exact velocities but oscillates out to 0.4 rad within 0.5 s with a one-sample-old velocity
-(two samples: |q| > 0.05 rad at 0.15 s), which matches the thesis' "diverges at about 0.28 s"
-with an observer's lagging velocity; K = 150 with one sample of lag stays put.
-``velocity_delay_steps = 1`` puts that one-sample lag into the law (the computational delay of a
-discrete controller); the thesis_4_5_4* files use it. In the full runner (IEAOB, K = 200) the run
-then leaves 1 rad at 0.248 s, but only with the master's parameter states held: with P0 = 1e-2 on
-theta/friction the EKF moves them (theta1 1.0 -> 1.19 within 0.2 s) and quenches the oscillation.
+Findings: docs/findings/control.md#delayed_force_position
 """
 
 from __future__ import annotations

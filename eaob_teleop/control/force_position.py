@@ -20,13 +20,9 @@ Slave (PD position controller on the master's estimated motion)::
 moves as ``qdd = a_m``: the operator acts only through the force error in ``q_f``. Likewise
 ``+J_s^T f_e_hat`` makes the slave a pure position servo, ``e'' + K_v e' + K_p e = 0``.
 
-Gain names. The thesis' subscripts are garbled in the text (every gain prints as ``K_mm``;
-"K_mm, K_mm, K_mm, and K_mmm are force controller gain matrices"). They are mapped by position:
-the list in 4.3.4.3.1 reads (0.5, 1.4, 200, 5000), the one with the extra subscript letter
-(1.4) is the integral gain, and (4.9a)'s velocity/position pair must be (200, 5000) for a
-well-damped inner loop (w0 = 70.7 rad/s, zeta = 1.41). So ``Kf = 0.5`` (K_mf), ``Kfi = 1.4``
-(K_mfi), ``Kv = 200`` (K_mv), ``Kp = 5000`` (K_mp); the slave's ``Kv = 40``, ``Kp = 400``
-(thesis_4_3_4 in shared/reference/thesis_scenarios.yaml).
+Gain names (the thesis' subscripts are garbled; mapped by position, see Findings): master
+``Kf = 0.5`` (K_mf), ``Kfi = 1.4`` (K_mfi), ``Kv = 200`` (K_mv), ``Kp = 5000`` (K_mp); slave
+``Kv = 40``, ``Kp = 400`` (thesis_4_3_4).
 
 Task space. The thesis' EAOB estimates f_h, f_e in task space directly; the observers here
 estimate joint torques, so ``J_m^T f_e_hat`` is formed from the slave's packet torque
@@ -40,6 +36,8 @@ component along the singular direction, which J^T f cannot produce anyway, is dr
 The integral in (4.9b) is a backward-Euler sum over the call times (the first call adds
 nothing). Friction: (4.8) has none (EAOB estimates none); ``compensate_friction`` adds the
 estimate's T_f_hat, which is zero for an observer without friction.
+
+Findings: docs/findings/control.md#force_position
 """
 
 from __future__ import annotations

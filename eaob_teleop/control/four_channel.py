@@ -37,13 +37,11 @@ Stability check. (4.23) is derived without delay: the differential mode obeys
 exact delay margin of the delayed PD coupling per joint (:func:`~._common.delay_margin`, a = 1,
 d = D) and warns when the mean round-trip half ``(t1max + t2max) / 2`` reaches it.
 
-The common mode. In contact with a spring k_e the common mode x_c = q_m + q_s of (4.23) obeys
-``x_c'' + D x_c' + K_f k_e x_c = 2 K_f T_h + ...``: no term of (4.23) damps it (D = 0), so the
-check warns about it. On the 4.4.3 setup (M = 1, K_f = 12, k_e = 20: 15.5 rad/s) with seed-001
-KFSO estimates and a 0.7 sin t force source the slave bounces off the wall (contacts
-0.63-0.87 s, 1.73-1.96 s, RMS T_h - T_e 3.5 N m over contact) where the thesis reports three
-contacts of about 3 s. ``D`` (default 0, i.e. the thesis) adds seed 001's viscous "anchoring"
-``-D qd`` to each side's acceleration; it is not part of (4.23).
+The common mode x_c = q_m + q_s of (4.23) is undamped in contact (no term of (4.23) damps it),
+so the check warns when ``D = 0``. ``D`` (default 0, i.e. the thesis) adds seed 001's viscous
+"anchoring" ``-D qd`` to each side's acceleration; it is not part of (4.23).
+
+Findings: docs/findings/control.md#four_channel
 """
 
 from __future__ import annotations
