@@ -13,10 +13,10 @@ velocities appear as q1, q3 in the garbled text): (5.13) is Christoffel-consiste
 Kinematics: the 3-DOF Phantom fk (3.41)-(3.43) at q2 = 0, tool point (x, y, z) in m; the
 jacobian is its 3 x 2 derivative with respect to (q1, q3).
 
-Joint ranges: q1 in [-1, 1], q3 in [-0.8, 1.2] rad. M11 over that q3 range is at least
-4.51e-3 kg m^2 with THETA_IDENTIFIED and 3.51e-3 with THETA_SLAVE_INITIAL, so M > 0 with smallest
-eigenvalue M22 = t6 (2.1e-3, 1.6e-3) (test/models/test_phantom_omni_2dof.py). M11 does turn
-negative near q3 = -2.55 rad with both sets.
+Joint ranges: q1 in [-1, 1], q3 in [-0.8, 1.2] rad; M > 0 over them (smallest eigenvalue
+M22 = t6).
+
+Findings: docs/findings/models.md#phantom_omni_2dof
 """
 
 from __future__ import annotations

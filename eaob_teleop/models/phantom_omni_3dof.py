@@ -11,14 +11,8 @@ M does not depend on q1. The potential with dU/dq = g is
 U = t8 sin(q2) + 0.5 t10 (q2 - pi/2)^2 - t9 cos(q3) (t10 acts like a torsion spring on joint 2).
 
 Coriolis matrix. ``C`` here is the Christoffel matrix of M,
-C_kj = sum_i 0.5 (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) qd_i, NOT the thesis' printed V:
-the printed V of (3.40) is inconsistent with the printed M. M_dot - 2V is not skew-symmetric,
-and V qd differs from the Christoffel C qd in two rows (shared/reference/thesis_scenarios.yaml):
-
-    (C qd - V qd)_1 = qd1 qd3 t3 (sin 2q2 - sin 2q3)    (V13 prints sin(2 q2) for sin(2 q3))
-    (C qd - V qd)_3 = -qd1^2 t4 cos(q2) cos(q3)         (V31 has the wrong sign on its t4 term)
-
-(the other seven entries of V agree with C). With a = dM11/dq2, b = dM11/dq3, e = dM12/dq2 and
+C_kj = sum_i 0.5 (dM_kj/dq_i + dM_ki/dq_j - dM_ij/dq_k) qd_i, not the thesis' printed V (which is
+inconsistent with the printed M; see Findings). With a = dM11/dq2, b = dM11/dq3, e = dM12/dq2 and
 f = dM23/dq3 = -dM23/dq2 the Christoffel matrix is::
 
     C = [[ (a qd2 + b qd3)/2,  a qd1/2 + e qd2,  b qd1/2 ],
@@ -32,23 +26,16 @@ L4 = 168.35 mm)::
     y = -L2 cos q3 + L1 sin q2 + L3
     z =  L2 cos q1 sin q3 + L1 cos q1 cos q2 - L4
 
-Jacobian. The printed (3.44) does NOT match d(fk)/dq in two entries: J13 is printed
--L1 cos(q3) sin(q1) where d x/d q3 = -L2 cos(q3) sin(q1) (numerically the same only because
-L1 = L2), and J33 is printed L2 sin(q3) cos(q1) where d z/d q3 = L2 cos(q3) cos(q1) (a real
-error). The other seven entries match. :meth:`PhantomOmni3Dof.jacobian` is d(fk)/dq.
+Jacobian: :meth:`PhantomOmni3Dof.jacobian` is d(fk)/dq (two entries of the printed (3.44) differ
+from it; see Findings).
 
-Joint ranges. M of (3.40) is positive definite only in a diagonal band of (q2, q3): it loses
-definiteness once |q2 - q3| exceeds about 1.1 rad (then M23^2 = (t4/2)^2 sin^2(q2 - q3) exceeds
-M22 M33) and also for q2, q3 both below about -0.6 rad (M11 small). So the box stated by
-:meth:`joint_limits` is q1 in [-1, 1], q2 in [-0.5, 0.5], q3 in [-0.5, 0.5] rad; it holds the
-thesis' trajectories (0.5 sin t on each joint, 5.3) and the gravity equilibrium (q2 ~ 0.2, q3 = 0).
-Smallest eigenvalue of M over the box: 9.2e-5 kg m^2 (THETA_CONVERGED), 7.4e-5 (THETA_TABLE_5_1);
-checked in test/models/test_phantom_omni_3dof.py. A wider box such as q2 in [-0.2, 1.7],
-q3 in [-0.8, 1.2] contains points with a negative eigenvalue (-1.04e-4 kg m^2 at q2 = 0.82,
-q3 = -0.8). Off-nominal theta narrows the band: with each theta_i scaled by a random factor in
-[0.95, 1.05] the smallest eigenvalue over the box stays above 3.5e-5 (20 000 samples), with
-[0.9, 1.1] it can already be negative (-3.2e-5) at the box corners, so an observer whose theta
-estimate wanders that far must guard its M.
+Joint ranges. M of (3.40) is positive definite only in a diagonal band of (q2, q3), so the box
+stated by :meth:`joint_limits` is q1 in [-1, 1], q2 in [-0.5, 0.5], q3 in [-0.5, 0.5] rad; it holds
+the thesis' trajectories (0.5 sin t on each joint, 5.3) and the gravity equilibrium (q2 ~ 0.2,
+q3 = 0). Off-nominal theta narrows the band, so an observer whose theta estimate wanders must
+guard its M.
+
+Findings: docs/findings/models.md#phantom_omni_3dof
 """
 
 from __future__ import annotations
