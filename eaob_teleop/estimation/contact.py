@@ -1,10 +1,9 @@
 """Contact-aware process noise for the IEAOB's T_e states.
 
-Why (see README "Identifiability"): with the thesis' fixed Q (0.5 on a random-walk T_e), the
-T_e state absorbs every model error in free motion, so theta and the friction coefficients
-never become identifiable. The thesis itself (3.8.2.1) suggests "a low value of Q ... increase
-it momentarily when an object is contacted". This module decides *when*, from the observer's
-own signals only (never the simulator's truth), once for the whole arm:
+Why: with a fixed large Q on T_e the T_e state absorbs every model error in free motion and theta
+never becomes identifiable (thesis 3.8.2.1: "a low value of Q ... increase it momentarily when an
+object is contacted"). This module decides *when*, from the observer's own signals only (never
+the simulator's truth), once for the whole arm:
 
 - the per-joint normalized innovation e_i^2 / S_ii, smoothed by an exponential moving average
   (time constant ``nis_tau_s``); a sustained value above ``nis_threshold`` means the model in
@@ -21,6 +20,8 @@ process noise is multiplied by ``param_q_scale_contact``; with ``freeze_params``
 states (theta, vv, vc) also receive no correction while in contact (a Schmidt "consider" update:
 their gain rows are zero and their covariance is propagated, not reduced), so the contact force
 cannot be mistaken for model error. In free motion the T_e chain uses ``q_te_free``.
+
+Findings: docs/findings/estimation.md#contact
 """
 
 from __future__ import annotations

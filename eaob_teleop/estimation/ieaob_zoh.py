@@ -2,13 +2,9 @@
 
 The discrete filter of :class:`~eaob_teleop.estimation.ieaob.IEAOB` predicts with (3.27a),
 ``X_k+1/k = X_k + f(X_k, T_c) Ts``, so ``q_k+1/k = q_k + qd_k Ts``: it leaves out the
-``Ts^2 / 2 qdd`` that the torque held over the period adds to the true position. In an open
-loop that is a small bias. Inside a disturbance-observer loop it is not: when the law applies
-``T_c = ... + T_e_hat`` (thesis (4.8a) ``- J^T f_h_hat``, (4.8b) ``+ J^T f_e_hat``), the left-out
-``Ts^2 / 2 M^-1 T_c`` returns as position innovation, the Kalman gain books it on the T_e state,
-and the next torque carries it: a loop of gain ~ K_Te Ts^2 / (2 M), above one while P(T_e) is
-large (Table 4.1's P0 = 1 and 5 on f against R = 1e-7). thesis_4_3_4 diverged that way within
-0.03-0.13 s (config/scenarios/README.md "Findings", 4.3.4).
+``Ts^2 / 2 qdd`` that the torque held over the period adds to the true position. Why: inside a
+disturbance-observer loop (``T_c = ... + T_e_hat``) the left-out term returns as position
+innovation booked on T_e, a loop of gain ~ K_Te Ts^2 / (2 M) that can exceed one.
 
 This class predicts the position with the exact ZOH of the double integrator,
 
@@ -22,6 +18,8 @@ point moves by that amount too, ~1e-7 rad at 1 kHz).
 
 Same constructor and outputs as :class:`IEAOB`; the default name is the parent's (``eaob`` for
 the EAOB), so metrics keys do not change with the discretization.
+
+Findings: docs/findings/estimation.md#ieaob_zoh
 """
 
 from __future__ import annotations

@@ -29,11 +29,8 @@ Implemented here (our design): a first-order DOB on the inertia mismatch between
 motor model (scalar J_i = M_ii) and the coupled arm, d = (M - diag(M)) qdd, with qdd the backward
 difference of the filter's posterior velocity, low-passed at ``dob_cutoff`` (exact ZOH,
 a = exp(-g_dob dt)), and subtracted from the lumped torque: T_e_hat = l_hat - d_hat. It is not fed
-back into the filter's input: fed back, the loop gain M_12 / sqrt(M_11 M_22) (0.94 on the planar
-arm at q2 = 0) made the loop diverge for cut-offs >= 100 rad/s. (Taking qdd from the filter's
-model, (u - l_hat) / J, instead of the velocity difference amplified l_hat's tracking lag by
-I + (M - diag M) diag(M)^-1 and was 3-4 times less accurate.) Without the DOB (``dob_cutoff``
-None, the default) T_e_hat = l_hat also contains the coupling torque; for one joint d is
+back into the filter's input (fed back, the loop diverged; see Findings). Without the DOB
+(``dob_cutoff`` None, the default) T_e_hat = l_hat also contains the coupling torque; for one joint d is
 identically zero. The random-walk l must be given enough process noise (Q[2]) to follow the
 coupling torque on a multi-joint arm. A torque-constant error is a gain on T_c that position-only
 data cannot separate from T_e; it is not estimated.
@@ -42,6 +39,8 @@ Each step: predict P^- = A P A^T + Q, correct with the innovation e = y - q^- (S
 Joseph-form covariance update (keeps P symmetric positive semi-definite under round-off; the
 reason filterpy uses it). ``p_diag`` is ordered [q (n), qd (n), tau_ext (n)] (the lumped state
 l); ``nis`` is the sum over joints of e_i^2 / S_i.
+
+Findings: docs/findings/estimation.md#kfso
 """
 
 from __future__ import annotations

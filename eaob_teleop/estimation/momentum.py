@@ -24,10 +24,11 @@ Velocity by pseudo-differentiation (backward difference through a first-order lo
 ``velocity_cutoff``, default the largest eigenvalue of K0); M, C, g, T_f at (y_k, qd_hat_k) with
 the assumed theta, vv, vc. With ``matched_torque_filter`` (default) T_c passes through the same
 low-pass as the velocity, so that T_c and Delta p carry the same lag (estimate = g_v/(s+g_v) of
-the observer's; without it the estimate is biased by about (dT_c/dt) / g_v: on the 2-DOF test
-with K0 = 50, 0.12 N m without, 4e-3 with). ``qdd`` reported is the model's M^-1 (T_c - C qd - g - T_f - T_e_hat);
+the observer's; without it the estimate is biased by about (dT_c/dt) / g_v). ``qdd`` reported is the model's M^-1 (T_c - C qd - g - T_f - T_e_hat);
 there is no predicted position, so ``innovation`` is zero. With constant K0 = L this observer and
 the NDO (3.38) coincide in continuous time (see :mod:`.ndo`).
+
+Findings: docs/findings/estimation.md#momentum
 """
 
 from __future__ import annotations

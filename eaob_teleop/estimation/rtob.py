@@ -29,9 +29,11 @@ first-order low-pass at ``velocity_cutoff`` (default: ``cutoff``), exact ZOH; qd
 backward difference of that filtered velocity. With ``matched_torque_filter`` (default) T_c
 passes through the same low-pass before it enters the bracket, so that T_c and J_n qdd_hat carry
 the same lag: the estimate is then g_r/(s+g_r) g_v/(s+g_v) T_e; without it, it is biased by about
-(dT_c/dt) / g_v (measured on the 2-DOF test: 1.2e-2 N m without, 2.3e-3 with). M, V, g, T_f
+(dT_c/dt) / g_v. M, V, g, T_f
 (3.18) are evaluated at (y_k, qd_hat_k) with the assumed theta, vv, vc. There is no predicted
 position: ``innovation`` is zero.
+
+Findings: docs/findings/estimation.md#rtob
 """
 
 from __future__ import annotations

@@ -10,10 +10,11 @@ an independent noise.
 
 Two implementations of the same algorithm:
 - ``_ieaob_kernel.c`` (built by scripts/setup.sh, called through ctypes, see ``_kernel.py``):
-  the fast path. At 25 states a numpy MWGS costs ~25 sequential rounds of several numpy calls
-  each (~0.3-0.4 ms), while the same loops in C take tens of microseconds;
+  the fast path (MWGS is sequential rounds of small operations, slow in numpy);
 - :func:`mwgs` / :func:`bierman` below in numpy: the reference the tests compare the kernel
   against, and the fallback when the library is missing (``KERNEL == "numpy"``).
+
+Findings: docs/findings/estimation.md#ud
 """
 
 from __future__ import annotations
