@@ -10,9 +10,9 @@ Delivery order:
 - FIFO (default, ``reorder=False``): a packet never overtakes an older one. The arrival time is
   ``arrival_k = max(t_k + d_k, arrival_{k-1})``, so arrival times are non-decreasing and the
   delay a packet sees is ``>= d_k``; it stays within the delay model's bounds ``[a, b]`` (the held
-  packet arrives at ``t_j + d_j <= t_j + b < t_k + b``). Note that with delays independent per
-  packet at a high packet rate this pushes the delays a FIFO receiver sees toward the upper
-  bound (a 1 kHz stream with uniform [0.04, 0.2] s delays sees about 0.19 s on average).
+  packet arrives at ``t_j + d_j <= t_j + b < t_k + b``). With delays independent per packet
+  at a high packet rate this pushes the delays a FIFO receiver sees toward the upper bound
+  (Findings).
 - ``reorder=True``: each packet arrives at ``t_k + d_k``; younger packets may overtake older
   ones (counted in :attr:`ChannelStats.reordered`), and ``latest()`` then sees the youngest packet
   that got through, close to the lower bound.
@@ -25,6 +25,8 @@ seed and the same calls give the identical delivery sequence.
 
 Cost per packet is O(1) (FIFO: a deque) or O(log n in flight) (reorder: a heap); the random
 numbers are drawn in blocks.
+
+Findings: docs/findings/network.md#channel
 """
 
 from __future__ import annotations
