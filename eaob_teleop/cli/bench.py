@@ -10,9 +10,6 @@ import sys
 
 from .. import bench
 
-_NOT_YET: dict[str, str] = {}
-
-
 def _print_graph(r: dict) -> None:
     print(f"graph ({r['config']}, {len(r['cpu_percent'])} processes, {r['scenario']}, "
           f"{r['seconds']:g} s realtime at 1 kHz, {r['cpus']} CPUs):")
@@ -60,7 +57,8 @@ def _print_budget(r: dict) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="eaob-bench",
-        description="Measure observer step time (and, once built, scenario and graph figures).",
+        description="Measure the observer step time, the scenario run time and the graph's "
+                    "latency and CPU.",
     )
     parser.add_argument("which", nargs="?", default="all", choices=["observer", "scenario", "graph", "budget", "all"],
                         help="all = observer, scenario and graph; budget: the graph's CPU per "
@@ -101,11 +99,6 @@ def main(argv: list[str] | None = None) -> int:
     result: dict = {}
     wanted = ["observer", "scenario", "graph"] if args.which == "all" else [args.which]
     for name in wanted:
-        if name in _NOT_YET:
-            print(f"eaob-bench {name}: not available yet: needs {_NOT_YET[name]}", file=sys.stderr)
-            if args.which != "all":
-                return 2
-            continue
         if name == "graph":
             r = bench.bench_graph(args.seconds, args.graph_scenario, config=args.config,
                                   domain_id=args.domain_id, keep_dir=args.keep,
