@@ -2,8 +2,8 @@
 
 Thin: the file format is :class:`eaob_teleop.bag.BagWriter` (profile ros2, ros2msg schemas,
 cdr, zstd chunks, QoS and type hash per channel, metadata.yaml). Subscriptions are raw (the
-serialized CDR goes straight into the bag, no deserialization), which is what lets one rclpy
-process keep up with the graph's ~16 k msg/s under the EventsExecutor.
+serialized CDR goes straight into the bag, no deserialization), so one rclpy process keeps up
+with the whole graph under the EventsExecutor.
 
 Topics are discovered every ``discovery_period_s`` (all of them, or the ``topics`` list), minus
 ``exclude``; each is subscribed, once it has a publisher, with the QoS its publishers offer
@@ -27,13 +27,13 @@ callback (in ``site`` composed mode every node of the graph shares the recorder'
 - /diagnostics (status ``recorder``) goes to ERROR ``recording stopped: <reason>``, and the node
   keeps subscribing and counting.
 
-Counted, as properties and on /diagnostics (keys: each topic's written count under its name, as
-before; ``state``, ``write_failures``, ``dropped_total``, ``dropped:<topic>``,
+Counted, as properties and on /diagnostics (keys: each topic's written count under its name;
+``state``, ``write_failures``, ``dropped_total``, ``dropped:<topic>``,
 ``lost_before_receive_total``, ``lost_before_receive:<topic>``, ``lost_before_receive_uncounted``).
 Per topic, received = ``counts`` + ``dropped``, and published = received + ``lost_before_receive``
 (from the first message received on):
 
-- ``counts`` (keys: the topic names, as before): messages written. After a stop: exactly those in
+- ``counts`` (keys: the topic names): messages written. After a stop: exactly those in
   the bag.
 - ``dropped`` / ``dropped_total``: received but not in the bag: those of the chunk that could
   not be written, every message received after the stop, and any the writer refused.
@@ -51,7 +51,9 @@ reason), ``.dropped`` / ``.lost_before_receive`` (JSON per topic), ``.dropped_to
 ``.lost_before_receive_total`` and ``.counted_until`` (``stop``: written when the bag was finished;
 ``shutdown``: metadata.yaml rewritten with the final counts when the node is destroyed, if the
 disk takes it; the rosbag2 record inside the MCAP keeps the counts at the stop). A bag recorded
-without a stop is written exactly as before (no custom_data).
+without a stop has no custom_data.
+
+Findings: docs/findings/nodes.md#recorder
 """
 
 from __future__ import annotations

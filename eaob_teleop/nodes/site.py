@@ -36,16 +36,16 @@ arguments to that one node: its ``-r __ns:=`` / ``-r __node:=`` remaps, its ``--
 ``/**``, ...) and its ``-p name:=value`` overrides (typed by rcl's YAML parser, the same as on a
 process command line) apply to it and to no other node of the process. So each composed node gets
 exactly the parameters, names and namespace its separate process gets, through the same rcl code
-path, with no argument parsing of our own beyond splitting at ``--node``. (Process-wide
-``--ros-args`` would apply to every node of the process, ``-p`` included; ``parameter_overrides``
-would re-implement rcl's params-file matching and value typing.) Tokens before the first
+path, with no argument parsing of our own beyond splitting at ``--node``. Tokens before the first
 ``--node`` are the process's global ROS arguments (e.g. ``--ros-args --log-level warn``): they
 apply to every node, as the global arguments of any process do.
 
 Spinning and stopping are :func:`eaob_teleop.nodes._common.run_nodes` (the stop handling of every
-node's ``main``): an EventsExecutor driven by a ``spin_once(timeout_sec=0.1)`` loop (its
-``spin()`` busy-waits at 100 % of a core in these wheels); SIGINT / SIGTERM shut the context down,
+node's ``main``): an EventsExecutor driven by a ``spin_once(timeout_sec=0.1)`` loop (not
+``spin()``: see Findings); SIGINT / SIGTERM shut the context down,
 every node is destroyed (the recorder closes its bag), exit status 0.
+
+Findings: docs/findings/nodes.md#site
 """
 
 from __future__ import annotations
