@@ -2,7 +2,9 @@
 
 The simulator calls ``forward_dynamics`` four times per RK4 substep and the observer calls
 ``linearization`` every step, so the analytic models work on Python floats (``math.sin`` on a
-float is ~20x faster than ``np.sin`` on a numpy scalar) and build numpy arrays once, at the end.
+float is far cheaper than ``np.sin`` on a numpy scalar) and build numpy arrays once, at the end.
+
+Findings: docs/findings/models.md#_closed_form
 """
 
 from __future__ import annotations
