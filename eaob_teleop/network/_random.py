@@ -1,6 +1,9 @@
-"""Block-buffered draws from a numpy Generator (a scalar ``rng.random()`` costs ~0.3 us; a list
-index costs ~30 ns). The sequence is fully determined by the Generator's seed and the order of the
-calls, so a seeded run is repeatable."""
+"""Block-buffered draws from a numpy Generator (a scalar ``rng.random()`` costs far more than a
+list index). The sequence is fully determined by the Generator's seed and the order of the
+calls, so a seeded run is repeatable.
+
+Findings: docs/findings/network.md#_random
+"""
 
 from __future__ import annotations
 
