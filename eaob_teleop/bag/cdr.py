@@ -3,7 +3,8 @@
 One table (:data:`LAYOUTS`) owns the field layout of each type; :func:`encode` (message dict ->
 CDR bytes) and :func:`decode` (CDR bytes -> an object with the fields as attributes) both walk it.
 They are the fast paths of :class:`~eaob_teleop.bag.BagWriter` and
-:func:`~eaob_teleop.bag.session.load_session` (~10x the generic mcap_ros2 serializer / decoder);
+:func:`~eaob_teleop.bag.session.load_session` (faster than the generic mcap_ros2 serializer /
+decoder; Findings);
 the generic ones stay the reference and the fallback: any other type, a bag schema that differs
 from the table (:func:`layout_matches`), a big-endian payload, or input the fast path does not
 take.
@@ -25,6 +26,8 @@ messages as dicts. For anything else it returns None and the caller runs the gen
 coerces what it can (``int(2.0)``, ``str(x)``) or raises its error naming the field (an unknown
 field name, a value out of range, a wrong type); a value out of range for its field (a negative
 uint64, an int32 ``sec`` beyond 2**31) goes the same way.
+
+Findings: docs/findings/bag.md#cdr
 """
 
 from __future__ import annotations
