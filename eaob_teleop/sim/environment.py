@@ -22,8 +22,10 @@ evaluates ``torque`` at every RK4 stage, so a stiff wall is integrated with the 
 Truth: ``torque`` and ``in_contact`` are the simulator's truth (for metrics and recordings);
 observers and controllers never read them.
 
-Hot path: each environment works on Python float lists (``_te``), which for n <= 6 is several
-times faster than numpy on tiny arrays; ``torque`` wraps it.
+Hot path: each environment works on Python float lists (``_te``), faster than numpy on tiny
+arrays (n <= 6); ``torque`` wraps it.
+
+Findings: docs/findings/sim.md#environment
 """
 
 from __future__ import annotations
