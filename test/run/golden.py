@@ -1,0 +1,86 @@
+"""Every scenario's results, recorded before the layout redesign (issue 11) and compared after.
+
+Each scenario file runs in-process through ``eaob-scenario run NAME --set duration_s=0.5``: its
+metrics.json (without the wall-clock keys) and a SHA-256 of every array of its timeseries.npz.
+``python test/run/golden.py --record`` rewrites ``golden_metrics.json`` (only when the results
+are meant to change, with the reason in the commit). The compiled paths that ran are recorded
+too: the results are bit-identical only on the same paths (the IEAOB kernel's step equals the
+numpy reference to ~1e-9, not bit for bit).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+GOLDEN = HERE / "golden_metrics.json"
+DURATION_S = 0.5
+WALL_KEYS = ("wall_time_s", "wall_s_per_sim_s", "us_per_step")
+
+
+def strip_wall(o):
+    """``o`` without the wall-clock entries (they differ from run to run)."""
+    if isinstance(o, dict):
+        return {k: strip_wall(v) for k, v in o.items() if k not in WALL_KEYS}
+    if isinstance(o, list):
+        return [strip_wall(v) for v in o]
+    return o
+
+
+def array_digest(path: Path) -> dict[str, str]:
+    """SHA-256 of each array of an .npz (dtype, shape and bytes)."""
+    out = {}
+    with np.load(path) as z:
+        for name in sorted(z.files):
+            a = np.ascontiguousarray(z[name])
+            h = hashlib.sha256(f"{a.dtype.str}{a.shape}".encode())
+            h.update(a.tobytes())
+            out[name] = h.hexdigest()
+    return out
+
+
+def paths_in_use() -> dict[str, bool]:
+    """Which compiled paths this process runs (the results depend on them)."""
+    from eaob_teleop.estimation import _kernel
+    from eaob_teleop.sim import plant
+
+    return {"ieaob_kernel": _kernel.LIB is not None, "plant_kernel": plant._LIB is not None}
+
+
+def run_one(name: str, out_root: Path) -> dict:
+    """One scenario's stripped metrics and array digests."""
+    from eaob_teleop.cli.scenario import main
+
+    out = out_root / name
+    rc = main(["run", name, "--set", f"duration_s={DURATION_S}", "--out", str(out), "--no-plots",
+               "--no-bag", "--progress", "never", "--quiet"])
+    metrics = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
+    return {"rc": rc, "metrics": strip_wall(metrics), "arrays": array_digest(out / "timeseries.npz")}
+
+
+def scenario_names() -> list[str]:
+    from eaob_teleop.cli.scenario import main  # noqa: F401 - the same import path as run_one
+    import eaob_teleop
+
+    folder = Path(eaob_teleop.__file__).resolve().parents[1] / "config" / "scenarios"
+    return sorted(p.stem for p in folder.glob("*.yaml"))
+
+
+def record() -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        results = {name: run_one(name, Path(tmp)) for name in scenario_names()}
+    doc = {"duration_s": DURATION_S, "paths": paths_in_use(), "scenarios": results}
+    GOLDEN.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    print(f"recorded {len(results)} scenarios to {GOLDEN}")
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--record"]:
+        sys.exit("usage: python test/run/golden.py --record")
+    record()
