@@ -61,6 +61,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from .checks import (boolean, check_finite_tree, check_min, join_key, mapping, matrix_or_diag, number,
+                     numeric_array, vector)
 from .errors import ConfigError
 
 __all__ = [
@@ -248,133 +250,6 @@ def _index(key: str, part: str, node: list) -> int:
 
 
 # --------------------------------------------------------------------------------------------
-# scalar / vector checks: every failure names the dotted key and the value
-# --------------------------------------------------------------------------------------------
-
-
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
-
-
-def _number(key: str, v, *, minimum: float | None = None, strict: bool = False,
-            integer: bool = False, maximum: float | None = None) -> float | int:
-    if not _is_number(v):
-        raise ConfigError(key, "expected a number", v)
-    if integer:
-        if float(v) != int(v):
-            raise ConfigError(key, "expected an integer", v)
-        v = int(v)
-    if not math.isfinite(float(v)):
-        raise ConfigError(key, "non-finite value", v)
-    if minimum is not None and (v < minimum or (strict and v == minimum)):
-        raise ConfigError(key, f"must be {'>' if strict else '>='} {minimum:g}", v)
-    if maximum is not None and v > maximum:
-        raise ConfigError(key, f"must be <= {maximum:g}", v)
-    return v
-
-
-def _bool(key: str, v) -> bool:
-    if not isinstance(v, bool):
-        raise ConfigError(key, "expected true or false", v)
-    return v
-
-
-def _numeric_array(key: str, v) -> np.ndarray:
-    def check(x, path):
-        if isinstance(x, (list, tuple)):
-            for i, e in enumerate(x):
-                check(e, path)
-        elif not _is_number(x):
-            raise ConfigError(key, "expected numbers", v)
-
-    check(v, key)
-    try:
-        arr = np.asarray(v, dtype=float)
-    except ValueError:
-        raise ConfigError(key, "ragged nested list", v) from None
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(key, "non-finite value", v)
-    return arr
-
-
-def _vector(key: str, v, size: int, *, scalar_ok: bool = True, minimum: float | None = None,
-            strict: bool = False, what: str = "") -> list[float]:
-    """A vector of ``size`` entries (a scalar broadcasts when ``scalar_ok``)."""
-    arr = _numeric_array(key, v)
-    if arr.ndim == 0:
-        if not scalar_ok:
-            raise ConfigError(key, f"expected a list of {size} values{what}", v)
-        arr = np.full(size, float(arr))
-    if arr.shape != (size,):
-        raise ConfigError(key, f"expected {size} values{what}" + (" or a scalar" if scalar_ok else "")
-                          + f", got {arr.size}", v)
-    _check_min(key, arr, v, minimum, strict)
-    return arr.tolist()
-
-
-def _matrix_or_diag(key: str, v, size: int, *, minimum: float = 0.0, strict: bool = False,
-                    what: str = "") -> list:
-    """A covariance / gain: scalar, diagonal (size,), full (size, size) or flattened size*size."""
-    arr = _numeric_array(key, v)
-    if arr.ndim == 0:
-        _check_min(key, arr.reshape(1), v, minimum, strict)
-        return float(arr)
-    if arr.ndim == 1 and arr.size == size:
-        _check_min(key, arr, v, minimum, strict)
-        return arr.tolist()
-    if arr.ndim == 1 and arr.size == size * size and size > 1:
-        arr = arr.reshape(size, size)
-    if arr.shape == (size, size):
-        _check_min(key, np.diag(arr), v, minimum, strict)
-        return arr.tolist()
-    raise ConfigError(key, f"expected a scalar, {size} diagonal entries{what} or a {size}x{size} matrix, "
-                      f"got shape {list(arr.shape)}", v)
-
-
-def _check_min(key, arr, v, minimum, strict):
-    if minimum is None:
-        return
-    bad = arr <= minimum if strict else arr < minimum
-    if np.any(bad):
-        i = int(np.flatnonzero(bad)[0])
-        if minimum == 0 and not strict:
-            raise ConfigError(key, f"negative entry {arr[i]:g} at index {i}", v)
-        raise ConfigError(key, f"entry {arr[i]:g} at index {i} must be {'>' if strict else '>='} {minimum:g}", v)
-
-
-def _mapping(key: str, v, allowed: Iterable[str], required: Iterable[str] = ()) -> dict:
-    if not isinstance(v, dict):
-        raise ConfigError(key, "expected a mapping", v)
-    allowed = set(allowed)
-    for k in v:
-        if k not in allowed:
-            raise ConfigError(_join(key, k), f"unknown key; known: {', '.join(sorted(allowed))}", v[k])
-    for k in required:
-        if k not in v:
-            raise ConfigError(_join(key, k), "missing required key", has_value=False)
-    return v
-
-
-def _join(prefix: str, k) -> str:
-    return f"{prefix}.{k}" if prefix else str(k)
-
-
-def _check_finite_tree(key: str, v) -> None:
-    """Reject NaN / inf anywhere (before the specific checks run)."""
-    if isinstance(v, dict):
-        for k, e in v.items():
-            _check_finite_tree(_join(key, k), e)
-    elif isinstance(v, list):
-        for i, e in enumerate(v):
-            if isinstance(e, (dict, list)):
-                _check_finite_tree(_join(key, i), e)
-            elif _is_number(e) and not math.isfinite(float(e)):
-                raise ConfigError(key, "non-finite value", v)
-    elif _is_number(v) and not math.isfinite(float(v)):
-        raise ConfigError(key, "non-finite value", v)
-
-
-# --------------------------------------------------------------------------------------------
 # estimators
 # --------------------------------------------------------------------------------------------
 
@@ -442,7 +317,7 @@ def validate_estimator(key: str, kind: str, model, params: dict, *, construct: b
     Raises:
         ConfigError: naming ``key.<param>`` and the value.
     """
-    cls = _estimator_class(_join(key, "kind"), kind)
+    cls = _estimator_class(join_key(key, "kind"), kind)
     sig = inspect.signature(cls.__init__)
     accepted = {p.name for p in list(sig.parameters.values())[2:]
                 if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)}
@@ -450,25 +325,25 @@ def validate_estimator(key: str, kind: str, model, params: dict, *, construct: b
         raise ConfigError(key, "expected a mapping", params)
     for k in params:
         if k not in accepted:
-            raise ConfigError(_join(key, k), f"unknown key for kind {kind!r}; known: "
+            raise ConfigError(join_key(key, k), f"unknown key for kind {kind!r}; known: "
                               f"{', '.join(sorted(accepted | _ENTRY_KEYS))}", params[k])
     n, m = model.n, model.n_theta
-    _check_finite_tree(key, params)
+    check_finite_tree(key, params)
     for k, v in params.items():
-        kk = _join(key, k)
+        kk = join_key(key, k)
         if k in ("theta",) and v is not None:
-            _vector(kk, v, m, scalar_ok=(m == 1), what=" (n_theta)")
+            vector(kk, v, m, scalar_ok=(m == 1), what=" (n_theta)")
         elif k in ("vv", "vc") and v is not None:
-            _vector(kk, v, n, what=" (one per joint)")
+            vector(kk, v, n, what=" (one per joint)")
         elif k in _GAIN_KEYS and v is not None:
-            _matrix_or_diag(kk, v, n, minimum=0.0, strict=True, what=" (one per joint)")
+            matrix_or_diag(kk, v, n, minimum=0.0, strict=True, what=" (one per joint)")
     if kind == "ieaob":
         _validate_ieaob(key, model, params)
     elif kind == "kfso":
         for k in ("Q", "R", "P0"):
             if params.get(k) is not None:
-                arr = _numeric_array(_join(key, k), params[k])
-                _check_min(_join(key, k), np.diag(arr) if arr.ndim == 2 else arr.reshape(-1),
+                arr = numeric_array(join_key(key, k), params[k])
+                check_min(join_key(key, k), np.diag(arr) if arr.ndim == 2 else arr.reshape(-1),
                            params[k], 0.0, False)
     if construct:
         try:
@@ -478,7 +353,7 @@ def validate_estimator(key: str, kind: str, model, params: dict, *, construct: b
             head = msg.split(":", 1)[0].strip()
             sub = head.split(".", 1)[0]
             if sub in params:
-                raise ConfigError(_join(key, head), msg.split(":", 1)[1].strip() if ":" in msg else msg,
+                raise ConfigError(join_key(key, head), msg.split(":", 1)[1].strip() if ":" in msg else msg,
                                   params.get(sub) if head == sub else None) from None
             raise ConfigError(key, msg, has_value=False) from None
     return params
@@ -486,46 +361,46 @@ def validate_estimator(key: str, kind: str, model, params: dict, *, construct: b
 
 def _validate_ieaob(key: str, model, p: dict) -> None:
     n = model.n
-    order = _number(_join(key, "order"), p.get("order", 1), minimum=1, integer=True)
+    order = number(join_key(key, "order"), p.get("order", 1), minimum=1, integer=True)
     for b in ("estimate_theta", "estimate_friction", "init_from_measurement"):
         if b in p:
-            _bool(_join(key, b), p[b])
+            boolean(join_key(key, b), p[b])
     if "form" in p and p["form"] not in ("standard", "ud"):
-        raise ConfigError(_join(key, "form"), "must be 'standard' or 'ud'", p["form"])
+        raise ConfigError(join_key(key, "form"), "must be 'standard' or 'ud'", p["form"])
     if p.get("name") is not None and not isinstance(p["name"], str):
-        raise ConfigError(_join(key, "name"), "expected a string", p["name"])
+        raise ConfigError(join_key(key, "name"), "expected a string", p["name"])
     nx = estimator_state_size(model, p)
     names = _ieaob_state_names(model, p)
     what = f" (state {names})" if names and len(names) <= 30 else f" (state size {nx})"
     if p.get("x0") is not None:
-        _vector(_join(key, "x0"), p["x0"], nx, scalar_ok=False, what=what)
+        vector(join_key(key, "x0"), p["x0"], nx, scalar_ok=False, what=what)
     for k in ("P0", "Q"):
         if p.get(k) is not None:
-            _matrix_or_diag(_join(key, k), p[k], nx, minimum=0.0, what=what)
+            matrix_or_diag(join_key(key, k), p[k], nx, minimum=0.0, what=what)
     if p.get("R") is not None:
-        _matrix_or_diag(_join(key, "R"), p["R"], n, minimum=0.0, strict=True, what=" (one per joint)")
+        matrix_or_diag(join_key(key, "R"), p["R"], n, minimum=0.0, strict=True, what=" (one per joint)")
     contact = p.get("contact")
     if contact is not None:
-        ck = _join(key, "contact")
+        ck = join_key(key, "contact")
         try:
             from .estimation.contact import _KEYS as contact_keys
         except ImportError:  # pragma: no cover
             contact_keys = _CONTACT_KEYS_FALLBACK
-        _mapping(ck, contact, contact_keys)
+        mapping(ck, contact, contact_keys)
         for k, v in contact.items():
-            kk = _join(ck, k)
+            kk = join_key(ck, k)
             if k in ("q_te_free", "q_te_contact"):
-                _vector(kk, v, n * order, minimum=0.0, what=" (the T_e chain: n * order)")
+                vector(kk, v, n * order, minimum=0.0, what=" (the T_e chain: n * order)")
             elif k == "te_threshold":
-                _vector(kk, v, n, minimum=0.0, what=" (one per joint)")
+                vector(kk, v, n, minimum=0.0, what=" (one per joint)")
             elif k in _CONTACT_BOOL_KEYS:
-                _bool(kk, v)
+                boolean(kk, v)
             else:                      # thresholds, time constants, scale factors
-                _number(kk, v, minimum=0.0)
+                number(kk, v, minimum=0.0)
         if contact.get("enabled", True):
             for k in ("q_te_free", "q_te_contact", "te_threshold"):
                 if k not in contact:
-                    raise ConfigError(_join(ck, k), "missing required key", has_value=False)
+                    raise ConfigError(join_key(ck, k), "missing required key", has_value=False)
 
 
 # --------------------------------------------------------------------------------------------
@@ -576,55 +451,55 @@ def _model_names(models_pkg) -> set[str]:
 
 def _validate_single_arm(data: dict) -> dict:
     """Validate (and fill defaults of) a single-arm scenario in place; returns it."""
-    _mapping("", data, _TOP_KEYS, _REQUIRED)
-    _check_finite_tree("", {k: v for k, v in data.items() if k not in ("estimators",)})
+    mapping("", data, _TOP_KEYS, _REQUIRED)
+    check_finite_tree("", {k: v for k, v in data.items() if k not in ("estimators",)})
     if "description" in data and not isinstance(data["description"], str):
         raise ConfigError("description", "expected a string", data["description"])
     model = _build_model(data)
     n, m = model.n, model.n_theta
-    data["dt"] = float(_number("dt", data["dt"], minimum=0.0, strict=True))
-    data["duration_s"] = float(_number("duration_s", data["duration_s"], minimum=0.0, strict=True))
+    data["dt"] = float(number("dt", data["dt"], minimum=0.0, strict=True))
+    data["duration_s"] = float(number("duration_s", data["duration_s"], minimum=0.0, strict=True))
     if data["duration_s"] < data["dt"]:
         raise ConfigError("duration_s", f"shorter than one period dt={data['dt']:g}", data["duration_s"])
-    data["seed"] = int(_number("seed", data.get("seed", 0), minimum=0, integer=True))
+    data["seed"] = int(number("seed", data.get("seed", 0), minimum=0, integer=True))
 
     plant = dict(data.get("plant") or {})
-    _mapping("plant", plant, _PLANT_KEYS)
-    plant["theta"] = _vector("plant.theta", plant.get("theta", model.theta_nominal.tolist()), m,
+    mapping("plant", plant, _PLANT_KEYS)
+    plant["theta"] = vector("plant.theta", plant.get("theta", model.theta_nominal.tolist()), m,
                              scalar_ok=(m == 1), what=" (n_theta)")
     for k in ("vv", "vc", "q0", "qd0"):
-        plant[k] = _vector(f"plant.{k}", plant.get(k, 0.0), n, what=" (one per joint)")
-    plant["substeps"] = int(_number("plant.substeps", plant.get("substeps", 2), minimum=1, integer=True))
+        plant[k] = vector(f"plant.{k}", plant.get(k, 0.0), n, what=" (one per joint)")
+    plant["substeps"] = int(number("plant.substeps", plant.get("substeps", 2), minimum=1, integer=True))
     data["plant"] = plant
 
     sensor = dict(data.get("sensor") or {})
-    _mapping("sensor", sensor, _SENSOR_KEYS)
+    mapping("sensor", sensor, _SENSOR_KEYS)
     res = sensor.get("resolution")
-    sensor["resolution"] = None if res is None else _vector("sensor.resolution", res, n, minimum=0.0)
-    sensor["noise_var"] = _vector("sensor.noise_var", sensor.get("noise_var", 0.0), n, minimum=0.0)
+    sensor["resolution"] = None if res is None else vector("sensor.resolution", res, n, minimum=0.0)
+    sensor["noise_var"] = vector("sensor.noise_var", sensor.get("noise_var", 0.0), n, minimum=0.0)
     data["sensor"] = sensor
 
     data["desired"] = _validate_desired(data["desired"], n)
 
     ctrl = dict(data["controller"] or {})
-    _mapping("controller", ctrl, _CONTROLLER_KEYS, ("Kp", "Kd"))
+    mapping("controller", ctrl, _CONTROLLER_KEYS, ("Kp", "Kd"))
     law = ctrl.setdefault("law", "computed_torque")
     if law != "computed_torque":
         raise ConfigError("controller.law", "unknown law; known: computed_torque", law)
     for k in ("Kp", "Kd"):
-        ctrl[k] = _matrix_or_diag(f"controller.{k}", ctrl[k], n, minimum=0.0, what=" (one per joint)")
+        ctrl[k] = matrix_or_diag(f"controller.{k}", ctrl[k], n, minimum=0.0, what=" (one per joint)")
     if ctrl.get("tau_max") is not None:
-        ctrl["tau_max"] = _vector("controller.tau_max", ctrl["tau_max"], n, minimum=0.0, strict=True)
-    ctrl["compensate_friction"] = _bool("controller.compensate_friction", ctrl.get("compensate_friction", True))
+        ctrl["tau_max"] = vector("controller.tau_max", ctrl["tau_max"], n, minimum=0.0, strict=True)
+    ctrl["compensate_friction"] = boolean("controller.compensate_friction", ctrl.get("compensate_friction", True))
     data["controller"] = ctrl
 
     data["environment"] = _validate_environment(data.get("environment"), n)
 
     runner = dict(data.get("runner") or {})
-    _mapping("runner", runner, _RUNNER_KEYS)
-    runner["divergence_bound"] = float(_number("runner.divergence_bound", runner.get("divergence_bound", 50.0),
+    mapping("runner", runner, _RUNNER_KEYS)
+    runner["divergence_bound"] = float(number("runner.divergence_bound", runner.get("divergence_bound", 50.0),
                                                minimum=0.0, strict=True))
-    runner["merge_gap_s"] = float(_number("runner.merge_gap_s", runner.get("merge_gap_s", 0.0), minimum=0.0))
+    runner["merge_gap_s"] = float(number("runner.merge_gap_s", runner.get("merge_gap_s", 0.0), minimum=0.0))
     data["runner"] = runner
 
     ests = data["estimators"]
@@ -665,22 +540,22 @@ def _validate_desired(desired, n: int) -> list[dict]:
     out = []
     for i, joint in enumerate(desired):
         key = f"desired.{i}"
-        _mapping(key, joint, JOINT_KEYS)
-        entry = {"offset": float(_number(f"{key}.offset", joint.get("offset", 0.0))), "sines": []}
+        mapping(key, joint, JOINT_KEYS)
+        entry = {"offset": float(number(f"{key}.offset", joint.get("offset", 0.0))), "sines": []}
         sines = joint.get("sines") or []
         if not isinstance(sines, list):
             raise ConfigError(f"{key}.sines", "expected a list of {amp, freq, phase}", sines)
         for j, term in enumerate(sines):
             tk = f"{key}.sines.{j}"
-            _mapping(tk, term, SINE_KEYS, ("amp",))
+            mapping(tk, term, SINE_KEYS, ("amp",))
             if "phase" in term and "phase_pi" in term:
                 raise ConfigError(tk, "give phase (rad) or phase_pi (units of pi), not both", term)
-            t = {"amp": float(_number(f"{tk}.amp", term["amp"])),
-                 "freq": float(_number(f"{tk}.freq", term.get("freq", 1.0)))}
+            t = {"amp": float(number(f"{tk}.amp", term["amp"])),
+                 "freq": float(number(f"{tk}.freq", term.get("freq", 1.0)))}
             if "phase_pi" in term:
-                t["phase_pi"] = float(_number(f"{tk}.phase_pi", term["phase_pi"]))
+                t["phase_pi"] = float(number(f"{tk}.phase_pi", term["phase_pi"]))
             else:
-                t["phase"] = float(_number(f"{tk}.phase", term.get("phase", 0.0)))
+                t["phase"] = float(number(f"{tk}.phase", term.get("phase", 0.0)))
             entry["sines"].append(t)
         out.append(entry)
     return out
@@ -725,7 +600,7 @@ def _validate_environment(env, n: int) -> list[dict]:
         params = list(inspect.signature(cls.__init__).parameters.values())[2:]
         names = {p.name for p in params}
         required = [p.name for p in params if p.default is inspect.Parameter.empty]
-        _mapping(key, spec, names | {"type"}, required)
+        mapping(key, spec, names | {"type"}, required)
         clean = {"type": kind}
         for k, v in spec.items():
             if k == "type":
@@ -733,16 +608,16 @@ def _validate_environment(env, n: int) -> list[dict]:
             kk = f"{key}.{k}"
             form, minimum, strict = _ENV_SPECS.get(kind, {}).get(k, ("num", None, False))
             if form == "vec":
-                clean[k] = _vector(kk, v, n, minimum=minimum, strict=strict, what=" (one per joint)")
+                clean[k] = vector(kk, v, n, minimum=minimum, strict=strict, what=" (one per joint)")
             elif form == "dir":
-                vec = _vector(kk, v, n, what=" (one per joint)")
+                vec = vector(kk, v, n, what=" (one per joint)")
                 if any(d not in (1.0, -1.0) for d in vec):
                     raise ConfigError(kk, "entries must be +1 or -1", v)
                 clean[k] = vec
             elif form == "duty":
-                clean[k] = float(_number(kk, v, minimum=0.0, maximum=1.0))
+                clean[k] = float(number(kk, v, minimum=0.0, maximum=1.0))
             else:
-                clean[k] = float(_number(kk, v, minimum=minimum, strict=strict))
+                clean[k] = float(number(kk, v, minimum=minimum, strict=strict))
         try:
             cls(n, **{k: v for k, v in clean.items() if k != "type"})
         except ValueError as exc:

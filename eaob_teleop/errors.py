@@ -7,7 +7,13 @@ message in), never deep in a hot loop. Every message names the offending key and
 
 from __future__ import annotations
 
-__all__ = ["EaobError", "ConfigError", "SimulationError"]
+import numpy as np
+
+__all__ = ["EaobError", "ConfigError", "SimulationError", "NUMERIC_ERRORS"]
+
+#: what a numerical step (an estimator, a plant, a law) may raise on bad numbers: caught at a
+#: loop's boundary and turned into a result (a stopped loop, a counted reset), never a crash
+NUMERIC_ERRORS = (ArithmeticError, np.linalg.LinAlgError, ValueError)
 
 
 class EaobError(Exception):

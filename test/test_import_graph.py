@@ -31,10 +31,6 @@ KNOWN_PRIVATE = {
     ("eaob_teleop.bench", "eaob_teleop.nodes._common", "make_executor"),
     ("eaob_teleop.config", "eaob_teleop.estimation.contact", "_KEYS"),
     ("eaob_teleop.sim.bilateral", "eaob_teleop.config", "_build_model"),
-    ("eaob_teleop.sim.bilateral", "eaob_teleop.config", "_check_finite_tree"),
-    ("eaob_teleop.sim.bilateral", "eaob_teleop.config", "_mapping"),
-    ("eaob_teleop.sim.bilateral", "eaob_teleop.config", "_number"),
-    ("eaob_teleop.sim.bilateral", "eaob_teleop.config", "_vector"),
     ("eaob_teleop.sim.bilateral", "eaob_teleop.metrics", "_list"),
 }
 

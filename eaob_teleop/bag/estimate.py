@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import metrics as _metrics
-from ..errors import ConfigError
+from ..errors import NUMERIC_ERRORS, ConfigError
 from ..safety import InputGate
 from .session import (ESTIMATE_FIELDS, EstimatorSetup, Session, align, estimate_to_dict,
                       resolve_estimator, times_s, truth_contact)
@@ -45,7 +45,6 @@ __all__ = ["ReplayRun", "replay", "compare_estimates", "side_metrics", "estimate
            "parse_sweep", "sweep_grid", "run_sweep", "format_sweep", "write_estimates_bag",
            "plot_estimate"]
 
-_NUMERIC_ERRORS = (ArithmeticError, ValueError, np.linalg.LinAlgError)
 
 
 @dataclass
@@ -111,7 +110,7 @@ def replay(setup: EstimatorSetup, joint_states: dict, dt: float, *,
         last_ns = ns
         try:
             e = est.step(y, u, step_dt)
-        except _NUMERIC_ERRORS as exc:
+        except NUMERIC_ERRORS as exc:
             run.errors += 1
             first_bad = first_bad or (f"estimator step raised {type(exc).__name__}: {exc} at "
                                       f"stamp {ns} ns")

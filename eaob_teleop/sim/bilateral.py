@@ -46,8 +46,8 @@ import numpy as np
 
 from .. import metrics as _metrics
 from ..config import Scenario
-from ..errors import ConfigError
-from .runner import ProgressBar, _estimator_flags, _finite, _NUMERIC_ERRORS, _Recorder, LoopResult
+from ..errors import NUMERIC_ERRORS, ConfigError
+from .runner import ProgressBar, _estimator_flags, _finite, _Recorder, LoopResult
 
 __all__ = ["BilateralResult", "run_bilateral", "validate_bilateral", "build_side_estimator", "SIDES"]
 
@@ -114,46 +114,47 @@ def validate_bilateral(data: dict) -> dict:
     Raises:
         ConfigError: the first problem, naming its dotted key.
     """
+    from .. import checks
     from .. import config as C
     from ..control import build_law
     from ..network import Link
     from .environment import build_environment
     from .operator import build_operator
 
-    C._mapping("", data, _TOP_KEYS, _REQUIRED)
-    C._check_finite_tree("", {k: v for k, v in data.items()
+    checks.mapping("", data, _TOP_KEYS, _REQUIRED)
+    checks.check_finite_tree("", {k: v for k, v in data.items()
                               if k not in ("estimators", "channel", "operator", "environment")})
     if "description" in data and not isinstance(data["description"], str):
         raise ConfigError("description", "expected a string", data["description"])
     model = C._build_model(data)
     n, m = model.n, model.n_theta
-    data["dt"] = float(C._number("dt", data["dt"], minimum=0.0, strict=True))
-    data["duration_s"] = float(C._number("duration_s", data["duration_s"], minimum=0.0, strict=True))
+    data["dt"] = float(checks.number("dt", data["dt"], minimum=0.0, strict=True))
+    data["duration_s"] = float(checks.number("duration_s", data["duration_s"], minimum=0.0, strict=True))
     if data["duration_s"] < data["dt"]:
         raise ConfigError("duration_s", f"shorter than one period dt={data['dt']:g}", data["duration_s"])
-    data["seed"] = int(C._number("seed", data.get("seed", 0), minimum=0, integer=True))
+    data["seed"] = int(checks.number("seed", data.get("seed", 0), minimum=0, integer=True))
 
     plant = dict(data.get("plant") or {})
-    C._mapping("plant", plant, {"substeps", "master", "slave"})
-    plant["substeps"] = int(C._number("plant.substeps", plant.get("substeps", 2), minimum=1, integer=True))
+    checks.mapping("plant", plant, {"substeps", "master", "slave"})
+    plant["substeps"] = int(checks.number("plant.substeps", plant.get("substeps", 2), minimum=1, integer=True))
     for side in SIDES:
         ps = dict(plant.get(side) or {})
-        C._mapping(f"plant.{side}", ps, _PLANT_SIDE_KEYS)
-        ps["theta"] = C._vector(f"plant.{side}.theta", ps.get("theta", model.theta_nominal.tolist()),
+        checks.mapping(f"plant.{side}", ps, _PLANT_SIDE_KEYS)
+        ps["theta"] = checks.vector(f"plant.{side}.theta", ps.get("theta", model.theta_nominal.tolist()),
                                 m, scalar_ok=(m == 1), what=" (n_theta)")
         for k in ("vv", "vc", "q0", "qd0"):
-            ps[k] = C._vector(f"plant.{side}.{k}", ps.get(k, 0.0), n, what=" (one per joint)")
+            ps[k] = checks.vector(f"plant.{side}.{k}", ps.get(k, 0.0), n, what=" (one per joint)")
         plant[side] = ps
     data["plant"] = plant
 
     sensor = dict(data.get("sensor") or {})
-    C._mapping("sensor", sensor, {"master", "slave"})
+    checks.mapping("sensor", sensor, {"master", "slave"})
     for side in SIDES:
         ss = dict(sensor.get(side) or {})
-        C._mapping(f"sensor.{side}", ss, _SENSOR_KEYS)
+        checks.mapping(f"sensor.{side}", ss, _SENSOR_KEYS)
         res = ss.get("resolution")
-        ss["resolution"] = None if res is None else C._vector(f"sensor.{side}.resolution", res, n, minimum=0.0)
-        ss["noise_var"] = C._vector(f"sensor.{side}.noise_var", ss.get("noise_var", 0.0), n, minimum=0.0)
+        ss["resolution"] = None if res is None else checks.vector(f"sensor.{side}.resolution", res, n, minimum=0.0)
+        ss["noise_var"] = checks.vector(f"sensor.{side}.noise_var", ss.get("noise_var", 0.0), n, minimum=0.0)
         sensor[side] = ss
     data["sensor"] = sensor
 
@@ -178,7 +179,7 @@ def validate_bilateral(data: dict) -> dict:
     ests = data["estimators"]
     if not isinstance(ests, dict):
         raise ConfigError("estimators", "expected {master: {kind: ...}, slave: {kind: ...}}", ests)
-    C._mapping("estimators", ests, SIDES, SIDES)
+    checks.mapping("estimators", ests, SIDES, SIDES)
     for side in SIDES:
         entry = ests[side]
         key = f"estimators.{side}"
@@ -190,10 +191,10 @@ def validate_bilateral(data: dict) -> dict:
         C.validate_estimator(key, entry["kind"], model, params)
 
     runner = dict(data.get("runner") or {})
-    C._mapping("runner", runner, _RUNNER_KEYS)
-    runner["divergence_bound"] = float(C._number("runner.divergence_bound", runner.get("divergence_bound", 50.0),
+    checks.mapping("runner", runner, _RUNNER_KEYS)
+    runner["divergence_bound"] = float(checks.number("runner.divergence_bound", runner.get("divergence_bound", 50.0),
                                                  minimum=0.0, strict=True))
-    runner["merge_gap_s"] = float(C._number("runner.merge_gap_s", runner.get("merge_gap_s", 0.0), minimum=0.0))
+    runner["merge_gap_s"] = float(checks.number("runner.merge_gap_s", runner.get("merge_gap_s", 0.0), minimum=0.0))
     data["runner"] = runner
     return data
 
@@ -393,7 +394,7 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None, *,
             try:
                 em = obs_m.step(y_m, tau_m_prev, dt)
                 es = obs_s.step(y_s, tau_s_prev, dt)
-            except _NUMERIC_ERRORS as exc:
+            except NUMERIC_ERRORS as exc:
                 failure = f"estimator raised {type(exc).__name__}: {exc} at t = {tk:.4f} s"
                 break
             bad = _estimate_problem("master", em, bound, tk) or _estimate_problem("slave", es, bound, tk)

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config import Scenario
+from ..errors import NUMERIC_ERRORS
 from ..control.computed_torque import ComputedTorque
 from ..estimation import build_estimator
 from .. import metrics as _metrics
@@ -40,7 +41,6 @@ from .trajectory import build_trajectory
 
 __all__ = ["LoopResult", "Result", "run_scenario", "write_outputs", "ProgressBar"]
 
-_NUMERIC_ERRORS = (ArithmeticError, np.linalg.LinAlgError, ValueError)
 
 
 @dataclass
@@ -294,7 +294,7 @@ def _run_loop(d, model, host, rider_names, t, q_d, qd_d, qdd_d, seed, bar, done0
             # --- the host estimator: its estimate feeds the controller
             try:
                 est = estimator.step(y, tau_prev, dt)
-            except _NUMERIC_ERRORS as exc:
+            except NUMERIC_ERRORS as exc:
                 host_failure = f"estimator raised {type(exc).__name__}: {exc}"
                 break
             if not (est.healthy and _finite(est.q, est.qd, est.te, est.theta)):
@@ -317,7 +317,7 @@ def _run_loop(d, model, host, rider_names, t, q_d, qd_d, qdd_d, seed, bar, done0
                 try:
                     r = est_objs[nm].step(y, tau_prev, dt)
                     ok = r.healthy and _finite(r.q, r.qd, r.te, r.theta)
-                except _NUMERIC_ERRORS as exc:
+                except NUMERIC_ERRORS as exc:
                     r, ok = None, False
                     failure[nm] = f"estimator raised {type(exc).__name__}: {exc}"
                 if r is not None:
