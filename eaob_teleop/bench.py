@@ -211,7 +211,7 @@ def bench_scenario(name: str = "phantom_3dof_delayed", duration_s: float | None 
     import os
     import statistics
 
-    from .config import load_scenario
+    from .scenario import load_scenario
     from .sim.bilateral import run_bilateral
 
     overrides = [] if duration_s is None else [f"duration_s={duration_s}"]
@@ -288,7 +288,7 @@ def _device_fit(scenario: str, device_yaml) -> list[str]:
     scripts/_launch.sh ``_device_fit`` does)."""
     import yaml
 
-    from .config import load_scenario
+    from .scenario import load_scenario
 
     n = load_scenario(scenario).build_model().n
     p = next(iter(yaml.safe_load(open(device_yaml, encoding="utf-8")).values()))["ros__parameters"]
@@ -477,7 +477,7 @@ def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *,
     config_dir = root / "config" / "nodes"
     bindir = Path(sys.executable).parent
     dt = 1e-3
-    from .config import load_scenario
+    from .scenario import load_scenario
 
     cfg = load_scenario(scenario)
     if cfg.data.get("type") != "bilateral":
@@ -816,7 +816,7 @@ def bench_graph_budget(seconds: float = 5.0, scenario: str = "thesis_5_4_3", *, 
     import rclpy
     from rclpy.publisher import Publisher
 
-    from .config import load_scenario
+    from .scenario import load_scenario
     from .nodes import controller, delay_relay, device, observer, phantom_sim, recorder
     from .nodes._common import make_executor
     from .nodes.site import build_site, parse_site_args

@@ -216,7 +216,7 @@ _sim_time() { [[ "${MODE:-realtime}" == lockstep ]] && echo "-p use_sim_time:=tr
 _device_fit() {      # _device_fit SIDE
     python - "$SCENARIO" "$CONFIG/device_$1.yaml" 2> /dev/null <<'PY'
 import sys, yaml
-from eaob_teleop.config import load_scenario
+from eaob_teleop.scenario import load_scenario
 n = load_scenario(sys.argv[1]).build_model().n
 p = next(iter(yaml.safe_load(open(sys.argv[2])).values()))["ros__parameters"]
 if len(p["joint_names"]) != n:

@@ -5,7 +5,7 @@
 BAG is a run_all.sh --lockstep session directory holding scenario.yaml. Checked (exit 1 naming
 the first failure, else 0 and a per-topic table on stdout):
 - metadata.yaml's per-topic counts equal the MCAP's statistics;
-- scenario.yaml loads (eaob_teleop.config.load_scenario) and gives N = round(duration_s / dt) + 1;
+- scenario.yaml loads (eaob_teleop.scenario.load_scenario) and gives N = round(duration_s / dt) + 1;
 - /clock and each side's per-step topics (hw/encoder, truth, joint_states, estimate, torque_cmd,
   hw/torque, outbound) hold N messages stamped t_0 .. t_{N-1}, each exactly once (header.stamp;
   outbound: send_stamp), and outbound's seq is 0 .. N-1: what phantom_sim, device, observer and
@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 
 from eaob_teleop.bag import BagError, BagReader, load_metadata
-from eaob_teleop.config import load_scenario
+from eaob_teleop.scenario import load_scenario
 from eaob_teleop.errors import ConfigError
 
 SIDES = ("master", "slave")
@@ -104,7 +104,7 @@ shortened to {(f['N'] - 1) * f['dt']:g} s with the block moved to x = -0.038 m, 
 moves freely and is in contact {contact}), stopped once phantom_sim had simulated all {f['N']}
 steps and the graph had drained. Size {f['size']} bytes: {files} (rosbag2 layout, MCAP profile
 ros2, ros2msg schemas, cdr, zstd chunks). `scenario.yaml` is the resolved scenario the observers,
-controllers and relay loaded (`eaob_teleop.config.load_scenario` reads it); phantom_sim's own
+controllers and relay loaded (`eaob_teleop.scenario.load_scenario` reads it); phantom_sim's own
 override (runner.divergence_bound, from config/nodes/phantom_sim.yaml) is named in its header.
 
 Checked by `scripts/_sample_bag.py` when recorded: metadata.yaml counts = the MCAP's; /clock and

@@ -2,7 +2,7 @@
 
     python scripts/_save_scenario.py SCENARIO OUT_FILE [PARAMS_FILE ...]
 
-OUT_FILE gets what :meth:`eaob_teleop.config.Scenario.to_yaml` gives (the format of
+OUT_FILE gets what :meth:`eaob_teleop.scenario.Scenario.to_yaml` gives (the format of
 ``eaob-scenario run``'s DIR/scenario.yaml; ``load_scenario(OUT_FILE)`` loads it back): SCENARIO
 resolved with no overrides, which is what the observers (started without a parameter file) load.
 The ``scenario_overrides`` that a node's parameter file (PARAMS_FILE, ROS ``--params-file`` YAML)
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import yaml
 
-from eaob_teleop.config import load_scenario
+from eaob_teleop.scenario import load_scenario
 from eaob_teleop.errors import ConfigError
 
 

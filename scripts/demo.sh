@@ -20,7 +20,7 @@ bash scripts/setup.sh
 SCENARIO="${1:-thesis_5_4_3}"
 OUT="${2:-runs/demo}"
 export MPLBACKEND=Agg
-KIND=$(.venv/bin/python -c "import sys; from eaob_teleop.config import load_scenario; \
+KIND=$(.venv/bin/python -c "import sys; from eaob_teleop.scenario import load_scenario; \
 print(load_scenario(sys.argv[1]).data.get('type', 'single_arm'))" "$SCENARIO")
 BAG=""
 rc=0

@@ -15,7 +15,7 @@
 # get its joint count. --lockstep: phantom_sim owns /clock and steps only when both torques
 # are in, every other node runs with use_sim_time. --duration S: stop everything after S seconds
 # of wall time (default: until Ctrl-C). Recorded sessions hold BAG_DIR/SESSION/scenario.yaml, the
-# resolved scenario every node loaded (eaob_teleop.config.load_scenario reads it back); SESSION
+# resolved scenario every node loaded (eaob_teleop.scenario.load_scenario reads it back); SESSION
 # defaults to session_<UTC time>. ROS_DOMAIN_ID from the environment. Ctrl-C, SIGTERM or
 # the end of --duration stop every process cleanly (exit 0). A device, controller or phantom_sim
 # that dies stops the rest and the script exits 1 naming it; a dead recorder, relay or observer

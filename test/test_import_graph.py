@@ -15,8 +15,8 @@ from pathlib import Path
 PKG = Path(__file__).resolve().parents[1] / "eaob_teleop"
 
 #: the one strongly connected component of today's graph (docs/redesign_plan.md)
-KNOWN_CYCLE = {"eaob_teleop.config", "eaob_teleop.sim.bilateral", "eaob_teleop.sim.runner",
-               "eaob_teleop.bag.session", "eaob_teleop.bag.runs"}
+KNOWN_CYCLE = {"eaob_teleop.sim.bilateral", "eaob_teleop.sim.runner", "eaob_teleop.bag.session",
+               "eaob_teleop.bag.runs"}
 
 #: (importing module, imported module, name): private names imported across packages today
 KNOWN_PRIVATE = {
@@ -29,8 +29,6 @@ KNOWN_PRIVATE = {
     ("eaob_teleop.bag.report", "eaob_teleop.plots", "_save"),
     ("eaob_teleop.bag.session", "eaob_teleop.sim.runner", "_estimator_flags"),
     ("eaob_teleop.bench", "eaob_teleop.nodes._common", "make_executor"),
-    ("eaob_teleop.config", "eaob_teleop.estimation.contact", "_KEYS"),
-    ("eaob_teleop.sim.bilateral", "eaob_teleop.config", "_build_model"),
     ("eaob_teleop.sim.bilateral", "eaob_teleop.metrics", "_list"),
 }
 

@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import metrics as _metrics
-from ..config import Scenario
+from ..scenario import Scenario
 from .session import SIDES, Session, align, times_s
 from .estimate import side_contact, side_metrics
 

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import Scenario, load_scenario, load_yaml, parse_value
+from ..scenario import Scenario, load_scenario, load_yaml, parse_value
 from ..errors import ConfigError
 from .cdr import decode as _decode_fast
 from .errors import BagError

@@ -85,7 +85,7 @@ def format_summary(metrics: dict) -> str:
 
 
 def _cmd_list() -> int:
-    from ..config import list_scenarios
+    from ..scenario import list_scenarios
 
     items = list_scenarios()
     if not items:
@@ -98,7 +98,7 @@ def _cmd_list() -> int:
 
 
 def _cmd_run(args) -> int:
-    from ..config import load_scenario
+    from ..scenario import load_scenario
     from ..sim.runner import run_scenario, write_outputs
 
     overrides = list(args.overrides)

@@ -33,9 +33,9 @@ import numpy as np
 
 from .covariance import as_vector
 
-__all__ = ["ContactAwareQ"]
+__all__ = ["ContactAwareQ", "CONTACT_KEYS"]
 
-_KEYS = {
+CONTACT_KEYS = {
     "enabled", "q_te_free", "q_te_contact", "param_q_scale_contact", "nis_threshold",
     "nis_tau_s", "te_threshold", "hold_s", "min_contact_s", "freeze_params", "confirm_timeout_s",
 }
@@ -97,9 +97,9 @@ class ContactAwareQ:
         """Build from a scenario/parameter dict; ``None`` or ``enabled: false`` -> None."""
         if cfg is None:
             return None
-        unknown = set(cfg) - _KEYS
+        unknown = set(cfg) - CONTACT_KEYS
         if unknown:
-            raise ValueError(f"contact: unknown key(s) {sorted(unknown)}; known: {sorted(_KEYS)}")
+            raise ValueError(f"contact: unknown key(s) {sorted(unknown)}; known: {sorted(CONTACT_KEYS)}")
         cfg = dict(cfg)
         if not cfg.pop("enabled", True):
             return None

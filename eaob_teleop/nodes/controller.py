@@ -73,7 +73,7 @@ from std_msgs.msg import Bool
 from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 from eaob_teleop_msgs.msg import TeleopPacket
 
-from ..config import load_scenario
+from ..scenario import load_scenario
 from ..control import ENGAGE_RAMP_S, RemoteSample, build_law
 from ..estimation.base import Estimate
 from ..network import Link

@@ -61,7 +61,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from eaob_teleop_msgs.msg import RelayStats, TeleopPacket
 
-from ..config import load_scenario
+from ..scenario import load_scenario
 from ..network import Link, Packet
 from ..safety import (MAX_EPOCH, PhysicalBounds, check_fields, prepare_bounds, split_seq,
                       stamp_problem)

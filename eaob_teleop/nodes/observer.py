@@ -23,7 +23,7 @@ itself (counted per cause, logged, ``last_reset_cause`` on /diagnostics); nothin
 that sample, and the next ``reconverge_samples`` estimates go out with ``healthy = false`` (the
 controller then uses its safe torque) until the filter has re-converged.
 
-Scenario (one loader, :func:`eaob_teleop.config.load_scenario`): with ``scenario`` set (a name in
+Scenario (one loader, :func:`eaob_teleop.scenario.load_scenario`): with ``scenario`` set (a name in
 config/scenarios/ or a path; ``scenario_overrides`` = ``key=value`` as ``eaob-scenario --set``)
 the model is the scenario's and the estimator is its ``estimators.<role>`` entry, built by
 :func:`eaob_teleop.sim.bilateral.build_side_estimator` exactly as the offline runner builds it
@@ -57,7 +57,7 @@ from std_srvs.srv import Trigger
 
 from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 
-from ..config import load_scenario
+from ..scenario import load_scenario
 from ..estimation.covariance import as_covariance, as_vector
 from ..estimation.ieaob import IEAOB
 from ..models import make_model

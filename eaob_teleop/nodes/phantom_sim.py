@@ -4,7 +4,7 @@ Thin: the physics is :class:`eaob_teleop.sim.plant.Plant` (RK4 substeps, ZOH tor
 torque per stage), the measurement :class:`eaob_teleop.sim.sensors.Encoder`, the master's human
 torque :func:`eaob_teleop.sim.operator.build_operator` and the slave's environment
 :func:`eaob_teleop.sim.environment.build_environment`, all built from a scenario file
-(:func:`eaob_teleop.config.load_scenario`) exactly as the offline runners build them
+(:func:`eaob_teleop.scenario.load_scenario`) exactly as the offline runners build them
 (:func:`build_devices`). This module only schedules steps and translates messages.
 
 Scenario -> devices (:func:`build_devices`):
@@ -89,7 +89,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from ..config import Scenario, load_scenario
+from ..scenario import Scenario, load_scenario
 from ..safety import stamp_problem
 from ._common import callback_error_values, guarded, publish_diagnostics, run_node
 

@@ -45,11 +45,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import metrics as _metrics
-from ..config import Scenario
+from ..scenario import Scenario
 from ..errors import NUMERIC_ERRORS, ConfigError
 from .runner import ProgressBar, _estimator_flags, _finite, _Recorder, LoopResult
 
-__all__ = ["BilateralResult", "run_bilateral", "validate_bilateral", "build_side_estimator", "SIDES"]
+__all__ = ["BilateralResult", "run_bilateral", "build_side_estimator", "SIDES"]
 
 SIDES = ("master", "slave")
 
@@ -79,124 +79,6 @@ class BilateralResult:
     t_end_s: float = 0.0
     channel_log: dict = field(default_factory=dict)
     names: dict = field(default_factory=dict)
-
-
-# --------------------------------------------------------------------------------------------
-# validation
-# --------------------------------------------------------------------------------------------
-
-_TOP_KEYS = {"description", "type", "model", "model_params", "dt", "duration_s", "seed", "plant",
-             "sensor", "operator", "environment", "controller", "channel", "estimators", "runner",
-             "notes"}
-_REQUIRED = ("model", "dt", "duration_s", "operator", "controller", "estimators")
-_PLANT_SIDE_KEYS = {"theta", "vv", "vc", "q0", "qd0"}
-_SENSOR_KEYS = {"resolution", "noise_var"}
-_RUNNER_KEYS = {"divergence_bound", "merge_gap_s"}
-
-
-def validate_bilateral(data: dict) -> dict:
-    """Validate (and fill defaults of) a bilateral scenario in place; returns it.
-
-    Schema (see config/scenarios/README.md)::
-
-        type: bilateral
-        model: planar_2dof              # both devices (the observers assume the same structure)
-        dt, duration_s, seed
-        plant: {substeps: 2, master: {theta, vv, vc, q0, qd0}, slave: {...}}
-        sensor: {master: {resolution, noise_var}, slave: {...}}
-        operator: {type: ..., ...}      # eaob_teleop.sim.operator.build_operator (T_h on the master)
-        environment: [{type: ...}, ...] # eaob_teleop.sim.environment.build_environment (slave)
-        controller: {type: ..., ...}    # eaob_teleop.control.build_law (both sides)
-        channel: {forward: SPEC, backward: SPEC} | SPEC   # eaob_teleop.network.Link.from_spec
-        estimators: {master: {kind: ..., ...}, slave: {kind: ..., ...}}
-        runner: {divergence_bound: 50, merge_gap_s: 0}
-
-    Raises:
-        ConfigError: the first problem, naming its dotted key.
-    """
-    from .. import checks
-    from .. import config as C
-    from ..control import build_law
-    from ..network import Link
-    from .environment import build_environment
-    from .operator import build_operator
-
-    checks.mapping("", data, _TOP_KEYS, _REQUIRED)
-    checks.check_finite_tree("", {k: v for k, v in data.items()
-                              if k not in ("estimators", "channel", "operator", "environment")})
-    if "description" in data and not isinstance(data["description"], str):
-        raise ConfigError("description", "expected a string", data["description"])
-    model = C._build_model(data)
-    n, m = model.n, model.n_theta
-    data["dt"] = float(checks.number("dt", data["dt"], minimum=0.0, strict=True))
-    data["duration_s"] = float(checks.number("duration_s", data["duration_s"], minimum=0.0, strict=True))
-    if data["duration_s"] < data["dt"]:
-        raise ConfigError("duration_s", f"shorter than one period dt={data['dt']:g}", data["duration_s"])
-    data["seed"] = int(checks.number("seed", data.get("seed", 0), minimum=0, integer=True))
-
-    plant = dict(data.get("plant") or {})
-    checks.mapping("plant", plant, {"substeps", "master", "slave"})
-    plant["substeps"] = int(checks.number("plant.substeps", plant.get("substeps", 2), minimum=1, integer=True))
-    for side in SIDES:
-        ps = dict(plant.get(side) or {})
-        checks.mapping(f"plant.{side}", ps, _PLANT_SIDE_KEYS)
-        ps["theta"] = checks.vector(f"plant.{side}.theta", ps.get("theta", model.theta_nominal.tolist()),
-                                m, scalar_ok=(m == 1), what=" (n_theta)")
-        for k in ("vv", "vc", "q0", "qd0"):
-            ps[k] = checks.vector(f"plant.{side}.{k}", ps.get(k, 0.0), n, what=" (one per joint)")
-        plant[side] = ps
-    data["plant"] = plant
-
-    sensor = dict(data.get("sensor") or {})
-    checks.mapping("sensor", sensor, {"master", "slave"})
-    for side in SIDES:
-        ss = dict(sensor.get(side) or {})
-        checks.mapping(f"sensor.{side}", ss, _SENSOR_KEYS)
-        res = ss.get("resolution")
-        ss["resolution"] = None if res is None else checks.vector(f"sensor.{side}.resolution", res, n, minimum=0.0)
-        ss["noise_var"] = checks.vector(f"sensor.{side}.noise_var", ss.get("noise_var", 0.0), n, minimum=0.0)
-        sensor[side] = ss
-    data["sensor"] = sensor
-
-    build_operator(data["operator"], model)                       # raises ConfigError
-    env = data.get("environment") or []
-    if isinstance(env, dict):
-        env = [env]
-    if not isinstance(env, list):
-        raise ConfigError("environment", "expected a list of {type: ..., ...}", env)
-    try:
-        build_environment(env, n, model)
-    except (ValueError, TypeError, KeyError) as exc:
-        raise ConfigError("environment", str(exc), has_value=False) from None
-    data["environment"] = env
-
-    base_dir = None
-    link = Link.from_spec(data.get("channel"), data["seed"], key="channel", base_dir=base_dir)
-    data.setdefault("channel", None)
-    for side in SIDES:
-        build_law(data["controller"], model, side, delay_bounds=link.delay_bounds)
-
-    ests = data["estimators"]
-    if not isinstance(ests, dict):
-        raise ConfigError("estimators", "expected {master: {kind: ...}, slave: {kind: ...}}", ests)
-    checks.mapping("estimators", ests, SIDES, SIDES)
-    for side in SIDES:
-        entry = ests[side]
-        key = f"estimators.{side}"
-        if not isinstance(entry, dict):
-            raise ConfigError(key, "expected a mapping with 'kind'", entry)
-        if "kind" not in entry:
-            raise ConfigError(f"{key}.kind", "missing required key", has_value=False)
-        params = {k: v for k, v in entry.items() if k != "kind"}
-        C.validate_estimator(key, entry["kind"], model, params)
-
-    runner = dict(data.get("runner") or {})
-    checks.mapping("runner", runner, _RUNNER_KEYS)
-    runner["divergence_bound"] = float(checks.number("runner.divergence_bound", runner.get("divergence_bound", 50.0),
-                                                 minimum=0.0, strict=True))
-    runner["merge_gap_s"] = float(checks.number("runner.merge_gap_s", runner.get("merge_gap_s", 0.0), minimum=0.0))
-    data["runner"] = runner
-    return data
 
 
 # --------------------------------------------------------------------------------------------
@@ -304,7 +186,7 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None, *,
     """Run a bilateral scenario and compute its metrics.
 
     Args:
-        cfg: a validated bilateral :class:`~eaob_teleop.config.Scenario`.
+        cfg: a validated bilateral :class:`~eaob_teleop.scenario.Scenario`.
         progress: True (bar on stderr if a TTY, for runs over ~1.5 s), "force", or False.
         seed: overrides the scenario's seed (encoders and channel).
         reference: run the reference paths instead of the compiled ones: the plants' Python RK4

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import Scenario
+from ..scenario import Scenario
 from ..errors import NUMERIC_ERRORS
 from ..control.computed_torque import ComputedTorque
 from ..estimation import build_estimator
@@ -222,7 +222,7 @@ def run_scenario(cfg: Scenario, progress=True, seed: int | None = None) -> Resul
     """Run every closed loop of a single-arm scenario and compute its metrics.
 
     Args:
-        cfg: a validated :class:`~eaob_teleop.config.Scenario`.
+        cfg: a validated :class:`~eaob_teleop.scenario.Scenario`.
         progress: True (bar on stderr if it is a TTY, for runs over ~1.5 s), "force", or False.
         seed: overrides the scenario's noise seed.
 

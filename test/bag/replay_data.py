@@ -10,7 +10,7 @@ import yaml
 
 from eaob_teleop.bag import write_timeseries_bag
 from eaob_teleop.bag.session import estimate_to_dict
-from eaob_teleop.config import load_scenario
+from eaob_teleop.scenario import load_scenario
 from eaob_teleop.sim import bilateral as B
 
 ROOT = Path(__file__).resolve().parents[2]

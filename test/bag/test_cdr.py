@@ -299,7 +299,7 @@ def test_encode_columns_names_a_bad_column():
 
 @pytest.mark.parametrize("scenario", ["sample_session", "thesis_3_8_2_contact"])
 def test_write_run_bag_equals_the_generic_encoding_of_run_topics(scenario, tmp_path, monkeypatch):
-    from eaob_teleop.config import load_scenario
+    from eaob_teleop.scenario import load_scenario
     from eaob_teleop.sim.bilateral import run_bilateral
     from eaob_teleop.sim.runner import run_scenario
 

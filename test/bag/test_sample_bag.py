@@ -25,7 +25,7 @@ from mcap.reader import make_reader  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
-from eaob_teleop.config import load_scenario  # noqa: E402
+from eaob_teleop.scenario import load_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 BAG = ROOT / "bags" / "sample"

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from eaob_teleop.config import load_scenario
+from eaob_teleop.scenario import load_scenario
 from eaob_teleop.control import RemoteSample, _common, build_law
 from eaob_teleop.estimation.base import Estimate
 from eaob_teleop.sim.bilateral import run_bilateral

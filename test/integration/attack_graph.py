@@ -22,7 +22,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from eaob_teleop.bag import BagReader
-from eaob_teleop.config import load_scenario
+from eaob_teleop.scenario import load_scenario
 from eaob_teleop.nodes.controller import ControllerNode
 from eaob_teleop.nodes.delay_relay import DelayRelayNode
 from eaob_teleop.nodes.device import DeviceNode

@@ -40,7 +40,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from eaob_teleop.bag import BagReader
-from eaob_teleop.config import load_scenario
+from eaob_teleop.scenario import load_scenario
 from eaob_teleop.sim import bilateral as B
 
 SCENARIO = "thesis_5_4_3"

@@ -21,7 +21,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
-from eaob_teleop.config import load_scenario
+from eaob_teleop.scenario import load_scenario
 from eaob_teleop.control import RemoteSample, build_law
 from eaob_teleop.estimation.base import Estimate
 from eaob_teleop.network import Link

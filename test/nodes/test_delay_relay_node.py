@@ -17,7 +17,7 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from eaob_teleop.config import load_scenario
+from eaob_teleop.scenario import load_scenario
 from eaob_teleop.network import Link, Packet
 from eaob_teleop.nodes.delay_relay import DelayRelayNode
 from eaob_teleop_msgs.msg import RelayStats, TeleopPacket

@@ -18,7 +18,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from eaob_teleop.config import load_scenario
+from eaob_teleop.scenario import load_scenario
 from eaob_teleop.models import make_model
 from eaob_teleop.nodes.phantom_sim import PhantomSimNode
 from eaob_teleop.sim.environment import NoEnvironment, build_environment

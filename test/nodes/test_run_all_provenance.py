@@ -12,7 +12,7 @@ import pytest
 from mcap.reader import make_reader
 
 from eaob_teleop.bag import BagReader, load_metadata, repair
-from eaob_teleop.config import load_scenario
+from eaob_teleop.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 SAVE = ROOT / "scripts" / "_save_scenario.py"

@@ -4,7 +4,7 @@ however many tests and files read it."""
 
 from __future__ import annotations
 
-from eaob_teleop.config import load_scenario
+from eaob_teleop.scenario import load_scenario
 from eaob_teleop.sim.bilateral import run_bilateral
 
 _cache: dict = {}

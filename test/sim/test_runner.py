@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from eaob_teleop.config import load_scenario
+from eaob_teleop.scenario import load_scenario
 from eaob_teleop.estimation import ESTIMATOR_KINDS
 from eaob_teleop.estimation.base import Estimate, Estimator
 from eaob_teleop.sim.runner import ProgressBar, run_scenario

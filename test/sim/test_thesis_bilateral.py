@@ -55,7 +55,7 @@ def test_4_5_4_tracking_is_limited_by_the_published_coupling(name):
     # direction ~10.8) give a coupling whose tracking bandwidth (|q_s / q_m(t - T) - 1| reaches
     # 0.5) is 0.20 / 0.25 rad/s, against the operator's 1 rad/s fundamental; there the slave
     # moves 17 % / 27 % of the received master, in antiphase (-2.50 / -2.77 rad).
-    from eaob_teleop.config import load_scenario
+    from eaob_teleop.scenario import load_scenario
     cfg = load_scenario(name)
     d, model = cfg.data, cfg.build_model()
     g = {k: np.diag(d["controller"][k]) for k in ("Km", "Pm", "Ks", "Ps")}

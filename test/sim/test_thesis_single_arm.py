@@ -4,7 +4,7 @@ the README reports. Each scenario runs once per module (fixtures) and several te
 import numpy as np
 import pytest
 
-from eaob_teleop.config import load_scenario
+from eaob_teleop.scenario import load_scenario
 from eaob_teleop.models import make_model
 from eaob_teleop.sim.runner import run_scenario
 

@@ -1,253 +1,32 @@
-"""Scenario files: schema, loader, ``--set`` overrides and validation before any run.
+"""Validation of scenario mappings before any run: each schema checks every key and fills the
+defaults in place, and :func:`validate` dispatches on ``type`` (``single_arm``, ``bilateral``).
 
-One loader for the offline runner and (later) the ROS nodes' parameter files. A scenario is a
-YAML mapping (config/scenarios/NAME.yaml); everything a run needs is in it::
-
-    description: "3.7 simulation 1, clean: IEAOB-1 vs Nicosia, RTOB, NDO"   # one line, for `list`
-    type: single_arm            # the runner this file is for (default single_arm)
-    model: planar_2dof          # eaob_teleop.models.make_model name
-    model_params: {}            # keyword arguments of make_model (optional)
-    dt: 0.001                   # control / sample period (s)
-    duration_s: 20.0
-    seed: 0                     # encoder noise seed (every loop gets the same realization)
-    plant:                      # the simulated truth
-      theta: [1.0, 2.0]         # default: the model's nominal theta
-      vv: [0.065, 0.065]        # default 0
-      vc: [0.013, 0.013]        # default 0
-      q0: [0.0, 0.0]            # default 0
-      qd0: [0.0, 0.0]           # default 0
-      substeps: 2               # RK4 steps per control period
-    sensor: {resolution: null, noise_var: 0.0}      # encoder: quantization (rad), noise variance (rad^2)
-    desired:                    # one entry per joint: q_d = offset + sum amp sin(freq t + phase)
-      - {offset: 0.0, sines: [{amp: 0.5, freq: 1.0}]}
-      - {sines: [{amp: 0.7, freq: 1.0, phase_pi: 0.0}]}
-    controller: {law: computed_torque, Kp: [49, 49], Kd: [14, 14], tau_max: null}
-    environment:                # summed; [] or omitted = free motion
-      - {type: spring_wall, stiffness: [5, 10], position: [0.3, 0.3], damping: 0, direction: 1}
-    estimators:                 # NAME (the metrics key) -> kind + constructor keywords
-      ieaob1: {kind: ieaob, order: 1, x0: [...], P0: [...], Q: [...], R: [1.0e-7, 1.0e-7]}
-      nicosia: {kind: nicosia, K1: [20, 20], K2: [500, 500], theta: [1.0, 2.0]}
-      rtob_passive: {kind: rtob, cutoff: 500, loop: ieaob1}   # optional: ride along another loop
-    runner: {divergence_bound: 50.0, merge_gap_s: 0.0}
-
-Every estimator runs in its own closed loop (the controller is fed by that estimator) unless it
-says ``loop: OTHER``: then it observes OTHER's loop (same measurements and torques) passively.
-An estimator entry set to ``null`` (``--set estimators.rtob=null``) is dropped.
-
-Overrides: ``key=value`` with a dotted key (list entries by index: ``plant.q0.1=0.2``); the value is
-parsed as YAML (``[1e-4,1e-4]``, ``null``, ``true``). Numbers like ``1e-4`` are floats here (plain
-YAML 1.1 would read them as strings).
-
-Validation (:func:`validate`) happens before a run and raises :class:`~eaob_teleop.errors.ConfigError`
-naming the dotted key and the value: unknown key at any level, unknown model / estimator kind /
-environment type / controller law, wrong vector length (against the model's n, n_theta or the
-estimator's state size), non-finite numbers, negative covariances or gains. Finally each estimator
-is constructed once with its parameters, so anything its own constructor rejects is reported at
-load time too.
+A failure is a :class:`~eaob_teleop.errors.ConfigError` naming the dotted key and the value:
+unknown key at any level, unknown model / estimator kind / environment type / law, wrong vector
+length (against the model's n, n_theta or the estimator's state size), non-finite numbers,
+negative covariances or gains. Each estimator, law, operator, environment and channel is also
+built once, so what its own constructor rejects is reported at load time too.
 """
 
 from __future__ import annotations
 
 import copy
+import importlib
 import inspect
-import math
-import os
 import re
-import sys
-from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
-from pathlib import Path
+from collections.abc import Callable
 
 import numpy as np
-import yaml
 
-from .checks import (boolean, check_finite_tree, check_min, join_key, mapping, matrix_or_diag, number,
-                     numeric_array, vector)
-from .errors import ConfigError
+from ..checks import (boolean, check_finite_tree, check_min, join_key, mapping, matrix_or_diag, number,
+                      numeric_array, vector)
+from ..errors import ConfigError
 
-__all__ = [
-    "Scenario",
-    "load_scenario",
-    "load_yaml",
-    "parse_value",
-    "apply_overrides",
-    "validate",
-    "validate_estimator",
-    "estimator_state_size",
-    "scenario_dirs",
-    "list_scenarios",
-    "find_scenario",
-    "SCENARIO_TYPES",
-]
+__all__ = ["validate", "validate_estimator", "estimator_state_size", "build_model", "SCENARIO_TYPES",
+           "SIDES"]
 
-# --------------------------------------------------------------------------------------------
-# YAML: floats like 1e-4 and no duplicate keys
-# --------------------------------------------------------------------------------------------
-
-
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that reads ``1e-4`` as a float (YAML 1.2 style) and rejects duplicate keys."""
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
-    list("-+0123456789"),
-)
-
-
-def _construct_mapping(loader, node, deep=False):
-    loader.flatten_mapping(node)
-    seen = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if key in seen:
-            line = key_node.start_mark.line + 1
-            raise ConfigError(str(key), f"duplicate key (line {line})", has_value=False)
-        seen.add(key)
-    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
-
-
-_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-
-
-def load_yaml(text_or_path) -> object:
-    """Parse YAML text or a file with the scenario loader. Raises ConfigError on a syntax error."""
-    if isinstance(text_or_path, Path):
-        try:
-            text = text_or_path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ConfigError("", f"cannot read {text_or_path}: {exc.strerror}") from None
-        where = str(text_or_path)
-    else:
-        text, where = text_or_path, "<string>"
-    try:
-        return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
-    except yaml.YAMLError as exc:
-        raise ConfigError("", f"YAML error in {where}: {exc}") from None
-
-
-def parse_value(text: str):
-    """An override's value: YAML-parsed (``[1e-4,1e-4]`` -> [0.0001, 0.0001]); bare text stays text."""
-    try:
-        return yaml.load(text, Loader=_Loader)  # noqa: S506
-    except yaml.YAMLError:
-        return text
-
-
-# --------------------------------------------------------------------------------------------
-# locating scenario files
-# --------------------------------------------------------------------------------------------
-
-
-def scenario_dirs() -> list[Path]:
-    """Where scenario names resolve, in order: $EAOB_SCENARIO_PATH (colon-separated), the source
-    tree's config/scenarios, and share/eaob_teleop/config/scenarios of the install prefixes."""
-    dirs: list[Path] = []
-    for entry in os.environ.get("EAOB_SCENARIO_PATH", "").split(os.pathsep):
-        if entry:
-            dirs.append(Path(entry))
-    dirs.append(Path(__file__).resolve().parents[1] / "config" / "scenarios")
-    prefixes = [sys.prefix] + os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
-    for prefix in prefixes:
-        if prefix:
-            dirs.append(Path(prefix) / "share" / "eaob_teleop" / "config" / "scenarios")
-    out, seen = [], set()
-    for d in dirs:
-        key = str(d.resolve()) if d.exists() else str(d)
-        if key not in seen:
-            seen.add(key)
-            out.append(d)
-    return out
-
-
-def list_scenarios() -> list[tuple[str, str, Path]]:
-    """(name, one-line description, path) of every scenario file found, first directory wins."""
-    found: dict[str, tuple[str, str, Path]] = {}
-    for d in scenario_dirs():
-        if not d.is_dir():
-            continue
-        for path in sorted(d.glob("*.yaml")):
-            name = path.stem
-            if name in found:
-                continue
-            try:
-                data = load_yaml(path)
-                desc = str(data.get("description", "")) if isinstance(data, dict) else ""
-            except ConfigError as exc:
-                desc = f"(unreadable: {exc})"
-            found[name] = (name, " ".join(desc.split()), path)
-    return [found[k] for k in sorted(found)]
-
-
-def find_scenario(name_or_path: str | os.PathLike) -> Path:
-    """The file of a scenario name (config/scenarios/NAME.yaml) or an explicit path."""
-    text = os.fspath(name_or_path)
-    path = Path(text)
-    if path.suffix in (".yaml", ".yml") or os.sep in text or path.is_file():
-        if not path.is_file():
-            raise ConfigError("scenario", "file not found", text)
-        return path
-    for d in scenario_dirs():
-        candidate = d / f"{text}.yaml"
-        if candidate.is_file():
-            return candidate
-    known = ", ".join(n for n, _, _ in list_scenarios()) or "(none found)"
-    raise ConfigError("scenario", f"no scenario named {text!r}; known: {known}", has_value=False)
-
-
-# --------------------------------------------------------------------------------------------
-# overrides
-# --------------------------------------------------------------------------------------------
-
-
-def apply_overrides(data: dict, overrides: Iterable[str] | None) -> dict:
-    """Apply ``key=value`` overrides (dotted keys, YAML values) to a copy of ``data``."""
-    out = copy.deepcopy(data)
-    for item in overrides or []:
-        if "=" not in item:
-            raise ConfigError("--set", "expected key=value", item)
-        key, text = item.split("=", 1)
-        key = key.strip()
-        if not key or any(not part for part in key.split(".")):
-            raise ConfigError("--set", "empty key", item)
-        set_dotted(out, key, parse_value(text))
-    return out
-
-
-def set_dotted(data: dict, key: str, value) -> None:
-    """Set ``data[a][b][...] = value`` for ``key = "a.b..."``; list entries by integer index."""
-    parts = key.split(".")
-    node = data
-    for i, part in enumerate(parts[:-1]):
-        here = ".".join(parts[: i + 1])
-        if isinstance(node, dict):
-            if node.get(part) is None:
-                node[part] = {}
-            node = node[part]
-        elif isinstance(node, list):
-            idx = _index(here, part, node)
-            node = node[idx]
-        else:
-            raise ConfigError(key, f"cannot set below {'.'.join(parts[:i])!r}, which is not a mapping", node)
-    last = parts[-1]
-    if isinstance(node, dict):
-        node[last] = value
-    elif isinstance(node, list):
-        node[_index(key, last, node)] = value
-    else:
-        raise ConfigError(key, f"cannot set below {'.'.join(parts[:-1])!r}, which is not a mapping", node)
-
-
-def _index(key: str, part: str, node: list) -> int:
-    try:
-        idx = int(part)
-    except ValueError:
-        raise ConfigError(key, "list entries are addressed by an integer index", part) from None
-    if not -len(node) <= idx < len(node):
-        raise ConfigError(key, f"index out of range for a list of {len(node)}", idx)
-    return idx
-
+#: the two sides of a bilateral scenario
+SIDES = ("master", "slave")
 
 # --------------------------------------------------------------------------------------------
 # estimators
@@ -255,10 +34,6 @@ def _index(key: str, part: str, node: list) -> int:
 
 #: constructor keywords that are (per-joint) gains: scalar, n values or n x n, > 0
 _GAIN_KEYS = {"K1", "K2", "L", "K0", "cutoff", "velocity_cutoff", "dob_cutoff"}
-#: contact-aware Q keys, if eaob_teleop.estimation.contact cannot be imported
-_CONTACT_KEYS_FALLBACK = {"enabled", "q_te_free", "q_te_contact", "param_q_scale_contact",
-                          "nis_threshold", "nis_tau_s", "te_threshold", "hold_s", "min_contact_s",
-                          "freeze_params", "confirm_timeout_s"}
 #: contact-aware Q switches (all other contact keys are numbers >= 0 or the vectors)
 _CONTACT_BOOL_KEYS = {"enabled", "freeze_params"}
 #: keys of an estimator entry that are not constructor keywords
@@ -266,12 +41,10 @@ _ENTRY_KEYS = {"kind", "loop"}
 
 
 def _estimator_class(key: str, kind):
-    from .estimation import ESTIMATOR_KINDS
+    from ..estimation import ESTIMATOR_KINDS
 
     if not isinstance(kind, str) or kind not in ESTIMATOR_KINDS:
         raise ConfigError(key, f"unknown estimator kind; known: {', '.join(sorted(ESTIMATOR_KINDS))}", kind)
-    import importlib
-
     module_name, class_name = ESTIMATOR_KINDS[kind]
     try:
         module = importlib.import_module(module_name, "eaob_teleop.estimation")
@@ -294,7 +67,7 @@ def estimator_state_size(model, params: dict) -> int:
 
 def _ieaob_state_names(model, params: dict) -> list[str]:
     try:
-        from .estimation.ieaob import StateLayout
+        from ..estimation.ieaob import StateLayout
 
         layout = StateLayout(model.n, model.n_theta, int(params.get("order", 1)),
                              bool(params.get("estimate_theta", True)),
@@ -382,11 +155,9 @@ def _validate_ieaob(key: str, model, p: dict) -> None:
     contact = p.get("contact")
     if contact is not None:
         ck = join_key(key, "contact")
-        try:
-            from .estimation.contact import _KEYS as contact_keys
-        except ImportError:  # pragma: no cover
-            contact_keys = _CONTACT_KEYS_FALLBACK
-        mapping(ck, contact, contact_keys)
+        from ..estimation.contact import CONTACT_KEYS
+
+        mapping(ck, contact, CONTACT_KEYS)
         for k, v in contact.items():
             kk = join_key(ck, k)
             if k in ("q_te_free", "q_te_contact"):
@@ -407,18 +178,18 @@ def _validate_ieaob(key: str, model, p: dict) -> None:
 # the single-arm schema
 # --------------------------------------------------------------------------------------------
 
-_TOP_KEYS = {"description", "type", "model", "model_params", "dt", "duration_s", "seed", "plant",
+_SINGLE_ARM_KEYS = {"description", "type", "model", "model_params", "dt", "duration_s", "seed", "plant",
              "sensor", "desired", "controller", "environment", "estimators", "runner", "notes"}
-_REQUIRED = ("model", "dt", "duration_s", "desired", "controller", "estimators")
-_PLANT_KEYS = {"theta", "vv", "vc", "q0", "qd0", "substeps"}
+_SINGLE_ARM_REQUIRED = ("model", "dt", "duration_s", "desired", "controller", "estimators")
+_SINGLE_ARM_PLANT_KEYS = {"theta", "vv", "vc", "q0", "qd0", "substeps"}
 _SENSOR_KEYS = {"resolution", "noise_var"}
 _CONTROLLER_KEYS = {"law", "Kp", "Kd", "tau_max", "compensate_friction"}
 _RUNNER_KEYS = {"divergence_bound", "merge_gap_s"}
 _NAME_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 
 
-def _build_model(data: dict):
-    from . import models as models_pkg
+def build_model(data: dict):
+    from .. import models as models_pkg
 
     name = data.get("model")
     params = data.get("model_params") or {}
@@ -451,11 +222,11 @@ def _model_names(models_pkg) -> set[str]:
 
 def _validate_single_arm(data: dict) -> dict:
     """Validate (and fill defaults of) a single-arm scenario in place; returns it."""
-    mapping("", data, _TOP_KEYS, _REQUIRED)
+    mapping("", data, _SINGLE_ARM_KEYS, _SINGLE_ARM_REQUIRED)
     check_finite_tree("", {k: v for k, v in data.items() if k not in ("estimators",)})
     if "description" in data and not isinstance(data["description"], str):
         raise ConfigError("description", "expected a string", data["description"])
-    model = _build_model(data)
+    model = build_model(data)
     n, m = model.n, model.n_theta
     data["dt"] = float(number("dt", data["dt"], minimum=0.0, strict=True))
     data["duration_s"] = float(number("duration_s", data["duration_s"], minimum=0.0, strict=True))
@@ -464,7 +235,7 @@ def _validate_single_arm(data: dict) -> dict:
     data["seed"] = int(number("seed", data.get("seed", 0), minimum=0, integer=True))
 
     plant = dict(data.get("plant") or {})
-    mapping("plant", plant, _PLANT_KEYS)
+    mapping("plant", plant, _SINGLE_ARM_PLANT_KEYS)
     plant["theta"] = vector("plant.theta", plant.get("theta", model.theta_nominal.tolist()), m,
                              scalar_ok=(m == 1), what=" (n_theta)")
     for k in ("vv", "vc", "q0", "qd0"):
@@ -531,7 +302,7 @@ def _validate_single_arm(data: dict) -> dict:
 
 
 def _validate_desired(desired, n: int) -> list[dict]:
-    from .sim.trajectory import JOINT_KEYS, SINE_KEYS
+    from ..sim.trajectory import JOINT_KEYS, SINE_KEYS
 
     if not isinstance(desired, list):
         raise ConfigError("desired", f"expected a list with one entry per joint ({n})", desired)
@@ -579,7 +350,7 @@ _ENV_SPECS: dict[str, dict[str, tuple[str, float | None, bool]]] = {
 
 
 def _validate_environment(env, n: int) -> list[dict]:
-    from .sim.environment import ENVIRONMENT_TYPES
+    from ..sim.environment import ENVIRONMENT_TYPES
 
     if env is None:
         return []
@@ -626,16 +397,121 @@ def _validate_environment(env, n: int) -> list[dict]:
     return out
 
 
-#: scenario ``type`` -> validator (fills defaults in place, raises ConfigError). Other runners
-#: (bilateral teleoperation) register theirs here.
+# --------------------------------------------------------------------------------------------
+# the bilateral schema
+# --------------------------------------------------------------------------------------------
+
+_BILATERAL_KEYS = {"description", "type", "model", "model_params", "dt", "duration_s", "seed", "plant",
+             "sensor", "operator", "environment", "controller", "channel", "estimators", "runner",
+             "notes"}
+_BILATERAL_REQUIRED = ("model", "dt", "duration_s", "operator", "controller", "estimators")
+_PLANT_SIDE_KEYS = {"theta", "vv", "vc", "q0", "qd0"}
+
+
 def _validate_bilateral(data: dict) -> dict:
-    """``type: bilateral`` (two devices, operator, environment, laws, channel): see
-    :func:`eaob_teleop.sim.bilateral.validate_bilateral`."""
-    from .sim.bilateral import validate_bilateral
+    """Validate (and fill defaults of) a bilateral scenario in place; returns it.
 
-    return validate_bilateral(data)
+    Schema (see config/scenarios/README.md)::
+
+        type: bilateral
+        model: planar_2dof              # both devices (the observers assume the same structure)
+        dt, duration_s, seed
+        plant: {substeps: 2, master: {theta, vv, vc, q0, qd0}, slave: {...}}
+        sensor: {master: {resolution, noise_var}, slave: {...}}
+        operator: {type: ..., ...}      # eaob_teleop.sim.operator.build_operator (T_h on the master)
+        environment: [{type: ...}, ...] # eaob_teleop.sim.environment.build_environment (slave)
+        controller: {type: ..., ...}    # eaob_teleop.control.build_law (both sides)
+        channel: {forward: SPEC, backward: SPEC} | SPEC   # eaob_teleop.network.Link.from_spec
+        estimators: {master: {kind: ..., ...}, slave: {kind: ..., ...}}
+        runner: {divergence_bound: 50, merge_gap_s: 0}
+
+    Raises:
+        ConfigError: the first problem, naming its dotted key.
+    """
+    from ..control import build_law
+    from ..network import Link
+    from ..sim.environment import build_environment
+    from ..sim.operator import build_operator
+
+    mapping("", data, _BILATERAL_KEYS, _BILATERAL_REQUIRED)
+    check_finite_tree("", {k: v for k, v in data.items()
+                              if k not in ("estimators", "channel", "operator", "environment")})
+    if "description" in data and not isinstance(data["description"], str):
+        raise ConfigError("description", "expected a string", data["description"])
+    model = build_model(data)
+    n, m = model.n, model.n_theta
+    data["dt"] = float(number("dt", data["dt"], minimum=0.0, strict=True))
+    data["duration_s"] = float(number("duration_s", data["duration_s"], minimum=0.0, strict=True))
+    if data["duration_s"] < data["dt"]:
+        raise ConfigError("duration_s", f"shorter than one period dt={data['dt']:g}", data["duration_s"])
+    data["seed"] = int(number("seed", data.get("seed", 0), minimum=0, integer=True))
+
+    plant = dict(data.get("plant") or {})
+    mapping("plant", plant, {"substeps", "master", "slave"})
+    plant["substeps"] = int(number("plant.substeps", plant.get("substeps", 2), minimum=1, integer=True))
+    for side in SIDES:
+        ps = dict(plant.get(side) or {})
+        mapping(f"plant.{side}", ps, _PLANT_SIDE_KEYS)
+        ps["theta"] = vector(f"plant.{side}.theta", ps.get("theta", model.theta_nominal.tolist()),
+                                m, scalar_ok=(m == 1), what=" (n_theta)")
+        for k in ("vv", "vc", "q0", "qd0"):
+            ps[k] = vector(f"plant.{side}.{k}", ps.get(k, 0.0), n, what=" (one per joint)")
+        plant[side] = ps
+    data["plant"] = plant
+
+    sensor = dict(data.get("sensor") or {})
+    mapping("sensor", sensor, {"master", "slave"})
+    for side in SIDES:
+        ss = dict(sensor.get(side) or {})
+        mapping(f"sensor.{side}", ss, _SENSOR_KEYS)
+        res = ss.get("resolution")
+        ss["resolution"] = None if res is None else vector(f"sensor.{side}.resolution", res, n, minimum=0.0)
+        ss["noise_var"] = vector(f"sensor.{side}.noise_var", ss.get("noise_var", 0.0), n, minimum=0.0)
+        sensor[side] = ss
+    data["sensor"] = sensor
+
+    build_operator(data["operator"], model)                       # raises ConfigError
+    env = data.get("environment") or []
+    if isinstance(env, dict):
+        env = [env]
+    if not isinstance(env, list):
+        raise ConfigError("environment", "expected a list of {type: ..., ...}", env)
+    try:
+        build_environment(env, n, model)
+    except (ValueError, TypeError, KeyError) as exc:
+        raise ConfigError("environment", str(exc), has_value=False) from None
+    data["environment"] = env
+
+    base_dir = None
+    link = Link.from_spec(data.get("channel"), data["seed"], key="channel", base_dir=base_dir)
+    data.setdefault("channel", None)
+    for side in SIDES:
+        build_law(data["controller"], model, side, delay_bounds=link.delay_bounds)
+
+    ests = data["estimators"]
+    if not isinstance(ests, dict):
+        raise ConfigError("estimators", "expected {master: {kind: ...}, slave: {kind: ...}}", ests)
+    mapping("estimators", ests, SIDES, SIDES)
+    for side in SIDES:
+        entry = ests[side]
+        key = f"estimators.{side}"
+        if not isinstance(entry, dict):
+            raise ConfigError(key, "expected a mapping with 'kind'", entry)
+        if "kind" not in entry:
+            raise ConfigError(f"{key}.kind", "missing required key", has_value=False)
+        params = {k: v for k, v in entry.items() if k != "kind"}
+        validate_estimator(key, entry["kind"], model, params)
+
+    runner = dict(data.get("runner") or {})
+    mapping("runner", runner, _RUNNER_KEYS)
+    runner["divergence_bound"] = float(number("runner.divergence_bound", runner.get("divergence_bound", 50.0),
+                                                 minimum=0.0, strict=True))
+    runner["merge_gap_s"] = float(number("runner.merge_gap_s", runner.get("merge_gap_s", 0.0), minimum=0.0))
+    data["runner"] = runner
+    return data
 
 
+#: scenario ``type`` -> validator (fills defaults in place, raises ConfigError)
 SCENARIO_TYPES: dict[str, Callable[[dict], dict]] = {"single_arm": _validate_single_arm,
                                                      "bilateral": _validate_bilateral}
 
@@ -653,79 +529,3 @@ def validate(data) -> dict:
     if kind not in SCENARIO_TYPES:
         raise ConfigError("type", f"unknown scenario type; known: {', '.join(sorted(SCENARIO_TYPES))}", kind)
     return SCENARIO_TYPES[kind](data)
-
-
-# --------------------------------------------------------------------------------------------
-# the loaded scenario
-# --------------------------------------------------------------------------------------------
-
-
-@dataclass
-class Scenario:
-    """A validated scenario: ``data`` is the mapping with defaults filled in (plain YAML types).
-
-    Attributes:
-        name: scenario name (file stem, or "<string>").
-        data: validated mapping.
-        path: source file, if any.
-        overrides: the ``key=value`` overrides applied.
-    """
-
-    name: str
-    data: dict
-    path: Path | None = None
-    overrides: list[str] = field(default_factory=list)
-
-    def __getitem__(self, key: str):
-        return self.data[key]
-
-    @property
-    def description(self) -> str:
-        return str(self.data.get("description", ""))
-
-    @property
-    def dt(self) -> float:
-        return float(self.data["dt"])
-
-    @property
-    def duration_s(self) -> float:
-        return float(self.data["duration_s"])
-
-    @property
-    def seed(self) -> int:
-        return int(self.data["seed"])
-
-    def build_model(self):
-        """The robot model (the plant's structure; the observers assume the same structure)."""
-        return _build_model(self.data)
-
-    def to_yaml(self) -> str:
-        """The resolved scenario as YAML text: ``data`` (defaults filled, overrides applied)
-        under a one-line comment naming the scenario. :func:`load_scenario` on a file with this
-        text gives the same ``data`` (what ``eaob-scenario run`` writes to DIR/scenario.yaml and
-        scripts/run_all.sh to bags/<session>/scenario.yaml)."""
-        return (f"# resolved scenario {self.name!r} (defaults filled, overrides applied)\n"
-                + yaml.safe_dump(self.data, sort_keys=False))
-
-    @classmethod
-    def from_dict(cls, data: dict, name: str = "<string>", overrides: Iterable[str] | None = None,
-                  path: Path | None = None) -> "Scenario":
-        overrides = list(overrides or [])
-        return cls(name=name, data=validate(apply_overrides(data, overrides)), path=path,
-                   overrides=overrides)
-
-
-def load_scenario(name_or_path, overrides: Iterable[str] | None = None) -> Scenario:
-    """Load, override and validate a scenario by name (config/scenarios/NAME.yaml) or path.
-
-    Args:
-        name_or_path: a scenario name or a path to a YAML file.
-        overrides: ``key=value`` strings (``--set``), applied before validation.
-
-    Raises:
-        ConfigError: file not found, YAML error, or any validation failure.
-    """
-    path = find_scenario(name_or_path)
-    data = load_yaml(path)
-    return Scenario.from_dict(data if data is not None else {}, name=path.stem, overrides=overrides,
-                              path=path)

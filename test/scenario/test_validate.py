@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from eaob_teleop.config import (
+from eaob_teleop.scenario import (
     Scenario,
     apply_overrides,
     estimator_state_size,
@@ -17,7 +17,7 @@ from eaob_teleop.config import (
 from eaob_teleop.errors import ConfigError
 from eaob_teleop.models import make_model
 
-SCEN_DIR = Path(__file__).resolve().parents[1] / "config" / "scenarios"
+SCEN_DIR = Path(__file__).resolve().parents[2] / "config" / "scenarios"
 FILES = sorted(p.stem for p in SCEN_DIR.glob("*.yaml"))
 BASE = "thesis_3_7_sim1"
 
@@ -212,7 +212,7 @@ def test_error_is_value_error_and_validate_direct():
 
 def test_hunt_crossley_wall_per_joint_values_validate():
     """A joint-space Hunt-Crossley wall takes per-joint vectors like the spring wall."""
-    from eaob_teleop.config import load_scenario
+    from eaob_teleop.scenario import load_scenario
 
     cfg = load_scenario("thesis_3_7_sim1", [
         "environment=[{type: hunt_crossley, stiffness: [5.0, 10.0], position: [0.3, 0.3], "

@@ -1,0 +1,189 @@
+"""Reading scenario files: the YAML loader (``1e-4`` is a float, duplicate keys are errors),
+``--set key=value`` overrides, and where scenario names resolve.
+
+Every failure is a :class:`~eaob_teleop.errors.ConfigError` naming the file or the key.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import re
+import sys
+from collections.abc import Iterable
+from pathlib import Path
+
+import yaml
+
+from ..errors import ConfigError
+
+__all__ = ["load_yaml", "parse_value", "scenario_dirs", "list_scenarios", "find_scenario",
+           "apply_overrides", "set_dotted"]
+
+# --------------------------------------------------------------------------------------------
+# YAML: floats like 1e-4 and no duplicate keys
+# --------------------------------------------------------------------------------------------
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that reads ``1e-4`` as a float (YAML 1.2 style) and rejects duplicate keys."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def _construct_mapping(loader, node, deep=False):
+    loader.flatten_mapping(node)
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            line = key_node.start_mark.line + 1
+            raise ConfigError(str(key), f"duplicate key (line {line})", has_value=False)
+        seen.add(key)
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def load_yaml(text_or_path) -> object:
+    """Parse YAML text or a file with the scenario loader. Raises ConfigError on a syntax error."""
+    if isinstance(text_or_path, Path):
+        try:
+            text = text_or_path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError("", f"cannot read {text_or_path}: {exc.strerror}") from None
+        where = str(text_or_path)
+    else:
+        text, where = text_or_path, "<string>"
+    try:
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
+    except yaml.YAMLError as exc:
+        raise ConfigError("", f"YAML error in {where}: {exc}") from None
+
+
+def parse_value(text: str):
+    """An override's value: YAML-parsed (``[1e-4,1e-4]`` -> [0.0001, 0.0001]); bare text stays text."""
+    try:
+        return yaml.load(text, Loader=_Loader)  # noqa: S506
+    except yaml.YAMLError:
+        return text
+
+
+# --------------------------------------------------------------------------------------------
+# locating scenario files
+# --------------------------------------------------------------------------------------------
+
+
+def scenario_dirs() -> list[Path]:
+    """Where scenario names resolve, in order: $EAOB_SCENARIO_PATH (colon-separated), the source
+    tree's config/scenarios, and share/eaob_teleop/config/scenarios of the install prefixes."""
+    dirs: list[Path] = []
+    for entry in os.environ.get("EAOB_SCENARIO_PATH", "").split(os.pathsep):
+        if entry:
+            dirs.append(Path(entry))
+    dirs.append(Path(__file__).resolve().parents[2] / "config" / "scenarios")
+    prefixes = [sys.prefix] + os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
+    for prefix in prefixes:
+        if prefix:
+            dirs.append(Path(prefix) / "share" / "eaob_teleop" / "config" / "scenarios")
+    out, seen = [], set()
+    for d in dirs:
+        key = str(d.resolve()) if d.exists() else str(d)
+        if key not in seen:
+            seen.add(key)
+            out.append(d)
+    return out
+
+
+def list_scenarios() -> list[tuple[str, str, Path]]:
+    """(name, one-line description, path) of every scenario file found, first directory wins."""
+    found: dict[str, tuple[str, str, Path]] = {}
+    for d in scenario_dirs():
+        if not d.is_dir():
+            continue
+        for path in sorted(d.glob("*.yaml")):
+            name = path.stem
+            if name in found:
+                continue
+            try:
+                data = load_yaml(path)
+                desc = str(data.get("description", "")) if isinstance(data, dict) else ""
+            except ConfigError as exc:
+                desc = f"(unreadable: {exc})"
+            found[name] = (name, " ".join(desc.split()), path)
+    return [found[k] for k in sorted(found)]
+
+
+def find_scenario(name_or_path: str | os.PathLike) -> Path:
+    """The file of a scenario name (config/scenarios/NAME.yaml) or an explicit path."""
+    text = os.fspath(name_or_path)
+    path = Path(text)
+    if path.suffix in (".yaml", ".yml") or os.sep in text or path.is_file():
+        if not path.is_file():
+            raise ConfigError("scenario", "file not found", text)
+        return path
+    for d in scenario_dirs():
+        candidate = d / f"{text}.yaml"
+        if candidate.is_file():
+            return candidate
+    known = ", ".join(n for n, _, _ in list_scenarios()) or "(none found)"
+    raise ConfigError("scenario", f"no scenario named {text!r}; known: {known}", has_value=False)
+
+
+# --------------------------------------------------------------------------------------------
+# overrides
+# --------------------------------------------------------------------------------------------
+
+
+def apply_overrides(data: dict, overrides: Iterable[str] | None) -> dict:
+    """Apply ``key=value`` overrides (dotted keys, YAML values) to a copy of ``data``."""
+    out = copy.deepcopy(data)
+    for item in overrides or []:
+        if "=" not in item:
+            raise ConfigError("--set", "expected key=value", item)
+        key, text = item.split("=", 1)
+        key = key.strip()
+        if not key or any(not part for part in key.split(".")):
+            raise ConfigError("--set", "empty key", item)
+        set_dotted(out, key, parse_value(text))
+    return out
+
+
+def set_dotted(data: dict, key: str, value) -> None:
+    """Set ``data[a][b][...] = value`` for ``key = "a.b..."``; list entries by integer index."""
+    parts = key.split(".")
+    node = data
+    for i, part in enumerate(parts[:-1]):
+        here = ".".join(parts[: i + 1])
+        if isinstance(node, dict):
+            if node.get(part) is None:
+                node[part] = {}
+            node = node[part]
+        elif isinstance(node, list):
+            idx = _index(here, part, node)
+            node = node[idx]
+        else:
+            raise ConfigError(key, f"cannot set below {'.'.join(parts[:i])!r}, which is not a mapping", node)
+    last = parts[-1]
+    if isinstance(node, dict):
+        node[last] = value
+    elif isinstance(node, list):
+        node[_index(key, last, node)] = value
+    else:
+        raise ConfigError(key, f"cannot set below {'.'.join(parts[:-1])!r}, which is not a mapping", node)
+
+
+def _index(key: str, part: str, node: list) -> int:
+    try:
+        idx = int(part)
+    except ValueError:
+        raise ConfigError(key, "list entries are addressed by an integer index", part) from None
+    if not -len(node) <= idx < len(node):
+        raise ConfigError(key, f"index out of range for a list of {len(node)}", idx)
+    return idx
