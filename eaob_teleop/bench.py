@@ -158,7 +158,7 @@ SCENARIO_COMPONENTS = (
     ("eaob_teleop.sim.plant", "Plant", "step", "plant"),
     ("eaob_teleop.network.channel", "Channel", "send", "channel"),
     ("eaob_teleop.network.channel", "Channel", "latest", "channel"),
-    ("eaob_teleop.sim.runner", "_Recorder", "estimate", "recording"),
+    ("eaob_teleop.sim.runner", "Recorder", "estimate", "recording"),
     ("eaob_teleop.sim.plant", "Plant", "env_series", "truth_after_run"),
 )
 

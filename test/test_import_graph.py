@@ -1,10 +1,10 @@
-"""The package's import graph: no NEW import cycle and no NEW private name imported across
-packages (DESIGN "Layers": dependencies go one way, no private name crosses a package).
+"""The package's import graph: no import cycle and no private name imported across packages
+(DESIGN "Layers": dependencies go one way, no private name crosses a package).
 
 An ``ast`` walk of every import of eaob_teleop, at module level and inside functions, relative
-imports resolved. What the layout redesign still has to remove is listed in ``KNOWN_CYCLE`` and
-``KNOWN_PRIVATE`` (docs/redesign_plan.md); anything beyond them fails, and an entry that no
-longer occurs fails too, so the lists only shrink.
+imports resolved. What the layout redesign still has to remove is listed in ``KNOWN_PRIVATE``
+(docs/redesign_plan.md); anything beyond it fails, and an entry that no longer occurs fails
+too, so the list only shrinks.
 """
 
 from __future__ import annotations
@@ -13,10 +13,6 @@ import ast
 from pathlib import Path
 
 PKG = Path(__file__).resolve().parents[1] / "eaob_teleop"
-
-#: the one strongly connected component of today's graph (docs/redesign_plan.md)
-KNOWN_CYCLE = {"eaob_teleop.sim.bilateral", "eaob_teleop.sim.runner", "eaob_teleop.bag.session",
-               "eaob_teleop.bag.runs"}
 
 #: (importing module, imported module, name): private names imported across packages today
 KNOWN_PRIVATE = {
@@ -27,7 +23,6 @@ KNOWN_PRIVATE = {
     ("eaob_teleop.bag.report", "eaob_teleop.plots", "_dec"),
     ("eaob_teleop.bag.report", "eaob_teleop.plots", "_plt"),
     ("eaob_teleop.bag.report", "eaob_teleop.plots", "_save"),
-    ("eaob_teleop.bag.session", "eaob_teleop.sim.runner", "_estimator_flags"),
     ("eaob_teleop.bench", "eaob_teleop.nodes._common", "make_executor"),
     ("eaob_teleop.sim.bilateral", "eaob_teleop.metrics", "_list"),
 }
@@ -152,12 +147,9 @@ def test_the_walk_sees_the_package():
     assert "eaob_teleop.safety" in edges["eaob_teleop.nodes.device"]      # a known edge
 
 
-def test_no_new_import_cycle():
+def test_no_import_cycle():
     _, edges, _ = _graph()
-    comps = _sccs(edges)
-    assert [c for c in comps if c != KNOWN_CYCLE] == [], comps
-    # the known cycle still exists; when the redesign removes it, empty KNOWN_CYCLE
-    assert comps == [KNOWN_CYCLE] or (not comps and not KNOWN_CYCLE), comps
+    assert _sccs(edges) == []
 
 
 def test_no_new_private_import_across_packages():

@@ -123,13 +123,12 @@ def replay_channel(result) -> dict[str, dict[str, Any]]:
     Raises:
         ValueError: the replayed channel does not reproduce the run (remote_seq, statistics).
     """
-    from ..network import Link
     from ..network.packet import Packet
+    from ..scenario import assemble
 
     cfg = result.scenario
     d = cfg.data
-    base_dir = cfg.path.parent if cfg.path is not None else None
-    link = Link.from_spec(d["channel"], int(d["seed"]), key="channel", base_dir=base_dir)
+    link = assemble.build_link(cfg)
     ch = {"forward": link.forward, "backward": link.backward}
     for c in ch.values():
         c.record = True

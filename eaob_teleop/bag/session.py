@@ -27,7 +27,7 @@ Which scenario produced the session (:func:`resolve_scenario`): ``bags/<session>
 present; a ``--params FILE`` (a scenario file, or an ``observer`` node parameter file of
 config/nodes/) and ``--set key=value`` overrides take precedence for the estimator
 (:func:`resolve_estimator`, built exactly as the observer node and the offline runner build it:
-:func:`eaob_teleop.sim.bilateral.build_side_estimator`).
+:func:`eaob_teleop.scenario.assemble.build_side_estimator`).
 """
 
 from __future__ import annotations
@@ -511,18 +511,17 @@ def _from_node_params(p: dict, side: str, overrides: list[str], where: str) -> E
 
 
 def _from_scenario(cfg: Scenario, side: str, where: str) -> EstimatorSetup:
-    from ..sim.bilateral import build_side_estimator
-    from ..sim.runner import _estimator_flags
+    from ..scenario import assemble
 
     if cfg.data.get("type") != "bilateral":
         raise ConfigError("type", f"{where}: a bilateral scenario is needed to re-estimate one "
                                   "side of a session", cfg.data.get("type"))
     model = cfg.build_model()
     try:
-        est, kind, params = build_side_estimator(cfg, side, model)
+        est, kind, params = assemble.build_side_estimator(cfg, side, model)
     except ValueError as exc:
         raise ConfigError(f"estimators.{side}", str(exc), has_value=False) from None
-    theta, friction = _estimator_flags(kind, params, est)
+    theta, friction = assemble.estimator_flags(kind, params, est)
     name = getattr(est, "name", None) or kind
     return EstimatorSetup(est, f"{side}_{name}", kind, cfg, where, model, theta, friction)
 

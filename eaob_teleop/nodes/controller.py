@@ -73,10 +73,9 @@ from std_msgs.msg import Bool
 from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 from eaob_teleop_msgs.msg import TeleopPacket
 
-from ..scenario import load_scenario
-from ..control import ENGAGE_RAMP_S, RemoteSample, build_law
+from ..scenario import assemble, load_scenario
+from ..control import ENGAGE_RAMP_S, RemoteSample
 from ..estimation.base import Estimate
-from ..network import Link
 from ..safety import BOUND_DEFAULTS, InputGate, PacketGate, PhysicalBounds, make_seq, session_epoch
 from ._common import (callback_error_values, graph_health, guarded, lock_use_sim_time, now_ns,
                       publish_diagnostics, run_node)
@@ -160,9 +159,7 @@ class ControllerNode(Node):
             raise ValueError(f"scenario {self.cfg.name!r}: a bilateral scenario (controller and "
                              "channel sections) is needed")
         self.model = self.cfg.build_model()
-        base_dir = self.cfg.path.parent if self.cfg.path is not None else None
-        link = Link.from_spec(d["channel"], self.cfg.seed, key="channel", base_dir=base_dir)
-        self.law = build_law(d["controller"], self.model, self.role, delay_bounds=link.delay_bounds)
+        self.law = assemble.build_law(self.cfg, self.role, self.model)
         self._scenario_max_age = self.law.max_age_s
         self._default_link_timeout = self.law.link_timeout_s
         self._apply_max_age(self.get_parameter("max_packet_age_s").value)

@@ -61,7 +61,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from eaob_teleop_msgs.msg import RelayStats, TeleopPacket
 
-from ..scenario import load_scenario
+from ..scenario import assemble, load_scenario
 from ..network import Link, Packet
 from ..safety import (MAX_EPOCH, PhysicalBounds, check_fields, prepare_bounds, split_seq,
                       stamp_problem)
@@ -139,10 +139,8 @@ class DelayRelayNode(Node):
             self._n = model.n
             self._bounds = prepare_bounds({k: model.n for k in _PACKET_KINDS},
                                           PhysicalBounds.for_model(model).fields(_PACKET_KINDS))
-            base_dir = cfg.path.parent if cfg.path is not None else None
             self.source = cfg.name
-            self.link = Link.from_spec(cfg.data["channel"], cfg.seed if seed < 0 else seed,
-                                       key="channel", base_dir=base_dir)
+            self.link = assemble.build_link(cfg, None if seed < 0 else seed)
         else:
             fwd = float(self.get_parameter("delay_forward_s").value)
             bwd = float(self.get_parameter("delay_backward_s").value)

@@ -26,7 +26,7 @@ controller then uses its safe torque) until the filter has re-converged.
 Scenario (one loader, :func:`eaob_teleop.scenario.load_scenario`): with ``scenario`` set (a name in
 config/scenarios/ or a path; ``scenario_overrides`` = ``key=value`` as ``eaob-scenario --set``)
 the model is the scenario's and the estimator is its ``estimators.<role>`` entry, built by
-:func:`eaob_teleop.sim.bilateral.build_side_estimator` exactly as the offline runner builds it
+:func:`eaob_teleop.scenario.assemble.build_side_estimator` exactly as the offline runner builds it
 (``role`` must be master or slave); the structure parameters below are then ignored, and ``x0``,
 ``P0``, ``Q``, ``R`` start at the scenario's values (an explicit ``Q``/``R``/``x0``/``P0`` given
 with the scenario overrides it). With ``scenario`` empty (the default) the explicit parameters
@@ -57,7 +57,7 @@ from std_srvs.srv import Trigger
 
 from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 
-from ..scenario import load_scenario
+from ..scenario import assemble, load_scenario
 from ..estimation.covariance import as_covariance, as_vector
 from ..estimation.ieaob import IEAOB
 from ..models import make_model
@@ -158,8 +158,6 @@ class ObserverNode(Node):
         self.create_timer(1.0, self._publish_diagnostics)
 
     def _init_from_scenario(self, scenario: str) -> None:
-        from ..sim.bilateral import build_side_estimator
-
         try:
             overrides = [s for s in self.get_parameter("scenario_overrides").value if s]
         except ParameterUninitializedException:        # not given: no overrides
@@ -168,7 +166,7 @@ class ObserverNode(Node):
             raise ValueError(f"role: with a scenario, expected master or slave, got {self.role!r}")
         self.cfg = load_scenario(scenario, overrides=overrides)
         self.model = self.cfg.build_model()
-        est, kind, _ = build_side_estimator(self.cfg, self.role, self.model)
+        est, kind, _ = assemble.build_side_estimator(self.cfg, self.role, self.model)
         self._n = self.model.n
         self._nx = getattr(est, "nx", None)
         self.est = est

@@ -89,7 +89,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from ..scenario import Scenario, load_scenario
+from ..scenario import Scenario, assemble, load_scenario
 from ..safety import stamp_problem
 from ._common import callback_error_values, guarded, publish_diagnostics, run_node
 
@@ -146,37 +146,10 @@ def latency_summary(hist: np.ndarray) -> dict:
 
 
 def build_devices(cfg: Scenario, sides=SIDES, seed: int | None = None) -> dict[str, SimDevice]:
-    """The scenario's simulated devices (see the module docstring for the mapping and seeds)."""
-    from ..sim.environment import NoEnvironment, build_environment
-    from ..sim.plant import Plant
-    from ..sim.sensors import Encoder
-
-    d = cfg.data
-    model = cfg.build_model()
-    n = model.n
-    seed = int(d["seed"] if seed is None else seed)
-    kind = d.get("type", "single_arm")
-    out = {}
-    for side in sides:
-        if kind == "bilateral":
-            from ..sim.operator import build_operator
-
-            p, s = d["plant"][side], d["sensor"][side]
-            ext = (build_operator(d["operator"], model) if side == "master"
-                   else build_environment(d["environment"], n, model))
-            rng = np.random.default_rng([seed, 2 + SIDES.index(side)])
-            substeps = d["plant"]["substeps"]
-        elif kind == "single_arm":
-            p, s = d["plant"], d["sensor"]
-            ext = NoEnvironment(n) if side == "master" else build_environment(d["environment"], n)
-            rng = np.random.default_rng(seed)
-            substeps = p["substeps"]
-        else:
-            raise ValueError(f"scenario type {kind!r}: phantom_sim simulates single_arm and bilateral")
-        plant = Plant(model, p["theta"], p["vv"], p["vc"], p["q0"], p["qd0"], substeps=substeps,
-                      environment=ext)
-        out[side] = SimDevice(side, plant, Encoder(s["resolution"], s["noise_var"], rng=rng, n=n))
-    return out
+    """The scenario's simulated devices, built by :func:`eaob_teleop.scenario.assemble.build_devices`
+    (the offline runners' builder)."""
+    return {side: SimDevice(side, d.plant, d.encoder)
+            for side, d in assemble.build_devices(cfg, sides, seed).items()}
 
 
 class PhantomSimNode(Node):

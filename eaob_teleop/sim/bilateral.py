@@ -47,9 +47,12 @@ import numpy as np
 from .. import metrics as _metrics
 from ..scenario import Scenario
 from ..errors import NUMERIC_ERRORS, ConfigError
-from .runner import ProgressBar, _estimator_flags, _finite, _Recorder, LoopResult
+from ..scenario import assemble
+from ..scenario.assemble import Side
+from .plant import fk_series
+from .runner import ProgressBar, _finite, Recorder, LoopResult
 
-__all__ = ["BilateralResult", "run_bilateral", "build_side_estimator", "SIDES"]
+__all__ = ["BilateralResult", "run_bilateral", "SIDES"]
 
 SIDES = ("master", "slave")
 
@@ -84,46 +87,6 @@ class BilateralResult:
 # --------------------------------------------------------------------------------------------
 # the run
 # --------------------------------------------------------------------------------------------
-
-
-def build_side_estimator(cfg: Scenario, side: str, model=None, kernel: str | None = None):
-    """The estimator of one side of a bilateral scenario, from its ``estimators.<side>`` entry.
-
-    The one builder of both the offline runner (:func:`run_bilateral`) and the ``observer`` node
-    (its ``scenario`` parameter), so the graph's observers are the runner's.
-
-    ``kernel`` (e.g. ``"numpy"``, the reference path) is passed to estimators that take one
-    (the IEAOB kinds) unless the entry sets it; None builds the entry as written.
-
-    Returns:
-        ``(estimator, kind, params)``: the built estimator, its ``kind`` and the constructor
-        keywords (the entry without ``kind``).
-
-    Raises:
-        ValueError: ``side`` is not master or slave, or the scenario has no such entry.
-    """
-    from ..estimation import build_estimator
-
-    if side not in SIDES:
-        raise ValueError(f"side: expected master or slave, got {side!r}")
-    entries = cfg.data.get("estimators")
-    if not isinstance(entries, dict) or side not in entries:
-        raise ValueError(f"scenario {cfg.name!r} has no estimators.{side} entry")
-    entry = entries[side]
-    params = {k: v for k, v in entry.items() if k != "kind"}
-    model = cfg.build_model() if model is None else model
-    build = params
-    if kernel is not None and "kernel" not in params:
-        import importlib
-        import inspect
-
-        from ..estimation import ESTIMATOR_KINDS
-
-        mod, name = ESTIMATOR_KINDS.get(entry["kind"], (None, None))
-        cls = getattr(importlib.import_module(mod, "eaob_teleop.estimation"), name) if mod else None
-        if cls is not None and "kernel" in inspect.signature(cls).parameters:
-            build = {**params, "kernel": kernel}
-    return build_estimator(entry["kind"], model, **build), entry["kind"], params
 
 
 def _copy(a) -> np.ndarray:
@@ -181,6 +144,92 @@ def _estimate_problem(side: str, e, bound: float, tk: float) -> str:
     return ""
 
 
+class _SideRun:
+    """One side's objects and recorded arrays during :func:`run_bilateral`."""
+
+    def __init__(self, side: Side, outbox, inbox, N: int, n: int, n_theta: int) -> None:
+        self.side = side.device.side
+        self.plant, self.encoder = side.device.plant, side.device.encoder
+        self.estimator, self.law = side.estimator, side.law
+        self.outbox, self.inbox = outbox, inbox            # the channel it sends on / reads from
+        self.rec = Recorder(N, n, n_theta, truth=True)
+        a = self.rec.a
+        a["q_d"] = np.full((N, n), np.nan)
+        a["remote_age"] = np.full(N, np.nan)
+        a["remote_seq"] = np.full(N, -1, dtype=np.int64)
+        self.tau_prev = np.zeros(n)
+
+    def record(self, k: int, q, qd, y, tau, est, remote, latest) -> None:
+        a = self.rec.a
+        a["q"][k] = q
+        a["qd"][k] = qd
+        a["y"][k] = y
+        a["tau"][k] = tau
+        self.rec.estimate(k, est)
+        if remote is not None:
+            a["q_d"][k] = remote.q
+            a["remote_age"][k] = remote.age_s
+            a["remote_seq"][k] = latest[0].seq
+
+
+def _step_all(runs, k: int, tk: float, dt: float, bound: float, Packet, RemoteSample) -> tuple[list, str]:
+    """Sample k on every side: measure, estimate, send, receive, torque. Returns the torques
+    and "" or why the run stops at k."""
+    states = [(r.plant.q, r.plant.qd) for r in runs]
+    ys = [r.encoder.measure(q) for r, (q, _) in zip(runs, states)]
+    try:
+        ests = [r.estimator.step(y, r.tau_prev, dt) for r, y in zip(runs, ys)]
+    except NUMERIC_ERRORS as exc:
+        return [], f"estimator raised {type(exc).__name__}: {exc} at t = {tk:.4f} s"
+    for r, e in zip(runs, ests):
+        bad = _estimate_problem(r.side, e, bound, tk)
+        if bad:
+            return [], bad
+    # --- packets out (the sender's estimates at t_k), then the latest delivered ones in
+    for r, e in zip(runs, ests):
+        r.outbox.send(_packet(k, tk, e, Packet), tk)
+    latest = [r.inbox.latest(tk) for r in runs]
+    remotes = [_remote(lat, RemoteSample) for lat in latest]
+    taus = [r.law.torque(e, rem, tk) for r, e, rem in zip(runs, ests, remotes)]
+    if not _finite2(*taus):
+        return [], f"control torque non-finite at t = {tk:.4f} s"
+    # --- record (truth for metrics only)
+    for r, (q, qd), y, tau, e, rem, lat in zip(runs, states, ys, taus, ests, remotes, latest):
+        r.record(k, q, qd, y, tau, e, rem, lat)
+    return taus, ""
+
+
+def _integrate_all(runs, taus, dt: float, tk: float, bound: float) -> str:
+    """Every plant over [t_k, t_k+1] with tau_k held; "" or why the run stops."""
+    total, qs = 0.0, []
+    for r, tau in zip(runs, taus):
+        q1, qd1 = r.plant.step(tau, dt, tk)
+        lq = q1.tolist()
+        total = total + sum(lq) + sum(qd1.tolist())      # a NaN / inf anywhere: non-finite
+        qs += lq
+    if not math.isfinite(total):
+        return f"plant state non-finite after t = {tk:.4f} s"
+    if max(map(abs, qs)) > bound:
+        return f"|q| exceeded runner.divergence_bound = {bound:g} rad after t = {tk:.4f} s"
+    return ""
+
+
+def _truth_series(runs, t: np.ndarray, ns: int) -> None:
+    """The truth at the recorded samples from the recorded (t, q, qd): T_e of each plant's
+    external torque (the compiled kernel's when the plant runs it), T_h = -T_ext on the master,
+    the slave's contact, friction (3.10)."""
+    for r in runs:
+        a = r.rec.a
+        te, contact = r.plant.env_series(t[:ns], a["q"][:ns], a["qd"][:ns])
+        a["te"][:ns] = te
+        a["tf"][:ns] = r.plant.friction(a["qd"][:ns])
+        if r.side == "master":
+            a["th"][:ns] = -te                         # T_h = -T_ext; -(-v) == v exactly
+        else:
+            a["te_env"][:ns] = te
+            a["contact"][:ns] = contact
+
+
 def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None, *,
                   reference: bool = False) -> BilateralResult:
     """Run a bilateral scenario and compute its metrics.
@@ -196,184 +245,80 @@ def run_bilateral(cfg: Scenario, progress=True, seed: int | None = None, *,
     Returns:
         :class:`BilateralResult` with ``metrics`` filled.
     """
-    from ..control import RemoteSample, build_law
-    from ..network import Link
+    from ..control import RemoteSample
     from ..network.packet import Packet
-    from .environment import build_environment
-    from .operator import build_operator
-    from .plant import Plant, fk_series
-    from .sensors import Encoder
 
-    d = cfg.data
-    if d.get("type") != "bilateral":
-        raise ValueError(f"run_bilateral: runs bilateral scenarios, got type {d.get('type')!r}")
+    if cfg.type != "bilateral":
+        raise ValueError(f"run_bilateral: runs bilateral scenarios, got type {cfg.type!r}")
     wall0 = time.perf_counter()
+    spec = cfg.spec
     model = cfg.build_model()
     n, n_theta = model.n, model.n_theta
-    dt = float(d["dt"])
-    N = int(round(d["duration_s"] / dt)) + 1
+    dt, N = spec.dt, spec.samples
     t = np.round(np.arange(N) * dt, 12)
-    seed = int(d["seed"] if seed is None else seed)
-    base_dir = cfg.path.parent if cfg.path is not None else None
-
-    operator = build_operator(d["operator"], model)
-    env = build_environment(d["environment"], n, model)
-    p = d["plant"]
-    plants = {
-        "master": Plant(model, p["master"]["theta"], p["master"]["vv"], p["master"]["vc"],
-                        p["master"]["q0"], p["master"]["qd0"], substeps=p["substeps"], environment=operator,
-                        fast=not reference),
-        "slave": Plant(model, p["slave"]["theta"], p["slave"]["vv"], p["slave"]["vc"],
-                       p["slave"]["q0"], p["slave"]["qd0"], substeps=p["substeps"], environment=env,
-                       fast=not reference),
-    }
-    encs = {side: Encoder(d["sensor"][side]["resolution"], d["sensor"][side]["noise_var"],
-                          rng=np.random.default_rng([seed, 2 + i]), n=n)
-            for i, side in enumerate(SIDES)}
-    link = Link.from_spec(d["channel"], seed, key="channel", base_dir=base_dir)
-    laws = {side: build_law(d["controller"], model, side, delay_bounds=link.delay_bounds)
-            for side in SIDES}
-    entries = d["estimators"]
-    built = {side: (build_side_estimator(cfg, side, model, kernel="numpy") if reference
-                    else build_side_estimator(cfg, side, model)) for side in SIDES}
-    ests = {side: built[side][0] for side in SIDES}
-    params = {side: built[side][2] for side in SIDES}
-    names = {side: f"{side}_{getattr(ests[side], 'name', None) or entries[side]['kind']}" for side in SIDES}
-    recs = {side: _Recorder(N, n, n_theta, truth=True) for side in SIDES}
-    for side in SIDES:
-        a = recs[side].a
-        a["q_d"] = np.full((N, n), np.nan)
-        a["remote_age"] = np.full(N, np.nan)
-        a["remote_seq"] = np.full(N, -1, dtype=np.int64)
-    rm, rs = recs["master"].a, recs["slave"].a
-    rm["th"] = np.full((N, n), np.nan)
-    rs["te_env"] = np.full((N, n), np.nan)
-    bound = float(d["runner"]["divergence_bound"])
-
-    pm, ps = plants["master"], plants["slave"]
-    enc_m, enc_s = encs["master"], encs["slave"]
-    obs_m, obs_s = ests["master"], ests["slave"]
-    law_m, law_s = laws["master"], laws["slave"]
-    fwd, bwd = link.forward, link.backward
-    tau_m_prev = np.zeros(n)
-    tau_s_prev = np.zeros(n)
+    seed = spec.seed if seed is None else int(seed)
+    link = assemble.build_link(cfg, seed)
+    sides = {s: assemble.build_side(cfg, s, model, link, seed=seed, reference=reference) for s in SIDES}
+    runs = [_SideRun(sides["master"], link.forward, link.backward, N, n, n_theta),
+            _SideRun(sides["slave"], link.backward, link.forward, N, n, n_theta)]
+    runs[0].rec.a["th"] = np.full((N, n), np.nan)
+    runs[1].rec.a["te_env"] = np.full((N, n), np.nan)
+    bound = spec.runner.divergence_bound
     failure = ""
     last = -1
     bar = ProgressBar(N, enabled=progress)
-    # per-step series written row by row into the preallocated arrays; the truth that is a
-    # function of the recorded (t, q, qd) (T_e, T_h, T_f, contact) is evaluated after the loop
-    q_m, qd_m, y_mr, tau_mr = rm["q"], rm["qd"], rm["y"], rm["tau"]
-    q_s, qd_s, y_sr, tau_sr = rs["q"], rs["qd"], rs["y"], rs["tau"]
-    rec_m, rec_s = recs["master"].estimate, recs["slave"].estimate
-    remote_m = (rm["q_d"], rm["remote_age"], rm["remote_seq"])
-    remote_s = (rs["q_d"], rs["remote_age"], rs["remote_seq"])
-
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         for k, tk in enumerate(t.tolist()):     # tk: float(t[k])
-            qm, qdm, qs, qds = pm.q, pm.qd, ps.q, ps.qd
-            y_m = enc_m.measure(qm)
-            y_s = enc_s.measure(qs)
-            try:
-                em = obs_m.step(y_m, tau_m_prev, dt)
-                es = obs_s.step(y_s, tau_s_prev, dt)
-            except NUMERIC_ERRORS as exc:
-                failure = f"estimator raised {type(exc).__name__}: {exc} at t = {tk:.4f} s"
+            taus, failure = _step_all(runs, k, tk, dt, bound, Packet, RemoteSample)
+            if failure:
                 break
-            bad = _estimate_problem("master", em, bound, tk) or _estimate_problem("slave", es, bound, tk)
-            if bad:
-                failure = bad
-                break
-            # --- packets out (the sender's estimates at t_k), then the latest delivered ones in
-            fwd.send(_packet(k, tk, em, Packet), tk)
-            bwd.send(_packet(k, tk, es, Packet), tk)
-            lat_m = bwd.latest(tk)
-            lat_s = fwd.latest(tk)
-            r_m = _remote(lat_m, RemoteSample)
-            r_s = _remote(lat_s, RemoteSample)
-            tau_m = law_m.torque(em, r_m, tk)
-            tau_s = law_s.torque(es, r_s, tk)
-            if not _finite2(tau_m, tau_s):
-                failure = f"control torque non-finite at t = {tk:.4f} s"
-                break
-            # --- record (truth for metrics only)
-            q_m[k] = qm
-            qd_m[k] = qdm
-            y_mr[k] = y_m
-            tau_mr[k] = tau_m
-            q_s[k] = qs
-            qd_s[k] = qds
-            y_sr[k] = y_s
-            tau_sr[k] = tau_s
-            rec_m(k, em)
-            rec_s(k, es)
-            if r_m is not None:
-                remote_m[0][k] = r_m.q
-                remote_m[1][k] = r_m.age_s
-                remote_m[2][k] = lat_m[0].seq
-            if r_s is not None:
-                remote_s[0][k] = r_s.q
-                remote_s[1][k] = r_s.age_s
-                remote_s[2][k] = lat_s[0].seq
             last = k
-            # --- the plants over [t_k, t_k+1] with tau_k held
             if k < N - 1:
-                q1m, qd1m = pm.step(tau_m, dt, tk)
-                q1s, qd1s = ps.step(tau_s, dt, tk)
-                lq = q1m.tolist() + q1s.tolist()
-                # _finite(pm.q, pm.qd, ps.q, ps.qd): the same sums in the same order, on lists
-                if not math.isfinite(sum(lq[:n]) + sum(qd1m.tolist()) + sum(lq[n:]) + sum(qd1s.tolist())):
-                    failure = f"plant state non-finite after t = {tk:.4f} s"
+                failure = _integrate_all(runs, taus, dt, tk, bound)
+                if failure:
                     break
-                big = max(map(abs, lq))   # finite: checked above
-                if big > bound:
-                    failure = f"|q| exceeded runner.divergence_bound = {bound:g} rad after t = {tk:.4f} s"
-                    break
-            tau_m_prev, tau_s_prev = tau_m, tau_s
+            for r, tau in zip(runs, taus):
+                r.tau_prev = tau
             if (k & 255) == 0:
                 bar.update(k, f"{tk:6.2f} s")
-        # --- the truth at the recorded samples: T_e (the plants' environment, the compiled
-        # kernel's when the plant runs it, bit-identical to operator._te / env._te), T_h = -T_ext
-        # on the master, the slave's contact, friction (3.10)
-        ns = last + 1
-        te, _ = pm.env_series(t[:ns], q_m[:ns], qd_m[:ns])
-        rm["th"][:ns] = -te                            # T_h = -T_ext; -(-v) == v exactly
-        rm["te"][:ns] = te
-        rm["tf"][:ns] = pm.friction(qd_m[:ns])
-        te, contact = ps.env_series(t[:ns], q_s[:ns], qd_s[:ns])
-        rs["te"][:ns] = te
-        rs["te_env"][:ns] = te
-        rs["contact"][:ns] = contact
-        rs["tf"][:ns] = ps.friction(qd_s[:ns])
+        _truth_series(runs, t, last + 1)
     bar.update(N)
     bar.close()
+    return _result(cfg, model, sides, runs, link, t, last + 1, failure, wall0)
+
+
+def _result(cfg, model, sides, runs, link, t, samples, failure, wall0) -> BilateralResult:
+    """The run's :class:`BilateralResult` (arrays cut at ``samples``) with its metrics."""
     wall = time.perf_counter() - wall0
-    samples = last + 1
+    N = t.shape[0]
     stable = failure == "" and samples == N
     if not stable and not failure:
         failure = "stopped early"
     ts = t[:samples]
     loops = {}
-    for side in SIDES:
-        arrays = recs[side].cut(samples)
+    for r in runs:
+        s = sides[r.side]
+        arrays = r.rec.cut(samples)
         arrays["t"] = ts
         q = arrays["q"]
         x = fk_series(model, q) if samples else None        # the kernel's fk, bit-identical
         arrays["x"] = (x if x is not None else
                        np.array([np.asarray(model.fk(row), dtype=float).ravel() for row in q])
                        if samples else np.zeros((0, 0)))
-        flags = _estimator_flags(entries[side]["kind"], params[side], ests[side])
-        loops[side] = LoopResult(name=names[side], kind=entries[side]["kind"], loop="own",
-                                 arrays=arrays, stable=stable, failure=failure,
-                                 t_end_s=float(ts[-1]) if samples else 0.0, wall_time_s=wall,
-                                 estimates_theta=flags[0], estimates_friction=flags[1])
+        flags = assemble.estimator_flags(s.kind, s.params, s.estimator)
+        loops[r.side] = LoopResult(name=s.name, kind=s.kind, loop="own", arrays=arrays, stable=stable,
+                                   failure=failure, t_end_s=float(ts[-1]) if samples else 0.0,
+                                   wall_time_s=wall, estimates_theta=flags[0], estimates_friction=flags[1])
     # the slave's "master" view uses the true master state: record it on the result
     a_m = loops["master"].arrays
+    dt = cfg.spec.dt
     qdd_true = np.gradient(a_m["qd"], dt, axis=0) if samples > 1 else np.zeros_like(a_m["qd"])
     result = BilateralResult(scenario=cfg, t=ts, q_d=a_m["q"], qd_d=a_m["qd"], qdd_d=qdd_true,
                              loops=loops, stable=stable, failure=failure,
-                             t_end_s=float(ts[-1]) if samples else 0.0, names=names)
-    result.channel_log = {"forward": fwd.stats.as_dict(), "backward": bwd.stats.as_dict()}
-    result.laws = laws
+                             t_end_s=float(ts[-1]) if samples else 0.0,
+                             names={s: sides[s].name for s in SIDES})
+    result.channel_log = {"forward": link.forward.stats.as_dict(), "backward": link.backward.stats.as_dict()}
+    result.laws = {s: sides[s].law for s in SIDES}
     result.wall_time_s = time.perf_counter() - wall0
     result.metrics = bilateral_metrics(result)
     return result

@@ -31,12 +31,8 @@ import numpy as np
 
 from ..scenario import Scenario
 from ..errors import NUMERIC_ERRORS
-from ..control.computed_torque import ComputedTorque
-from ..estimation import build_estimator
+from ..scenario import assemble
 from .. import metrics as _metrics
-from .environment import build_environment
-from .plant import Plant
-from .sensors import Encoder
 from .trajectory import build_trajectory
 
 __all__ = ["LoopResult", "Result", "run_scenario", "write_outputs", "ProgressBar"]
@@ -150,7 +146,7 @@ class ProgressBar:
             self.stream.flush()
 
 
-class _Recorder:
+class Recorder:
     """Preallocated arrays for one loop's series."""
 
     def __init__(self, T: int, n: int, n_theta: int, truth: bool) -> None:
@@ -201,15 +197,6 @@ class _Recorder:
         return {k: v[:samples] for k, v in self.a.items()}
 
 
-def _estimator_flags(kind: str, params: dict, est) -> tuple[bool, bool]:
-    layout = getattr(est, "layout", None)
-    if layout is not None and hasattr(layout, "estimate_theta"):
-        return bool(layout.estimate_theta), bool(layout.estimate_friction)
-    if kind == "ieaob":
-        return bool(params.get("estimate_theta", True)), bool(params.get("estimate_friction", True))
-    return False, False
-
-
 def _finite(*arrays) -> bool:
     # a NaN or inf anywhere makes the sum non-finite (an overflowing sum is a divergence too)
     total = 0.0
@@ -248,7 +235,7 @@ def run_scenario(cfg: Scenario, progress=True, seed: int | None = None) -> Resul
     riders = {h: [k for k, v in ests.items() if v.get("loop", "own") == h] for h in hosts}
     bar = ProgressBar(N * len(hosts), enabled=progress)
     for i, host in enumerate(hosts):
-        loops = _run_loop(d, model, host, riders[host], t, q_d, qd_d, qdd_d, seed, bar, i * N)
+        loops = _run_loop(cfg, model, host, riders[host], t, q_d, qd_d, qdd_d, seed, bar, i * N)
         result.loops.update(loops)
     bar.close()
     # keep the file's order
@@ -258,25 +245,20 @@ def run_scenario(cfg: Scenario, progress=True, seed: int | None = None) -> Resul
     return result
 
 
-def _run_loop(d, model, host, rider_names, t, q_d, qd_d, qdd_d, seed, bar, done0) -> dict:
+def _run_loop(cfg, model, host, rider_names, t, q_d, qd_d, qdd_d, seed, bar, done0) -> dict:
     n, n_theta = model.n, model.n_theta
     N = t.shape[0]
-    dt = float(d["dt"])
-    p = d["plant"]
-    env = build_environment(d["environment"], n)
-    plant = Plant(model, p["theta"], p["vv"], p["vc"], p["q0"], p["qd0"], substeps=p["substeps"],
-                  environment=env)
-    enc = Encoder(d["sensor"]["resolution"], d["sensor"]["noise_var"], rng=np.random.default_rng(seed), n=n)
-    c = d["controller"]
-    ctrl = ComputedTorque(model, c["Kp"], c["Kd"], tau_max=c.get("tau_max"),
-                          compensate_friction=c.get("compensate_friction", True))
-    bound = float(d["runner"]["divergence_bound"])
+    spec = cfg.spec
+    dt = spec.dt
+    device = assemble.build_device(cfg, "arm", model, seed=seed)
+    plant, enc, env = device.plant, device.encoder, device.plant.environment
+    ctrl = assemble.build_arm_controller(cfg, model)
+    bound = spec.runner.divergence_bound
 
     names = [host] + list(rider_names)
-    entries = {nm: d["estimators"][nm] for nm in names}
-    params = {nm: {k: v for k, v in e.items() if k not in ("kind", "loop")} for nm, e in entries.items()}
-    est_objs = {nm: build_estimator(entries[nm]["kind"], model, **params[nm]) for nm in names}
-    recs = {nm: _Recorder(N, n, n_theta, truth=(nm == host)) for nm in names}
+    entries = {e.name: e for e in spec.estimators if e.name in names}
+    est_objs = {nm: assemble.build_estimator(entries[nm], model) for nm in names}
+    recs = {nm: Recorder(N, n, n_theta, truth=(nm == host)) for nm in names}
     alive = {nm: True for nm in names}
     failure = {nm: "" for nm in names}
     last = {nm: -1 for nm in names}
@@ -353,9 +335,9 @@ def _run_loop(d, model, host, rider_names, t, q_d, qd_d, qdd_d, seed, bar, done0
                 arrays[f] = truth[f][:samples]
         arrays["t"] = t[:samples]
         arrays["q_d"] = q_d[:samples]
-        flags = _estimator_flags(entries[nm]["kind"], params[nm], est_objs[nm])
+        flags = assemble.estimator_flags(entries[nm].kind, entries[nm].params, est_objs[nm])
         out[nm] = LoopResult(
-            name=nm, kind=entries[nm]["kind"], loop="own" if nm == host else host, arrays=arrays,
+            name=nm, kind=entries[nm].kind, loop="own" if nm == host else host, arrays=arrays,
             stable=(failure[nm] == "" and samples == N), failure=failure[nm] or ("" if samples == N else "stopped early"),
             t_end_s=float(t[samples - 1]) if samples else 0.0, wall_time_s=wall,
             estimates_theta=flags[0], estimates_friction=flags[1],

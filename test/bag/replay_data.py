@@ -11,6 +11,8 @@ import yaml
 from eaob_teleop.bag import write_timeseries_bag
 from eaob_teleop.bag.session import estimate_to_dict
 from eaob_teleop.scenario import load_scenario
+from eaob_teleop.scenario import assemble as A
+from eaob_teleop.scenario import assemble as A
 from eaob_teleop.sim import bilateral as B
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -36,10 +38,10 @@ CONTACT = ["environment.0.point=[0.0,-0.011,0.015]"]
 def run_offline(scenario: str = "thesis_5_4_3", duration_s: float = 0.3, overrides=()):
     """run_bilateral with every Estimate each side returned kept (its estimators wrapped)."""
     kept = {s: [] for s in B.SIDES}
-    real = B.build_side_estimator
+    real = A.build_side_estimator
 
-    def recording(cfg, side, model=None):
-        est, kind, params = real(cfg, side, model)
+    def recording(cfg, side, model=None, kernel=None):
+        est, kind, params = real(cfg, side, model, kernel)
         step = est.step
 
         def keep(y, tau, dt):
@@ -51,11 +53,11 @@ def run_offline(scenario: str = "thesis_5_4_3", duration_s: float = 0.3, overrid
         return est, kind, params
 
     cfg = load_scenario(scenario, overrides=[f"duration_s={duration_s}", *overrides])
-    B.build_side_estimator = recording
+    A.build_side_estimator = recording
     try:
         result = B.run_bilateral(cfg, progress=False)
     finally:
-        B.build_side_estimator = real
+        A.build_side_estimator = real
     return cfg, result, kept
 
 

@@ -41,6 +41,7 @@ from rclpy.parameter import Parameter
 
 from eaob_teleop.bag import BagReader
 from eaob_teleop.scenario import load_scenario
+from eaob_teleop.scenario import assemble as A
 from eaob_teleop.sim import bilateral as B
 
 SCENARIO = "thesis_5_4_3"
@@ -64,10 +65,10 @@ def _ns(stamp) -> int:
 def _offline(monkeypatch):
     """run_bilateral on the same scenario, seed and duration; every Estimate each side returned."""
     kept = {s: [] for s in SIDES}
-    real = B.build_side_estimator
+    real = A.build_side_estimator
 
-    def recording(cfg, side, model=None):
-        est, kind, params = real(cfg, side, model)
+    def recording(cfg, side, model=None, kernel=None):
+        est, kind, params = real(cfg, side, model, kernel)
         step = est.step
 
         def step_and_keep(y, tau, dt):
@@ -78,9 +79,9 @@ def _offline(monkeypatch):
         est.step = step_and_keep
         return est, kind, params
 
-    monkeypatch.setattr(B, "build_side_estimator", recording)
+    monkeypatch.setattr(A, "build_side_estimator", recording)
     result = B.run_bilateral(load_scenario(SCENARIO, overrides=OVERRIDES), progress=False)
-    monkeypatch.setattr(B, "build_side_estimator", real)
+    monkeypatch.setattr(A, "build_side_estimator", real)
     return result, kept
 
 

@@ -237,7 +237,7 @@ def test_scenario_builds_the_runners_estimator():
     """``scenario`` + ``role``: the estimator is the scenario's estimators.<role> entry, built by
     the offline runner's own helper; an explicit Q with the scenario overrides it."""
     from eaob_teleop.scenario import load_scenario
-    from eaob_teleop.sim.bilateral import build_side_estimator
+    from eaob_teleop.scenario.assemble import build_side_estimator
 
     cfg = load_scenario("thesis_5_4_3", overrides=["duration_s=0.1"])
     rng = np.random.default_rng(7)
