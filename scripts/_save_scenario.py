@@ -1,4 +1,4 @@
-"""Save the resolved scenario of a recorded session (used by scripts/_launch.sh save_scenario).
+"""Save the resolved scenario of a recorded session (used by eaob_teleop.launch.cli save_scenario).
 
     python scripts/_save_scenario.py SCENARIO OUT_FILE [PARAMS_FILE ...]
 

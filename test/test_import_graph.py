@@ -30,6 +30,7 @@ KNOWN_PRIVATE = {
     ("eaob_teleop.bag.session", "eaob_teleop.sim.runner", "_estimator_flags"),
     ("eaob_teleop.bench", "eaob_teleop.nodes._common", "make_executor"),
     ("eaob_teleop.config", "eaob_teleop.estimation.contact", "_KEYS"),
+    ("eaob_teleop.launch.graph_up", "eaob_teleop.nodes._common", "die_with_parent"),
     ("eaob_teleop.sim.bilateral", "eaob_teleop.config", "_build_model"),
     ("eaob_teleop.sim.bilateral", "eaob_teleop.config", "_check_finite_tree"),
     ("eaob_teleop.sim.bilateral", "eaob_teleop.config", "_mapping"),

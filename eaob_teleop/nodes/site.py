@@ -10,7 +10,7 @@ all``).
 exactly what the separate process gets after its ``--ros-args`` (a leading ``--ros-args`` is
 accepted and ignored, so a script passes the very same argument list either way).
 scripts/run_master.sh / run_slave.sh / run_all.sh ``--composed`` start a site this way
-(scripts/_launch.sh ``start_site``), e.g.::
+(eaob_teleop.launch.graph), e.g.::
 
     site --node device --ros-args --params-file config/nodes/device_master.yaml -r __ns:=/master \\
          --node observer --ros-args -r __ns:=/master -p role:=master -p scenario:=thesis_5_4_3 \\

@@ -17,6 +17,7 @@ import pytest
 import rclpy
 
 from eaob_teleop import bench
+from eaob_teleop.launch import graph_processes
 from eaob_teleop.bag.reader import BagReader
 from eaob_teleop.nodes._common import make_executor
 from eaob_teleop.nodes.phantom_sim import _LAT_BIN_NS, _LAT_BINS, latency_summary
@@ -63,7 +64,8 @@ def test_graph_configs():
 
 def test_graph_commands_all_and_split(tmp_path):
     cfg = ROOT / "config" / "nodes"
-    (name, fqs, argv), = bench._graph_commands(SCENARIO, str(tmp_path), "s", 100, cfg, "all")
+    (name, fqs, argv), = graph_processes("all", SCENARIO, bag_dir=str(tmp_path), session="s", max_steps=100,
+                                         config_dir=cfg)
     assert name == "all" and argv[0] == "site" and set(fqs) == ALL_NODES
     head, specs = parse_site_args(argv[1:])
     assert head == [] and [k for k, _ in specs] == [
@@ -72,13 +74,14 @@ def test_graph_commands_all_and_split(tmp_path):
     sim_args = specs[-1][1]
     for p in ("realtime_wait_graph:=true", "lockstep_wait_recorder:=true", "max_steps:=100"):
         assert p in sim_args
-    split = bench._graph_commands(SCENARIO, str(tmp_path), "s", 100, cfg, "split")
+    split = graph_processes("split", SCENARIO, bag_dir=str(tmp_path), session="s", max_steps=100, config_dir=cfg)
     assert [n for n, _, _ in split] == ["recorder+relay", "sim+sites"]
     assert set(split[0][1]) == {"/recorder", "/delay_relay"} and set(split[1][1]) == ALL_NODES - set(split[0][1])
     pins = [parse_cpus(parse_site_args(a[1:])[0])[1] for _, _, a in split]
-    assert pins == ([{1}, {0}] if (os.cpu_count() or 1) >= 2 else [None, None])
+    assert pins == ([{1}, {0}] if len(os.sched_getaffinity(0)) >= 2 else [None, None])
     # every node gets the very arguments of its separate process (bench "separate" = run_all.sh)
-    sep = {fq: argv for _, (fq,), argv in bench._graph_commands(SCENARIO, str(tmp_path), "s", 100, cfg)}
+    sep = {fq: list(argv) for _, (fq,), argv in graph_processes("separate", SCENARIO, bag_dir=str(tmp_path),
+                                                                 session="s", max_steps=100, config_dir=cfg)}
     for kind, args in specs[1:-1]:
         ns = next(a.split(":=")[1] for a in args if a.startswith("__ns:=")) if kind != "delay_relay" else ""
         assert sep[f"{ns}/{kind}"] == [kind, "--ros-args", *args]
@@ -101,7 +104,8 @@ def test_all_nodes_in_one_process_record_every_message(tmp_path):
     measured a latency for every torque it received."""
     steps = 400
     cfg = ROOT / "config" / "nodes"
-    (_, _, argv), = bench._graph_commands(SCENARIO, str(tmp_path), "s", steps, cfg, "all")
+    (_, _, argv), = graph_processes("all", SCENARIO, bag_dir=str(tmp_path), session="s", max_steps=steps,
+                                    config_dir=cfg)
     _, specs = parse_site_args(argv[1:])
     ctx = rclpy.Context()
     rclpy.init(args=[], context=ctx)

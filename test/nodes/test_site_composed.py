@@ -2,8 +2,8 @@
 nodes each with the parameters its separate process gets.
 
 In-process: the nodes are built by the entry point's own builder (parse_site_args + build_site) in
-a private Context, from the argument lists scripts/_launch.sh gives the separate processes
-(_site_args); names, namespaces, parameters (params files + scoped -p), and one encoder sample
+a private Context, from the argument lists the launcher gives the separate processes
+(eaob_teleop.launch.site_processes); names, namespaces, parameters (params files + scoped -p), and one encoder sample
 through device -> observer -> controller -> device. Subprocess: run_all.sh --composed as users
 start it, stopped cleanly at the end of --duration with no process left behind.
 """
@@ -26,26 +26,16 @@ from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 
 from node_harness import domain_processes
 
+from eaob_teleop.launch import site_processes
+
 ROOT = Path(__file__).resolve().parents[2]
 SCENARIO = "thesis_5_4_3"          # 2 joints: the device params file (3 joints) is fitted by -p
 
 
 def script_args(side: str, scenario: str = SCENARIO) -> dict[str, list[str]]:
-    """The ROS arguments scripts/_launch.sh passes each node of a site (both configurations)."""
-    code = ('source scripts/_launch.sh; launch_env; SCENARIO="$1" MODE=realtime; _site_args "$2"; _sim_args "$2"; '
-            'for a in DEVICE OBSERVER CONTROLLER SIM; do echo "== $a"; '
-            'eval "printf \'%s\\n\' \\"\\${${a}_ARGS[@]}\\""; done')
-    env = dict(os.environ)
-    env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)
-    out = subprocess.run(["bash", "-c", code, "_", scenario, side], cwd=ROOT, env=env, check=True,
-                         capture_output=True, text=True, timeout=60).stdout
-    args: dict[str, list[str]] = {}
-    for line in out.splitlines():
-        if line.startswith("== "):
-            cur = args.setdefault(line[3:].lower(), [])
-        else:
-            cur.append(line)
-    return args
+    """The ROS arguments the launcher (run_SIDE.sh --sim) passes each node of a site."""
+    procs = site_processes(side, scenario, sim=True)
+    return {p.argv[0].replace("phantom_sim", "sim"): list(p.argv[2:]) for p in procs}
 
 
 def test_parse_site_args():

@@ -1,19 +1,23 @@
-"""scripts/_launch.sh ``supervise``: which child's death stops the session (``_exit_policy``).
+"""eaob_teleop.launch.supervise: which child's death stops the session (``exit_policy``).
 
-No ROS here: ``supervise`` runs in a bash subprocess that sources _launch.sh, over stand-in
-children (``start NAME fake_node ...``: a bash script that exits with a given status after a given
+No ROS here: ``Supervisor.supervise`` runs in a Python subprocess over stand-in children
+(``Proc(NAME, ..., (fake_node, ...))``: a bash script that exits with a given status after a given
 time, or runs until SIGINT / SIGTERM and then exits 0 like an rclpy node), and the graph-up wait
-(``python scripts/_graph_up.py``) replaced by a shell function that reports the graph up after a
-moment. Every stand-in writes what happens to it into a file, so the assertions do not depend on
+(``python -m eaob_teleop.launch.graph_up``) replaced by a shell command that reports the graph up
+after a moment. Every stand-in writes what happens to it into a file, so the assertions do not depend on
 when the output filters flush."""
 
+import json
 import os
 import re
 import subprocess
+import sys
 import time
 from pathlib import Path
 
 import pytest
+
+from eaob_teleop.launch import exit_policy
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -29,17 +33,20 @@ echo "$1 exits $3" >> "$EVENTS"
 exit "$3"
 """
 
-DRIVER = r"""set -euo pipefail
-source "$ROOT/scripts/_launch.sh"
-launch_env
-python() { sleep "$GRAPH_UP_S"; touch "$UP_FILE"; }    # stands in for scripts/_graph_up.py
-for spec in "${SPECS[@]}"; do
-    read -r name life status wait_up <<< "$spec"
-    start "$name" "$FAKE" "$name" "$life" "$status" "$wait_up"
-done
-rc=0
-supervise "$DURATION" || rc=$?
-echo "supervise returned $rc"
+DRIVER = r"""
+import json, os, subprocess, sys
+from eaob_teleop.launch import Proc, Supervisor
+
+class Launcher(Supervisor):
+    def _start_graph_up(self, duration):          # stands in for eaob_teleop.launch.graph_up
+        return subprocess.Popen(["bash", "-c", 'sleep "$GRAPH_UP_S"; touch "$UP_FILE"'])
+
+sup = Launcher("launch_test")
+sup.install_signal_handlers()
+for name, life, status, wait_up in json.loads(os.environ["SPECS"]):
+    sup.start(Proc(name, ("/" + name,), (os.environ["FAKE"], name, life, str(status), str(wait_up))))
+rc = sup.supervise(os.environ["DURATION"])
+print(f"supervise returned {rc}", flush=True)
 """
 
 
@@ -70,13 +77,13 @@ def _supervise(tmp_path: Path, children: list[tuple[str, str, int, int]], durati
     fake.chmod(0o755)
     events = tmp_path / "events"
     events.write_text("")
-    specs = " ".join(f"'{n} {life} {status} {wait_up}'" for n, life, status, wait_up in children)
-    env = dict(os.environ, ROOT=str(ROOT), FAKE=str(fake), EVENTS=str(events), UP_FILE=str(tmp_path / "up"),
-               GRAPH_UP_S=str(graph_up_s), DURATION=str(duration), STOP_TIMEOUT_S="5")
+    env = dict(os.environ, SPECS=json.dumps(children), FAKE=str(fake), EVENTS=str(events),
+               UP_FILE=str(tmp_path / "up"), GRAPH_UP_S=str(graph_up_s), DURATION=str(duration),
+               STOP_TIMEOUT_S="5")
     env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)
     t0 = time.monotonic()
-    proc = subprocess.run(["bash", "-c", f"SPECS=({specs})\n" + DRIVER, "launch_test"], env=env,
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run([sys.executable, "-c", DRIVER], env=env, capture_output=True, text=True,
+                          timeout=60)
     elapsed = time.monotonic() - t0
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out                  # the driver itself ran to its end
@@ -152,11 +159,7 @@ def test_exit_policy_table():
              "master/device", "slave/device", "master/controller", "slave/controller", "master/site",
              "slave/site", "all", "sim+sites", "phantom_sim", "master/phantom_sim", "slave/phantom_sim",
              "observer", "master/recorder", "nonsense", ""]
-    code = 'source scripts/_launch.sh; for n in "$@"; do echo "$n=$(_exit_policy "$n")"; done'
-    proc = subprocess.run(["bash", "-c", code, "policy", *names], cwd=ROOT, capture_output=True, text=True,
-                          timeout=30)
-    assert proc.returncode == 0, proc.stderr
-    got = dict(line.split("=", 1) for line in proc.stdout.splitlines())
+    got = {n: exit_policy(n) for n in names}
     assert got["recorder"] == "continue: nothing more is recorded"
     assert got["delay_relay"].startswith("continue: the link is down; the controllers go to their safe torque "
                                          "on their link timeout")

@@ -1,6 +1,8 @@
-"""Wait until every node named on the command line is in the ROS graph (used by scripts/_launch.sh
-to start a --duration only once the graph is up: a node stopped while still importing cannot
-shut down cleanly). Exit 0 when all are up, 1 with the missing names after --timeout seconds."""
+"""``python -m eaob_teleop.launch.graph_up [--timeout S] NODE...``: exit 0 once every fully
+qualified node named is in the ROS graph, 1 with the missing names after --timeout seconds.
+
+Why: the launcher's --duration starts only once the graph is up (a node stopped while still
+importing cannot shut down cleanly); rclpy stays out of the launcher's own process."""
 
 import argparse
 import sys

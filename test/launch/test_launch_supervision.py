@@ -1,6 +1,7 @@
 """scripts/run_all.sh takes its nodes along however it ends: SIGKILL of the launcher, a second
 Ctrl-C 0.5 s after the first, SIGHUP (a closed terminal). After each, no process of the graph's
-ROS domain is left 5 s later (the nodes arm a parent-death SIGTERM: nodes/_common.die_with_parent).
+ROS domain is left 5 s later (the nodes arm a parent-death SIGTERM: nodes/_common.die_with_parent;
+the launcher is eaob_teleop.launch, which run_all.sh execs).
 """
 
 from __future__ import annotations
@@ -10,13 +11,15 @@ import re
 import shutil
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
 import pytest
-from node_harness import domain_processes
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "test" / "nodes"))
+from node_harness import domain_processes  # noqa: E402
 
 pytestmark = pytest.mark.skipif(
     not all(shutil.which(x, path=str(ROOT / ".venv" / "bin"))
