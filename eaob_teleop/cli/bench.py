@@ -1,6 +1,7 @@
 """``eaob-bench [observer|scenario|graph|budget|all] [--json FILE]``: the DESIGN "Performance"
 figures (``all`` = observer, scenario, graph); ``budget``: the graph's CPU per control period by
-component, every node in one process (:func:`eaob_teleop.bench.bench_graph_budget`)."""
+component, every node in one process (:func:`eaob_teleop.bench.bench_graph_budget`). Prints each
+result (and the path that ran: kernel, baseline, configuration) and writes them as JSON."""
 
 from __future__ import annotations
 
@@ -9,8 +10,6 @@ import json
 import sys
 
 from .. import bench
-
-_NOT_YET: dict[str, str] = {}
 
 
 def _print_graph(r: dict) -> None:
@@ -60,7 +59,8 @@ def _print_budget(r: dict) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="eaob-bench",
-        description="Measure observer step time (and, once built, scenario and graph figures).",
+        description="Measure the observer's step time, the offline runner's speed and the node "
+                    "graph's figures (DESIGN \"Performance\").",
     )
     parser.add_argument("which", nargs="?", default="all", choices=["observer", "scenario", "graph", "budget", "all"],
                         help="all = observer, scenario and graph; budget: the graph's CPU per "
@@ -101,11 +101,6 @@ def main(argv: list[str] | None = None) -> int:
     result: dict = {}
     wanted = ["observer", "scenario", "graph"] if args.which == "all" else [args.which]
     for name in wanted:
-        if name in _NOT_YET:
-            print(f"eaob-bench {name}: not available yet: needs {_NOT_YET[name]}", file=sys.stderr)
-            if args.which != "all":
-                return 2
-            continue
         if name == "graph":
             r = bench.bench_graph(args.seconds, args.graph_scenario, config=args.config,
                                   domain_id=args.domain_id, keep_dir=args.keep,
