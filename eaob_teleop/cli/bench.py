@@ -1,6 +1,7 @@
 """``eaob-bench [observer|scenario|graph|budget|all] [--json FILE]``: the DESIGN "Performance"
 figures (``all`` = observer, scenario, graph); ``budget``: the graph's CPU per control period by
-component, every node in one process (:func:`eaob_teleop.bench.bench_graph_budget`)."""
+component, every node in one process (:func:`eaob_teleop.bench.bench_graph_budget`). Prints each
+result (and the path that ran: kernel, baseline, configuration) and writes them as JSON."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import json
 import sys
 
 from .. import bench
+
 
 def _print_graph(r: dict) -> None:
     print(f"graph ({r['config']}, {len(r['cpu_percent'])} processes, {r['scenario']}, "
@@ -57,8 +59,8 @@ def _print_budget(r: dict) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="eaob-bench",
-        description="Measure the observer step time, the scenario run time and the graph's "
-                    "latency and CPU.",
+        description="Measure the observer's step time, the offline runner's speed and the node "
+                    "graph's figures (DESIGN \"Performance\").",
     )
     parser.add_argument("which", nargs="?", default="all", choices=["observer", "scenario", "graph", "budget", "all"],
                         help="all = observer, scenario and graph; budget: the graph's CPU per "
