@@ -74,6 +74,16 @@ def run_nodes(build, args=None, executor: str = "single") -> None:
     die_with_parent()
     stop: list = []
     own = executor == "events" and threading.current_thread() is threading.main_thread()
+    interrupted: list = []
+    if not own and threading.current_thread() is threading.main_thread():
+        # rclpy's SIGINT handler chains to this one: a KeyboardInterrupt that lands inside a
+        # pybind11 call (take_message) comes out as a RuntimeError while the context is still
+        # up; the flag says it was the stop signal, not a failure
+        def _interrupted(signum, frame):
+            interrupted.append(signum)
+            raise KeyboardInterrupt
+
+        previous_sigint = signal.signal(signal.SIGINT, _interrupted)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO if own else None)
     old = {s: signal.signal(s, lambda signum, frame: stop.append(signum))
            for s in (signal.SIGINT, signal.SIGTERM)} if own else {}
@@ -88,15 +98,17 @@ def run_nodes(build, args=None, executor: str = "single") -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
-        if rclpy.ok():
+        if rclpy.ok() and not interrupted:
             raise
-        # the context was shut down under spin_once: a stop, not a failure
+        # the context was shut down under spin_once, or Ctrl-C interrupted it: a stop
     finally:
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
         for s, handler in old.items():
             signal.signal(s, handler)
+        if not own and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, previous_sigint)
 
 
 def publish_diagnostics(node, publisher, status, values: dict) -> None:
