@@ -38,6 +38,7 @@ import numpy as np
 
 __all__ = [
     "rmse",
+    "finite_list",
     "masked_rmse",
     "contact_intervals",
     "merge_intervals",
@@ -121,7 +122,7 @@ def relative_error(estimate, truth, tiny: float = 1e-12) -> np.ndarray:
     return (est - tru) / denom
 
 
-def _list(x) -> list | None:
+def finite_list(x) -> list | None:
     if x is None:
         return None
     return [None if not math.isfinite(v) else float(v) for v in np.asarray(x, dtype=float).ravel()]
@@ -162,29 +163,29 @@ def estimator_metrics(
     free = ~contact.any(axis=1)
     te_err = np.asarray(rec["est_te"]) - np.asarray(rec["te"])
     out: dict = {"side": side, "samples": int(T)}
-    out["force_rmse"] = _list(rmse(te_err))
-    out["te_rmse_contact"] = _list(masked_rmse(te_err, contact))
-    out["te_rmse_free"] = _list(masked_rmse(te_err, free))
-    out["te_max_abs_error"] = _list(np.max(np.abs(te_err), axis=0)) if T else None
-    out["position_rmse_estimate"] = _list(rmse(np.asarray(rec["est_q"]) - np.asarray(rec["q"])))
+    out["force_rmse"] = finite_list(rmse(te_err))
+    out["te_rmse_contact"] = finite_list(masked_rmse(te_err, contact))
+    out["te_rmse_free"] = finite_list(masked_rmse(te_err, free))
+    out["te_max_abs_error"] = finite_list(np.max(np.abs(te_err), axis=0)) if T else None
+    out["position_rmse_estimate"] = finite_list(rmse(np.asarray(rec["est_q"]) - np.asarray(rec["q"])))
     if "qd" in rec and "est_qd" in rec:
-        out["velocity_rmse_estimate"] = _list(rmse(np.asarray(rec["est_qd"]) - np.asarray(rec["qd"])))
+        out["velocity_rmse_estimate"] = finite_list(rmse(np.asarray(rec["est_qd"]) - np.asarray(rec["qd"])))
     if estimates_theta and theta_true is not None and T:
-        out["theta_error_final"] = _list(relative_error(np.asarray(rec["est_theta"])[-1], theta_true))
+        out["theta_error_final"] = finite_list(relative_error(np.asarray(rec["est_theta"])[-1], theta_true))
     else:
         out["theta_error_final"] = None
     if estimates_friction and vv_true is not None and vc_true is not None and T:
         final = np.concatenate([np.asarray(rec["est_vv"])[-1], np.asarray(rec["est_vc"])[-1]])
-        out["friction_error_final"] = _list(relative_error(final, np.concatenate([vv_true, vc_true])))
+        out["friction_error_final"] = finite_list(relative_error(final, np.concatenate([vv_true, vc_true])))
     else:
         out["friction_error_final"] = None
     if T:
-        out["theta_final"] = _list(np.asarray(rec["est_theta"])[-1])
-        out["vv_final"] = _list(np.asarray(rec["est_vv"])[-1])
-        out["vc_final"] = _list(np.asarray(rec["est_vc"])[-1])
+        out["theta_final"] = finite_list(np.asarray(rec["est_theta"])[-1])
+        out["vv_final"] = finite_list(np.asarray(rec["est_vv"])[-1])
+        out["vc_final"] = finite_list(np.asarray(rec["est_vc"])[-1])
     out["tracking"] = {
-        "position_rms_free": _list(masked_rmse(np.asarray(rec["q_d"]) - np.asarray(rec["q"]), free)),
-        "torque_rms_contact": _list(masked_rmse(np.asarray(rec["tau"]) - np.asarray(rec["te"]), contact)),
+        "position_rms_free": finite_list(masked_rmse(np.asarray(rec["q_d"]) - np.asarray(rec["q"]), free)),
+        "torque_rms_contact": finite_list(masked_rmse(np.asarray(rec["tau"]) - np.asarray(rec["te"]), contact)),
     }
     out["contact_intervals"] = contact_intervals(t, contact, merge_gap_s)
     if "est_nis" in rec and T:
@@ -236,10 +237,10 @@ def delayed_torque_readings(th, te, th_hat, te_hat, contact, seq) -> dict:
     err = th - te
     ms = np.mean(err[c] ** 2, axis=0) if c.any() else np.full(err.shape[1:], np.nan)
     return {
-        "torque_rms_contact_delayed": _list(masked_rmse(np.nan_to_num(th - _rows_at(te, seq)), ok)),
-        "torque_rms_contact_displayed": _list(masked_rmse(
+        "torque_rms_contact_delayed": finite_list(masked_rmse(np.nan_to_num(th - _rows_at(te, seq)), ok)),
+        "torque_rms_contact_displayed": finite_list(masked_rmse(
             np.nan_to_num(np.asarray(th_hat, dtype=float) - _rows_at(te_hat, seq)), ok)),
-        "torque_ms_contact": _list(ms),
+        "torque_ms_contact": finite_list(ms),
     }
 
 
@@ -269,9 +270,9 @@ def pd_contact_error_terms(err, contact, *, K_m, K_s, P_m, P_s, qd_m, qd_s, q_m,
     coup = (np.nan_to_num(np.asarray(q_m) - q_s_recv) @ np.asarray(P_m).T
             + np.nan_to_num(np.asarray(q_s) - q_m_recv) @ np.asarray(P_s).T)
     err = np.asarray(err, dtype=float)
-    return {"total": _list(masked_rmse(err, ok)), "damping": _list(masked_rmse(damp, ok)),
-            "coupling": _list(masked_rmse(coup, ok)),
-            "rest": _list(masked_rmse(err - damp - coup, ok))}
+    return {"total": finite_list(masked_rmse(err, ok)), "damping": finite_list(masked_rmse(damp, ok)),
+            "coupling": finite_list(masked_rmse(coup, ok)),
+            "rest": finite_list(masked_rmse(err - damp - coup, ok))}
 
 
 def four_channel_contact_error_terms(err, contact, terms: Mapping[str, np.ndarray], intervals,
@@ -301,19 +302,19 @@ def four_channel_contact_error_terms(err, contact, terms: Mapping[str, np.ndarra
     c = np.asarray(contact, dtype=bool)
     c = c.any(axis=1) if c.ndim == 2 else c
     err = np.asarray(err, dtype=float)
-    out = {"total": _list(masked_rmse(err, c))}
+    out = {"total": finite_list(masked_rmse(err, c))}
     rest = err.copy()
     for name, arr in terms.items():
         arr = np.asarray(arr, dtype=float)
-        out[name] = _list(masked_rmse(arr, c))
+        out[name] = finite_list(masked_rmse(arr, c))
         rest = rest - arr
-    out["rest"] = _list(masked_rmse(rest, c))
+    out["rest"] = finite_list(masked_rmse(rest, c))
     t = np.asarray(t, dtype=float)
     inertia = np.asarray(terms["inertia"], dtype=float)
     floor = []
     for t0, t1 in intervals:
         rows = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
-        floor.append(_list(np.abs(np.mean(inertia[rows], axis=0))) if rows.any() else None)
+        floor.append(finite_list(np.abs(np.mean(inertia[rows], axis=0))) if rows.any() else None)
     out["inertia_floor"] = floor
     return out
 

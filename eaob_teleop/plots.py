@@ -19,12 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_result", "plot_tracking", "plot_te", "plot_params", "plot_nis", "plot_te_compare"]
+__all__ = ["plot_result", "plot_tracking", "plot_te", "plot_params", "plot_nis", "plot_te_compare",
+           "pyplot", "decimate", "shade_contact", "save_figure"]
 
 _MAX_POINTS = 4000
 
 
-def _plt():
+def pyplot():
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -33,11 +34,11 @@ def _plt():
     return plt
 
 
-def _dec(T: int) -> slice:
+def decimate(T: int) -> slice:
     return slice(None, None, max(1, T // _MAX_POINTS))
 
 
-def _shade_contact(ax, t, contact) -> None:
+def shade_contact(ax, t, contact) -> None:
     """Shade the intervals where ``contact`` (T,) holds."""
     if contact.size == 0 or not contact.any():
         return
@@ -52,23 +53,23 @@ def _shade_contact(ax, t, contact) -> None:
         ax.axvspan(t[a], t[b], color="0.85", zorder=0, lw=0)
 
 
-def _save(fig, path: Path) -> Path:
+def save_figure(fig, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    _plt().close(fig)
+    pyplot().close(fig)
     return path
 
 
 def plot_tracking(lp, title: str, path: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     a = lp.arrays
     t = a["t"]
-    s = _dec(t.size)
+    s = decimate(t.size)
     n = a["q"].shape[1]
     fig, axes = plt.subplots(n, 1, figsize=(8, 2.4 * n), sharex=True, squeeze=False)
     for i in range(n):
         ax = axes[i, 0]
-        _shade_contact(ax, t[s], a["contact"][s, i])
+        shade_contact(ax, t[s], a["contact"][s, i])
         ax.plot(t[s], a["q_d"][s, i], "k--", lw=1.0, label="D (desired)")
         ax.plot(t[s], a["q"][s, i], "b-", lw=1.2, label="A (actual)")
         ax.plot(t[s], a["est_q"][s, i], "r:", lw=1.2, label="E (estimated)")
@@ -77,19 +78,19 @@ def plot_tracking(lp, title: str, path: Path) -> Path:
     axes[0, 0].legend(loc="upper right", fontsize=8)
     axes[0, 0].set_title(title)
     axes[-1, 0].set_xlabel("t (s)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_te(lp, title: str, path: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     a = lp.arrays
     t = a["t"]
-    s = _dec(t.size)
+    s = decimate(t.size)
     n = a["te"].shape[1]
     fig, axes = plt.subplots(n, 1, figsize=(8, 2.4 * n), sharex=True, squeeze=False)
     for i in range(n):
         ax = axes[i, 0]
-        _shade_contact(ax, t[s], a["contact"][s, i])
+        shade_contact(ax, t[s], a["contact"][s, i])
         ax.plot(t[s], a["te"][s, i], "k-", lw=1.2, label="T_e (truth)")
         ax.plot(t[s], a["est_te"][s, i], "r-", lw=0.9, alpha=0.85, label="T_e estimate")
         ax.set_ylabel(f"T_e{i + 1} (N m)")
@@ -97,14 +98,14 @@ def plot_te(lp, title: str, path: Path) -> Path:
     axes[0, 0].legend(loc="upper right", fontsize=8)
     axes[0, 0].set_title(title)
     axes[-1, 0].set_xlabel("t (s)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_params(lp, theta_true, vv_true, vc_true, title: str, path: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     a = lp.arrays
     t = a["t"]
-    s = _dec(t.size)
+    s = decimate(t.size)
     rows = int(lp.estimates_theta) + int(lp.estimates_friction)
     fig, axes = plt.subplots(rows, 1, figsize=(8, 2.8 * rows), sharex=True, squeeze=False)
     r = 0
@@ -132,17 +133,17 @@ def plot_params(lp, theta_true, vv_true, vc_true, title: str, path: Path) -> Pat
         ax.legend(loc="upper right", fontsize=7, ncol=min(2 * n, 6))
     axes[0, 0].set_title(title + " (dashed: truth)")
     axes[-1, 0].set_xlabel("t (s)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_nis(lp, title: str, path: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     a = lp.arrays
     t = a["t"]
-    s = _dec(t.size)
+    s = decimate(t.size)
     fig, axes = plt.subplots(2, 1, figsize=(8, 4.5), sharex=True)
     truth = a["contact"].any(axis=1)
-    _shade_contact(axes[0], t[s], truth[s])
+    shade_contact(axes[0], t[s], truth[s])
     axes[0].semilogy(t[s], np.maximum(a["est_nis"][s], 1e-12), "b-", lw=0.7)
     axes[0].set_ylabel("NIS")
     axes[0].grid(True, alpha=0.3)
@@ -152,29 +153,29 @@ def plot_nis(lp, title: str, path: Path) -> Path:
     axes[1].set_ylim(-0.1, 1.1)
     axes[1].legend(loc="upper right", fontsize=8)
     axes[1].set_xlabel("t (s)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_te_compare(result, path: Path) -> Path:
-    plt = _plt()
+    plt = pyplot()
     loops = list(result.loops.values())
     ref = loops[0].arrays
     n = ref["te"].shape[1]
     fig, axes = plt.subplots(n, 1, figsize=(8, 2.4 * n), sharex=True, squeeze=False)
     for i in range(n):
         ax = axes[i, 0]
-        s = _dec(ref["t"].size)
+        s = decimate(ref["t"].size)
         ax.plot(ref["t"][s], ref["te"][s, i], "k-", lw=1.6, label=f"truth ({loops[0].name} loop)")
         for lp in loops:
             a = lp.arrays
-            s = _dec(a["t"].size)
+            s = decimate(a["t"].size)
             ax.plot(a["t"][s], a["est_te"][s, i], lw=0.8, alpha=0.85, label=lp.name)
         ax.set_ylabel(f"T_e{i + 1} (N m)")
         ax.grid(True, alpha=0.3)
     axes[0, 0].legend(loc="upper right", fontsize=7, ncol=3)
     axes[0, 0].set_title(f"{result.scenario.name}: T_e estimates")
     axes[-1, 0].set_xlabel("t (s)")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_result(result, out_dir) -> list[Path]:
@@ -204,7 +205,7 @@ def plot_bilateral(result, out_dir) -> list[Path]:
     """Figures of a bilateral run: master vs slave position (task space and joints), T_h vs T_e
     with their estimates, the channel's delays (age of the packet each side used), parameter
     convergence per side."""
-    plt = _plt()
+    plt = pyplot()
     out = Path(out_dir)
     lm, ls = result.loops["master"], result.loops["slave"]
     a_m, a_s = lm.arrays, ls.arrays
@@ -212,7 +213,7 @@ def plot_bilateral(result, out_dir) -> list[Path]:
     paths: list[Path] = []
     if t.shape[0] < 2:
         return paths
-    sl = _dec(t.shape[0])
+    sl = decimate(t.shape[0])
     name = result.scenario.name + ("" if result.stable else f" (stopped at {result.t_end_s:.2f} s)")
     contact = np.asarray(a_s["contact"], dtype=bool).any(axis=1)
     n = a_m["q"].shape[1]
@@ -224,19 +225,19 @@ def plot_bilateral(result, out_dir) -> list[Path]:
         ax.plot(t[sl], a_m["x"][sl, i], label="master (true)")
         ax.plot(t[sl], a_s["x"][sl, i], label="slave (true)")
         ax.set_ylabel(f"x{i + 1} (m)")
-        _shade_contact(ax, t, contact)
+        shade_contact(ax, t, contact)
     for j in range(n):
         ax = axes[m + j, 0]
         ax.plot(t[sl], a_m["q"][sl, j], label="q_m")
         ax.plot(t[sl], a_s["q"][sl, j], label="q_s")
         ax.plot(t[sl], a_s["q_d"][sl, j], "--", lw=0.8, label="q_m as received by the slave")
         ax.set_ylabel(f"q{j + 1} (rad)")
-        _shade_contact(ax, t, contact)
+        shade_contact(ax, t, contact)
     axes[0, 0].legend(loc="best", fontsize=7)
     axes[m, 0].legend(loc="best", fontsize=7)
     axes[-1, 0].set_xlabel("t (s)")
     fig.suptitle(f"{name}: master vs slave position")
-    paths.append(_save(fig, out / "position.png"))
+    paths.append(save_figure(fig, out / "position.png"))
     # forces
     fig, axes = plt.subplots(n, 1, figsize=(9, 2.4 * n), sharex=True, squeeze=False)
     for j in range(n):
@@ -246,11 +247,11 @@ def plot_bilateral(result, out_dir) -> list[Path]:
         ax.plot(t[sl], a_s["te_env"][sl, j], label="T_e (true)")
         ax.plot(t[sl], a_s["est_te"][sl, j], "--", lw=0.8, label=f"T_e_hat ({ls.name})")
         ax.set_ylabel(f"joint {j + 1} (N m)")
-        _shade_contact(ax, t, contact)
+        shade_contact(ax, t, contact)
     axes[0, 0].legend(loc="best", fontsize=7)
     axes[-1, 0].set_xlabel("t (s)")
     fig.suptitle(f"{name}: T_h vs T_e and estimates")
-    paths.append(_save(fig, out / "forces.png"))
+    paths.append(save_figure(fig, out / "forces.png"))
     # delays
     fig, ax = plt.subplots(1, 1, figsize=(9, 3))
     ax.plot(t[sl], a_s["remote_age"][sl], lw=0.8, label="forward (master -> slave): age at the slave")
@@ -259,7 +260,7 @@ def plot_bilateral(result, out_dir) -> list[Path]:
     ax.set_ylabel("delay (s)")
     ax.legend(loc="best", fontsize=7)
     ax.set_title(f"{name}: channel delays")
-    paths.append(_save(fig, out / "delays.png"))
+    paths.append(save_figure(fig, out / "delays.png"))
     # parameters
     p = result.scenario.data["plant"]
     for side, lp in (("master", lm), ("slave", ls)):

@@ -16,17 +16,9 @@ PKG = Path(__file__).resolve().parents[1] / "eaob_teleop"
 
 #: (importing module, imported module, name): private names imported across packages today
 KNOWN_PRIVATE = {
-    ("eaob_teleop.bag.estimate", "eaob_teleop.plots", "_dec"),
-    ("eaob_teleop.bag.estimate", "eaob_teleop.plots", "_plt"),
-    ("eaob_teleop.bag.estimate", "eaob_teleop.plots", "_save"),
-    ("eaob_teleop.bag.estimate", "eaob_teleop.plots", "_shade_contact"),
-    ("eaob_teleop.bag.report", "eaob_teleop.plots", "_dec"),
-    ("eaob_teleop.bag.report", "eaob_teleop.plots", "_plt"),
-    ("eaob_teleop.bag.report", "eaob_teleop.plots", "_save"),
     ("eaob_teleop.bench.budget", "eaob_teleop.nodes._common", "make_executor"),
     ("eaob_teleop.bench.graph", "eaob_teleop.nodes._common", "make_executor"),
     ("eaob_teleop.launch.graph_up", "eaob_teleop.nodes._common", "die_with_parent"),
-    ("eaob_teleop.sim.bilateral", "eaob_teleop.metrics", "_list"),
 }
 
 

@@ -403,22 +403,22 @@ def plot_estimate(session: Session, side: str, run: ReplayRun, truth_cfg, out_di
     paths: list[Path] = []
     if new["stamp_ns"].size < 2:
         return paths
-    plt = P._plt()
+    plt = P.pyplot()
     n = truth["effort"].shape[1]
     label = "-T_h" if side == "master" else "T_e"
     fig, axes = plt.subplots(n, 1, figsize=(9, 2.4 * n), sharex=True, squeeze=False)
     tt = times_s(truth["stamp_ns"], t0)
-    st = P._dec(tt.size)
+    st = P.decimate(tt.size)
     tn = times_s(new["stamp_ns"], t0)
-    sn = P._dec(tn.size)
+    sn = P.decimate(tn.size)
     for j in range(n):
         ax = axes[j, 0]
         if contact is not None:
-            P._shade_contact(ax, tt[st], contact[st].any(axis=1))
+            P.shade_contact(ax, tt[st], contact[st].any(axis=1))
         ax.plot(tt[st], truth["effort"][st, j], "k-", lw=1.4, label=f"{label} truth")
         if rec is not None and rec["stamp_ns"].size:
             tr = times_s(rec["stamp_ns"], t0)
-            sr = P._dec(tr.size)
+            sr = P.decimate(tr.size)
             ax.plot(tr[sr], rec["external_torque"][sr, j], "b-", lw=1.0, alpha=0.8,
                     label=f"recorded ({rec.get('estimator', '')})")
         ax.plot(tn[sn], new["external_torque"][sn, j], "r--", lw=0.9, label=f"replayed ({run.setup.name})")
@@ -427,7 +427,7 @@ def plot_estimate(session: Session, side: str, run: ReplayRun, truth_cfg, out_di
     axes[0, 0].legend(loc="best", fontsize=7)
     axes[0, 0].set_title(f"{side}: {label} estimate vs truth ({run.setup.source})", fontsize=8)
     axes[-1, 0].set_xlabel("t (s)")
-    paths.append(P._save(fig, out / f"{side}_te.png"))
+    paths.append(P.save_figure(fig, out / f"{side}_te.png"))
     if run.setup.estimates_theta or run.setup.estimates_friction:
         tp = _truth_params(truth_cfg, side)
         if tp is None:                          # unknown truth: relative to the initial values

@@ -286,13 +286,13 @@ def plot_report(res, out_dir) -> list[Path]:
         res = replace(res, loops={s: replace(lp, estimates_theta=False, estimates_friction=False)
                                   for s, lp in res.loops.items()})
     paths = P.plot_bilateral(res, out)
-    plt = P._plt()
+    plt = P.pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
     drew = False
     for direction, d in res.channel_log.items():
         ds = d.get("delay_series")
         if ds is not None and ds["delay_s"].size:
-            s = P._dec(ds["delay_s"].size)
+            s = P.decimate(ds["delay_s"].size)
             axes[0].plot(ds["send_s"][s], ds["delay_s"][s], ".", ms=2, label=direction)
             drew = True
         dr = d.get("dropped_series")
@@ -307,7 +307,7 @@ def plot_report(res, out_dir) -> list[Path]:
         ax.legend(loc="best", fontsize=7)
     axes[0].set_title(f"{res.scenario.name}: recorded packet delays and losses")
     if drew:
-        paths.append(P._save(fig, out / "channel.png"))
+        paths.append(P.save_figure(fig, out / "channel.png"))
     else:
         plt.close(fig)
     return paths

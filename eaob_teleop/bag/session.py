@@ -577,7 +577,7 @@ def truth_contact(cfg: Scenario | None, truth: dict, t: np.ndarray) -> tuple[np.
     """The slave's truth contact per sample and joint, (T, n) bool, and how it was found.
 
     With the scenario: its environment's own contact test on the recorded truth (q, qd), exactly
-    as the offline runner records ``contact`` (``env._contact(t_k, q, qd)``). Without: a joint is
+    as the offline runner records ``contact`` (``env.in_contact(t_k, q, qd)``). Without: a joint is
     in contact where the recorded T_e truth is non-zero (what a spring wall gives; a scenario
     with a time-driven torque and a threshold can differ).
     """
@@ -587,8 +587,7 @@ def truth_contact(cfg: Scenario | None, truth: dict, t: np.ndarray) -> tuple[np.
 
         model = cfg.build_model()
         env = build_environment(cfg.data["environment"], model.n, model)
-        contact = env._contact
-        out = np.array([contact(float(tk), qk.tolist(), qdk.tolist())
+        out = np.array([env.in_contact(float(tk), qk, qdk)
                         for tk, qk, qdk in zip(t, q, qd)], dtype=bool).reshape(q.shape)
         return out, "scenario environment on the recorded truth (as the offline runner)"
     return truth["effort"] != 0.0, "recorded T_e truth != 0 (no scenario)"

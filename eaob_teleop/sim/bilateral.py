@@ -405,7 +405,7 @@ def bilateral_metrics(result: BilateralResult) -> dict:
                   "t_end_s": lp.t_end_s,
                   "truth": "-T_h (the master's T_ext of (3.9))" if side == "master" else "T_e"})
         if T:
-            m["theta_series_final"] = _metrics._list(lp.arrays["est_theta"][-1])
+            m["theta_series_final"] = _metrics.finite_list(lp.arrays["est_theta"][-1])
         per[lp.name] = m
     free = ~contact_any
     ex = a_m["x"] - a_s["x"] if T else np.zeros((0, 1))
@@ -414,12 +414,12 @@ def bilateral_metrics(result: BilateralResult) -> dict:
     ex_del = _delayed_error(a_s, a_m["x"]) if T else np.zeros((0, 1))
     ok_del = free & np.all(np.isfinite(ex_del), axis=1) if T else free
     tracking = {
-        "position_rms_free": _metrics._list(_metrics.masked_rmse(ex, free)),
-        "torque_rms_contact": _metrics._list(_metrics.masked_rmse(dtorque, contact_any)),
-        "torque_rms_contact_estimated": _metrics._list(_metrics.masked_rmse(
+        "position_rms_free": _metrics.finite_list(_metrics.masked_rmse(ex, free)),
+        "torque_rms_contact": _metrics.finite_list(_metrics.masked_rmse(dtorque, contact_any)),
+        "torque_rms_contact_estimated": _metrics.finite_list(_metrics.masked_rmse(
             (-a_m["est_te"] - a_s["est_te"]) if T else dtorque, contact_any)),
-        "position_rms_free_joint": _metrics._list(_metrics.masked_rmse(eq, free)),
-        "position_rms_free_delayed": _metrics._list(_metrics.masked_rmse(np.nan_to_num(ex_del), ok_del)),
+        "position_rms_free_joint": _metrics.finite_list(_metrics.masked_rmse(eq, free)),
+        "position_rms_free_delayed": _metrics.finite_list(_metrics.masked_rmse(np.nan_to_num(ex_del), ok_del)),
         "position_space": "task (model.fk), master minus slave, truth",
         "free_fraction": float(np.mean(free)) if T else None,
     }
@@ -448,8 +448,8 @@ def bilateral_metrics(result: BilateralResult) -> dict:
         ra = ra[np.isfinite(ra)]
         age[side] = ({"min": float(ra.min()), "mean": float(ra.mean()), "max": float(ra.max())}
                      if ra.size else None)
-    motion = {side: {"q_min": _metrics._list(np.min(lp.arrays["q"], axis=0)) if T else None,
-                     "q_max": _metrics._list(np.max(lp.arrays["q"], axis=0)) if T else None}
+    motion = {side: {"q_min": _metrics.finite_list(np.min(lp.arrays["q"], axis=0)) if T else None,
+                     "q_max": _metrics.finite_list(np.max(lp.arrays["q"], axis=0)) if T else None}
               for side, lp in result.loops.items()}
     warnings = {side: list(getattr(law, "stability_warnings", []))
                 for side, law in getattr(result, "laws", {}).items()}
