@@ -15,11 +15,7 @@ from pathlib import Path
 PKG = Path(__file__).resolve().parents[1] / "eaob_teleop"
 
 #: (importing module, imported module, name): private names imported across packages today
-KNOWN_PRIVATE = {
-    ("eaob_teleop.bench.budget", "eaob_teleop.nodes._common", "make_executor"),
-    ("eaob_teleop.bench.graph", "eaob_teleop.nodes._common", "make_executor"),
-    ("eaob_teleop.launch.graph_up", "eaob_teleop.nodes._common", "die_with_parent"),
-}
+KNOWN_PRIVATE: set[tuple[str, str, str]] = set()
 
 
 def _unit(module: str) -> str:

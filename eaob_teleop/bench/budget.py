@@ -157,7 +157,7 @@ def _run_in_one_process(scenario: str, steps: int, work: str, timer: _Timer | No
     import rclpy
 
     from ..nodes import controller, phantom_sim
-    from ..nodes._common import make_executor
+    from ..nodes.runtime import make_executor
     from ..nodes.site import build_site, parse_site_args
 
     proc, = graph_processes("all", scenario, bag_dir=work, session="budget", max_steps=steps)
@@ -224,7 +224,7 @@ def _hop_cost(n: int) -> dict:
     import rclpy
     from sensor_msgs.msg import JointState
 
-    from ..nodes._common import make_executor
+    from ..nodes.runtime import make_executor
 
     ctx = rclpy.Context()
     rclpy.init(args=[], context=ctx)

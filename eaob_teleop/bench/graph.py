@@ -161,7 +161,7 @@ class _Probe:
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
 
-        from ..nodes._common import make_executor
+        from ..nodes.runtime import make_executor
 
         self._rclpy = rclpy
         self.ctx = _init_context(rclpy, domain)

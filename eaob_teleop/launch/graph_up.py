@@ -16,7 +16,7 @@ def main() -> int:
     ap.add_argument("nodes", nargs="+", help="fully qualified node names, e.g. /master/controller")
     ap.add_argument("--timeout", type=float, default=60.0)
     a = ap.parse_args()
-    from eaob_teleop.nodes._common import die_with_parent
+    from eaob_teleop.nodes.runtime import die_with_parent
 
     die_with_parent()                     # a launcher killed with SIGKILL takes this along too
     rclpy.init(args=[])

@@ -4,7 +4,7 @@
 (SIGINT at its default: ``env --default-signal=INT``), its output prefixed with ``[NAME]``, and
 every child dies with the launcher however the launcher ends (SIGKILL included): the children get
 ``EAOB_DIE_WITH_PARENT`` = the launcher's pid and arm a parent-death SIGTERM
-(nodes/_common.die_with_parent). :meth:`Supervisor.supervise` waits until a signal (INT, TERM,
+(nodes/runtime.die_with_parent). :meth:`Supervisor.supervise` waits until a signal (INT, TERM,
 HUP), the duration (which starts once every node is in the graph), a critical child's exit
 (:func:`exit_policy`) or no child left; then :meth:`Supervisor.stop_all` stops every child in
 reverse start order: SIGINT, SIGKILL after ``STOP_TIMEOUT_S`` (default 5 s). A signal during the
@@ -28,7 +28,7 @@ from .graph import LaunchError, Proc
 
 __all__ = ["DIE_WITH_PARENT_ENV", "Supervisor", "child_env", "exit_policy"]
 
-#: the variable the nodes read to arm their parent-death signal (nodes/_common.die_with_parent)
+#: the variable the nodes read to arm their parent-death signal (nodes/runtime.die_with_parent)
 DIE_WITH_PARENT_ENV = "EAOB_DIE_WITH_PARENT"
 
 _STOP = ("master/device", "slave/device", "master/controller", "slave/controller",

@@ -77,7 +77,7 @@ from ..scenario import assemble, load_scenario
 from ..control import ENGAGE_RAMP_S, RemoteSample
 from ..estimation.base import Estimate
 from ..safety import BOUND_DEFAULTS, InputGate, PacketGate, PhysicalBounds, make_seq, session_epoch
-from ._common import (callback_error_values, graph_health, guarded, lock_use_sim_time, now_ns,
+from .runtime import (callback_error_values, graph_health, guarded, lock_use_sim_time, now_ns,
                       publish_diagnostics, run_node)
 
 __all__ = ["ControllerNode", "main", "estimate_from_msg", "READY_QOS"]

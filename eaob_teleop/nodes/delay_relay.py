@@ -65,7 +65,7 @@ from ..scenario import assemble, load_scenario
 from ..network import Link, Packet
 from ..safety import (MAX_EPOCH, PhysicalBounds, check_fields, prepare_bounds, split_seq,
                       stamp_problem)
-from ._common import (callback_error_values, graph_health, guarded, lock_use_sim_time, now_ns,
+from .runtime import (callback_error_values, graph_health, guarded, lock_use_sim_time, now_ns,
                       publish_diagnostics, run_node)
 
 __all__ = ["DelayRelayNode", "main", "DIRECTIONS"]

@@ -66,7 +66,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from ..safety import DeviceSafety, HardwareLimits
-from ._common import (callback_error_values, graph_health, guarded, guarded_service,
+from .runtime import (callback_error_values, graph_health, guarded, guarded_service,
                       lock_use_sim_time, publish_diagnostics, run_node)
 
 __all__ = ["DeviceNode", "main", "READY_QOS", "stamp_s"]

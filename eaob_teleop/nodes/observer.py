@@ -62,7 +62,7 @@ from ..estimation.covariance import as_covariance, as_vector
 from ..estimation.ieaob import IEAOB
 from ..models import make_model
 from ..safety import BOUND_DEFAULTS, InputGate, PhysicalBounds
-from ._common import (callback_error_values, graph_health, guarded, guarded_service,
+from .runtime import (callback_error_values, graph_health, guarded, guarded_service,
                       lock_use_sim_time, now_ns, publish_diagnostics, run_node)
 
 __all__ = ["ObserverNode", "main"]

@@ -91,7 +91,7 @@ from sensor_msgs.msg import JointState
 
 from ..scenario import Scenario, assemble, load_scenario
 from ..safety import stamp_problem
-from ._common import callback_error_values, guarded, publish_diagnostics, run_node
+from .runtime import callback_error_values, guarded, publish_diagnostics, run_node
 
 __all__ = ["PhantomSimNode", "SimDevice", "build_devices", "latency_summary", "main", "SIDES"]
 

@@ -73,7 +73,7 @@ from ..bag import BagWriter
 from ..bag import metadata as md
 from ..bag.errors import BagError
 from ..bag.writer import BagIOError
-from ._common import lock_use_sim_time, publish_diagnostics, run_node
+from .runtime import lock_use_sim_time, publish_diagnostics, run_node
 
 __all__ = ["RecorderNode", "main"]
 

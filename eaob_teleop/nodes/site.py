@@ -40,7 +40,7 @@ path, with no argument parsing of our own beyond splitting at ``--node``. Tokens
 ``--node`` are the process's global ROS arguments (e.g. ``--ros-args --log-level warn``): they
 apply to every node, as the global arguments of any process do.
 
-Spinning and stopping are :func:`eaob_teleop.nodes._common.run_nodes` (the stop handling of every
+Spinning and stopping are :func:`eaob_teleop.nodes.runtime.run_nodes` (the stop handling of every
 node's ``main``): an EventsExecutor driven by a ``spin_once(timeout_sec=0.1)`` loop (not
 ``spin()``: see Findings); SIGINT / SIGTERM shut the context down,
 every node is destroyed (the recorder closes its bag), exit status 0.
@@ -53,7 +53,7 @@ from __future__ import annotations
 import os
 import sys
 
-from ._common import run_nodes
+from .runtime import run_nodes
 
 __all__ = ["KINDS", "parse_site_args", "parse_cpus", "build_site", "main"]
 

@@ -1,6 +1,6 @@
 """scripts/run_all.sh takes its nodes along however it ends: SIGKILL of the launcher, a second
 Ctrl-C 0.5 s after the first, SIGHUP (a closed terminal). After each, no process of the graph's
-ROS domain is left 5 s later (the nodes arm a parent-death SIGTERM: nodes/_common.die_with_parent;
+ROS domain is left 5 s later (the nodes arm a parent-death SIGTERM: nodes/runtime.die_with_parent;
 the launcher is eaob_teleop.launch, which run_all.sh execs).
 """
 

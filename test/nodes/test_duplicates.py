@@ -1,5 +1,5 @@
 """A node started twice, and a second publisher on a node's input, are reported by every instance
-on /diagnostics (ERROR), with the count (nodes/_common.graph_health)."""
+on /diagnostics (ERROR), with the count (nodes/runtime.graph_health)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
-from eaob_teleop.nodes._common import duplicate_nodes
+from eaob_teleop.nodes.runtime import duplicate_nodes
 from eaob_teleop.nodes.device import DeviceNode
 from eaob_teleop.nodes.observer import ObserverNode
 

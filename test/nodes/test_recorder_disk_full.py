@@ -34,7 +34,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from eaob_teleop.bag import BagIncompleteError, BagReader  # noqa: E402
-from eaob_teleop.nodes._common import make_executor  # noqa: E402
+from eaob_teleop.nodes.runtime import make_executor  # noqa: E402
 from eaob_teleop.nodes.recorder import RecorderNode  # noqa: E402
 
 TOPICS = ("/flood/a", "/flood/b")

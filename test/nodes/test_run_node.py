@@ -5,7 +5,7 @@ import pytest
 import rclpy
 from rclpy.node import Node
 
-from eaob_teleop.nodes._common import run_node
+from eaob_teleop.nodes.runtime import run_node
 
 
 class _Stopper(Node):

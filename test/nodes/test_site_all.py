@@ -19,7 +19,7 @@ import rclpy
 from eaob_teleop import bench
 from eaob_teleop.launch import graph_processes
 from eaob_teleop.bag.reader import BagReader
-from eaob_teleop.nodes._common import make_executor
+from eaob_teleop.nodes.runtime import make_executor
 from eaob_teleop.nodes.phantom_sim import _LAT_BIN_NS, _LAT_BINS, latency_summary
 from eaob_teleop.nodes.site import KINDS, build_site, parse_cpus, parse_site_args
 

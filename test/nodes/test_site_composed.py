@@ -20,7 +20,7 @@ import pytest
 import rclpy
 from sensor_msgs.msg import JointState
 
-from eaob_teleop.nodes._common import make_executor
+from eaob_teleop.nodes.runtime import make_executor
 from eaob_teleop.nodes.site import build_site, parse_site_args
 from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 
@@ -168,7 +168,7 @@ def test_run_nodes_events_stops_on_sigint_and_destroys_every_node():
 
     from rclpy.node import Node
 
-    from eaob_teleop.nodes._common import run_nodes
+    from eaob_teleop.nodes.runtime import run_nodes
 
     made, destroyed, ticks = [], [], []
     before = signal.getsignal(signal.SIGINT)
