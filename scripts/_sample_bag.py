@@ -40,7 +40,7 @@ def _ns(stamp) -> int:
 
 def check(bag: Path, max_bytes: int) -> dict:
     """Run every check; returns the figures README.md shows. Raises CheckError."""
-    from eaob_teleop.sim.bilateral import run_bilateral
+    from eaob_teleop.run.bilateral import run_bilateral
 
     cfg = load_scenario(bag / "scenario.yaml")
     N = int(round(cfg.duration_s / cfg.dt)) + 1

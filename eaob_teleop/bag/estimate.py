@@ -15,7 +15,7 @@ the node does. So on a lockstep session with the same parameters the replay repr
 recorded estimates exactly (the graph equals the offline runner bit for bit; measured: 0).
 
 Metrics (DESIGN "metrics.json", key ``estimators.<side>_<name>``), through
-:func:`eaob_teleop.metrics.estimator_metrics` on the samples that have both an estimate and a
+:func:`eaob_teleop.run.metrics.estimator_metrics` on the samples that have both an estimate and a
 truth message: ``force_rmse`` (T_e_hat - T_ext truth per joint: the slave's T_e, the master's
 -T_h), ``theta_error_final`` (relative, vs the scenario's true theta of that side; null without
 a scenario or when theta is not estimated), plus ``recorded_force_rmse`` (the same for the
@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import metrics as _metrics
+from ..run import metrics as _metrics
 from ..errors import NUMERIC_ERRORS, ConfigError
 from ..safety import InputGate
 from .session import (ESTIMATE_FIELDS, EstimatorSetup, Session, align, estimate_to_dict,
@@ -178,7 +178,7 @@ def compare_estimates(new: dict, recorded: dict) -> dict:
 def side_metrics(series: dict, truth: dict, contact: np.ndarray, t0_ns: int, side: str, *,
                  truth_params: dict | None, estimates_theta: bool, estimates_friction: bool,
                  merge_gap_s: float = 0.0) -> dict:
-    """:func:`eaob_teleop.metrics.estimator_metrics` of an estimate series against the recorded
+    """:func:`eaob_teleop.run.metrics.estimator_metrics` of an estimate series against the recorded
     truth, on the samples that have both (``contact`` is per truth row).
 
     Args:
@@ -391,9 +391,9 @@ def plot_estimate(session: Session, side: str, run: ReplayRun, truth_cfg, out_di
                   contact: np.ndarray | None = None) -> list[Path]:
     """``<side>_te.png`` (T_e truth, recorded and new estimate per joint, truth contact shaded)
     and ``<side>_params.png`` (theta_hat / theta and friction vs the truth; relative to the
-    estimator's initial values when the truth is unknown), via :mod:`eaob_teleop.plots`."""
-    from .. import plots as P
-    from ..sim.runner import LoopResult
+    estimator's initial values when the truth is unknown), via :mod:`eaob_teleop.run.plots`."""
+    from ..run import plots as P
+    from ..run.results import LoopResult
 
     out = Path(out_dir)
     truth = session.require(side, "truth")

@@ -1,16 +1,16 @@
 """Metrics and figures of a recorded bilateral session (``eaob-report``), computed by the offline
 runner's own functions on the recorded samples.
 
-The session is turned into the runner's :class:`~eaob_teleop.sim.bilateral.BilateralResult`
+The session is turned into the runner's :class:`~eaob_teleop.run.bilateral.BilateralResult`
 (:func:`session_result`): one row per sample stamp that both sides' ``truth`` have, each side's
 arrays filled from the bag as the runner fills them at sample k (truth q, qd, T_ext; the recorded
 estimate of stamp t_k; ``y`` = joint_states position; ``tau`` = hw/torque, applied over
 [t_k, t_k+1]; ``q_d`` / ``remote_age`` / ``remote_seq`` = the newest inbound packet the
 controller could use at t_k: delivered (``header.stamp``) at or before t_k, ``seq`` above every
 earlier one; the slave's truth contact from the scenario's environment). Then
-:func:`eaob_teleop.sim.bilateral.bilateral_metrics` gives ``tracking`` (5.15),
+:func:`eaob_teleop.run.bilateral.bilateral_metrics` gives ``tracking`` (5.15),
 ``intervals.contact`` and ``estimators.<side>_<name>`` exactly as for an offline run, and
-:func:`eaob_teleop.plots.plot_bilateral` the figures. So a lockstep session equals the offline
+:func:`eaob_teleop.run.plots.plot_bilateral` the figures. So a lockstep session equals the offline
 runner's metrics for the same scenario (measured: 0 difference on every tracking and force entry).
 
 Differences from an offline run's metrics.json, by construction:
@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import metrics as _metrics
+from ..run import metrics as _metrics
 from ..scenario import Scenario
 from .session import SIDES, Session, align, times_s
 from .estimate import side_contact, side_metrics
@@ -95,13 +95,13 @@ def remote_used(inbound: dict | None, stamps: np.ndarray) -> tuple[np.ndarray, n
 
 
 def session_result(session: Session, cfg: Scenario | None):
-    """The session as a :class:`~eaob_teleop.sim.bilateral.BilateralResult` (module docstring).
+    """The session as a :class:`~eaob_teleop.run.bilateral.BilateralResult` (module docstring).
 
     Raises:
         MissingTopicError: /master/truth or /slave/truth missing.
     """
-    from ..sim.bilateral import BilateralResult
-    from ..sim.runner import LoopResult
+    from ..run.bilateral import BilateralResult
+    from ..run.results import LoopResult
 
     from .session import _from_scenario
 
@@ -219,7 +219,7 @@ def channel_stats(session: Session) -> dict:
 
 def report_metrics(session: Session, cfg: Scenario | None) -> tuple[dict, object]:
     """metrics.json of a session (DESIGN keys, module docstring) and the result it came from."""
-    from ..sim.bilateral import bilateral_metrics
+    from ..run.bilateral import bilateral_metrics
 
     res = session_result(session, cfg)
     T = res.t.size
@@ -275,10 +275,10 @@ def report_metrics(session: Session, cfg: Scenario | None) -> tuple[dict, object
 
 
 def plot_report(res, out_dir) -> list[Path]:
-    """:func:`eaob_teleop.plots.plot_bilateral` (position.png, forces.png, delays.png,
+    """:func:`eaob_teleop.run.plots.plot_bilateral` (position.png, forces.png, delays.png,
     <side>_params.png when the truth is known) plus ``channel.png``: every delivered packet's
     delay against its send time and the relay's dropped count, per direction."""
-    from .. import plots as P
+    from ..run import plots as P
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -164,3 +164,12 @@ def type_hash(type_name: str) -> str:
     except (OSError, ValueError, SchemaError, AttributeError):
         pass
     return ""
+
+
+#: eaob_teleop_msgs/Estimate field -> the core Estimate attribute it carries (one mapping for
+#: the recorder, the run bag, replay and the nodes)
+ESTIMATE_FIELDS = {"position": "q", "velocity": "qd", "acceleration": "qdd",
+                   "external_torque": "te", "external_torque_derivatives": "te_derivs",
+                   "friction_torque": "tf", "theta": "theta", "viscous": "vv", "coulomb": "vc",
+                   "covariance_diagonal": "p_diag", "innovation": "innovation", "nis": "nis",
+                   "contact": "contact", "healthy": "healthy"}

@@ -46,6 +46,7 @@ from ..errors import ConfigError
 from .cdr import decode as _decode_fast
 from .errors import BagError
 from .reader import BagReader
+from .schema import ESTIMATE_FIELDS
 
 __all__ = ["Session", "SideData", "MissingTopicError", "load_session", "resolve_scenario",
            "resolve_estimator", "EstimatorSetup", "estimate_to_dict", "align", "times_s",
@@ -60,11 +61,6 @@ SIDE_TOPICS = {"joint_states": "joint_states", "encoder": "hw/encoder", "torque"
                "torque_cmd": "torque_cmd", "truth": "truth", "estimate": "estimate",
                "inbound": "inbound", "outbound": "outbound"}
 #: Estimate message field -> core :class:`~eaob_teleop.estimation.base.Estimate` attribute
-ESTIMATE_FIELDS = {"position": "q", "velocity": "qd", "acceleration": "qdd",
-                   "external_torque": "te", "external_torque_derivatives": "te_derivs",
-                   "friction_torque": "tf", "theta": "theta", "viscous": "vv", "coulomb": "vc",
-                   "covariance_diagonal": "p_diag", "innovation": "innovation", "nis": "nis",
-                   "contact": "contact", "healthy": "healthy"}
 _JOINT_STATE_FIELDS = {"joint_states": ("position", "effort"), "encoder": ("position",),
                        "torque": ("effort",), "torque_cmd": ("effort",),
                        "truth": ("position", "velocity", "effort")}

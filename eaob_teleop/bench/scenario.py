@@ -19,7 +19,7 @@ import statistics
 import time
 
 from ..scenario import load_scenario
-from ..sim.bilateral import run_bilateral
+from ..run.bilateral import run_bilateral
 
 __all__ = ["SCENARIO_COMPONENTS", "bench_scenario"]
 
@@ -32,7 +32,7 @@ SCENARIO_COMPONENTS = (
     ("eaob_teleop.sim.plant", "Plant", "step", "plant"),
     ("eaob_teleop.network.channel", "Channel", "send", "channel"),
     ("eaob_teleop.network.channel", "Channel", "latest", "channel"),
-    ("eaob_teleop.sim.runner", "Recorder", "estimate", "recording"),
+    ("eaob_teleop.sim.recording", "Recorder", "estimate", "recording"),
     ("eaob_teleop.sim.plant", "Plant", "env_series", "truth_after_run"),
 )
 

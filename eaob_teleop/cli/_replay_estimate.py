@@ -70,7 +70,7 @@ def run(args) -> int:
                                 side_contact, write_estimates_bag)
     from ..bag.session import load_session, resolve_estimator, resolve_scenario
     from ..errors import ConfigError
-    from ..metrics import json_safe
+    from ..run.metrics import json_safe
 
     if args.side not in ("master", "slave"):
         raise ConfigError("--side", "expected master or slave", args.side)

@@ -99,7 +99,7 @@ def _cmd_list() -> int:
 
 def _cmd_run(args) -> int:
     from ..scenario import load_scenario
-    from ..sim.runner import run_scenario, write_outputs
+    from ..run import run_scenario, write_outputs
 
     overrides = list(args.overrides)
     if args.seed is not None:
@@ -107,7 +107,7 @@ def _cmd_run(args) -> int:
     cfg = load_scenario(args.scenario, overrides)
     progress = {"auto": True, "always": "force", "never": False}[args.progress]
     if cfg.data.get("type") == "bilateral":
-        from ..sim.bilateral import run_bilateral
+        from ..run.bilateral import run_bilateral
 
         result = run_bilateral(cfg, progress=progress)
     else:

@@ -3,7 +3,7 @@
 
 Thin: the law is :func:`eaob_teleop.control.build_law` on the scenario's ``controller`` section
 (gains, type), with the scenario's model and the delay bounds of its ``channel`` section (for the
-law's stability checks), exactly as :func:`eaob_teleop.sim.bilateral.run_bilateral` builds it;
+law's stability checks), exactly as :func:`eaob_teleop.run.bilateral.run_bilateral` builds it;
 remote data reach it only as :class:`eaob_teleop.control.RemoteSample`; input checks are
 :class:`eaob_teleop.safety.InputGate` (estimates) and :class:`eaob_teleop.safety.PacketGate`
 (packets), with :class:`eaob_teleop.safety.PhysicalBounds` of the model. This module only

@@ -11,10 +11,10 @@ Scenario -> devices (:func:`build_devices`):
 - ``type: bilateral``: master = ``plant.master`` + ``sensor.master`` with the ``operator`` as its
   external torque (T_ext = -T_h); slave = ``plant.slave`` + ``sensor.slave`` + ``environment``.
   Encoder noise from ``numpy.random.default_rng([seed, 2])`` (master) and ``[seed, 3]`` (slave),
-  as :func:`eaob_teleop.sim.bilateral.run_bilateral` seeds them.
+  as :func:`eaob_teleop.run.bilateral.run_bilateral` seeds them.
 - ``type: single_arm``: each simulated side is the scenario's arm (``plant``, ``sensor``), the
   slave with the ``environment``, the master in free motion (no operator in that schema); the
-  encoder noise of each from ``default_rng(seed)``, as :func:`eaob_teleop.sim.runner.run_scenario`.
+  encoder noise of each from ``default_rng(seed)``, as :func:`eaob_teleop.run.run_scenario`.
 
 Topics (relative; with ``role: both`` the node runs in the root namespace and prefixes
 ``master/`` and ``slave/``, with ``master`` or ``slave`` it runs inside ``-r __ns:=/<side>``):

@@ -1,5 +1,6 @@
-"""Simulation: the true arm (RK4 plant), its environment, sensors, desired trajectories and the
-offline scenario runner (:mod:`eaob_teleop.sim.runner`, imported on demand).
+"""Simulation of the world the observers cannot see: the true arm (RK4 plant), its environment,
+the operator, encoders, desired trajectories and the recorded series. The runs that drive them
+are :mod:`eaob_teleop.run`.
 """
 
 from .environment import (

@@ -13,7 +13,7 @@ from eaob_teleop.bag.session import estimate_to_dict
 from eaob_teleop.scenario import load_scenario
 from eaob_teleop.scenario import assemble as A
 from eaob_teleop.scenario import assemble as A
-from eaob_teleop.sim import bilateral as B
+from eaob_teleop.run import bilateral as B
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "bags" / "sample"

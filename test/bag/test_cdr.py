@@ -19,7 +19,7 @@ from mcap_ros2._dynamic import serialize_dynamic
 
 import eaob_teleop.bag.writer as writer_mod
 from eaob_teleop.bag import BagReader, BagWriteError, BagWriter, cdr, write_timeseries_bag
-from eaob_teleop.bag.runs import run_topics, write_run_bag
+from eaob_teleop.run.bag import run_topics, write_run_bag
 from eaob_teleop.bag.schema import message_definition
 from eaob_teleop.bag.session import ESTIMATE_FIELDS, _decode_fast
 
@@ -300,8 +300,8 @@ def test_encode_columns_names_a_bad_column():
 @pytest.mark.parametrize("scenario", ["sample_session", "thesis_3_8_2_contact"])
 def test_write_run_bag_equals_the_generic_encoding_of_run_topics(scenario, tmp_path, monkeypatch):
     from eaob_teleop.scenario import load_scenario
-    from eaob_teleop.sim.bilateral import run_bilateral
-    from eaob_teleop.sim.runner import run_scenario
+    from eaob_teleop.run.bilateral import run_bilateral
+    from eaob_teleop.run import run_scenario
 
     cfg = load_scenario(scenario, ["duration_s=0.3"])
     run = run_bilateral if cfg.data.get("type") == "bilateral" else run_scenario

@@ -97,7 +97,7 @@ def test_sample_report_keys_and_numbers(sample_report):
 
 
 def test_sample_report_equals_the_offline_runner(sample_report):
-    from eaob_teleop.sim.bilateral import run_bilateral
+    from eaob_teleop.run.bilateral import run_bilateral
 
     _, _, m = sample_report
     cfg, _ = resolve_scenario(SAMPLE)

@@ -11,7 +11,7 @@ from eaob_teleop.bench import SCENARIO_COMPONENTS, bench_scenario
 from eaob_teleop.cli.bench import main
 from eaob_teleop.scenario import load_scenario
 from eaob_teleop.estimation.ieaob import IEAOB
-from eaob_teleop.sim.bilateral import run_bilateral
+from eaob_teleop.run.bilateral import run_bilateral
 from eaob_teleop.sim.plant import Plant
 
 

@@ -9,7 +9,7 @@ import pytest
 from eaob_teleop.scenario import load_scenario
 from eaob_teleop.control import RemoteSample, _common, build_law
 from eaob_teleop.estimation.base import Estimate
-from eaob_teleop.sim.bilateral import run_bilateral
+from eaob_teleop.run.bilateral import run_bilateral
 
 BASE = ["duration_s=1.2"]
 #: the slave starts 0.3 rad away from the master on joint 1 (its observer knows it)

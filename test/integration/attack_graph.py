@@ -29,7 +29,7 @@ from eaob_teleop.nodes.device import DeviceNode
 from eaob_teleop.nodes.observer import ObserverNode
 from eaob_teleop.nodes.phantom_sim import PhantomSimNode
 from eaob_teleop.nodes.recorder import RecorderNode
-from eaob_teleop.sim.bilateral import run_bilateral
+from eaob_teleop.run.bilateral import run_bilateral
 from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 from eaob_teleop_msgs.msg import TeleopPacket
 

@@ -42,7 +42,7 @@ from rclpy.parameter import Parameter
 from eaob_teleop.bag import BagReader
 from eaob_teleop.scenario import load_scenario
 from eaob_teleop.scenario import assemble as A
-from eaob_teleop.sim import bilateral as B
+from eaob_teleop.run import bilateral as B
 
 SCENARIO = "thesis_5_4_3"
 DURATION = 0.5

@@ -15,7 +15,7 @@ import pytest
 
 from eaob_teleop.nodes import phantom_sim
 from eaob_teleop.scenario import assemble, load_scenario
-from eaob_teleop.sim import bilateral as B
+from eaob_teleop.run import bilateral as B
 
 SIDES = ("master", "slave")
 SCENARIOS = ["thesis_5_4_3", "thesis_4_3_4_both", "thesis_5_4_2", "thesis_4_5_4_small_delay"]

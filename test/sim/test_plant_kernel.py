@@ -113,7 +113,7 @@ def test_unsupported_cases_use_python_path():
 @needs_kernel
 def test_bilateral_run_identical_on_both_paths(monkeypatch):
     from eaob_teleop.scenario import load_scenario
-    from eaob_teleop.sim.bilateral import run_bilateral
+    from eaob_teleop.run.bilateral import run_bilateral
 
     cfg = load_scenario("phantom_3dof_delayed", ["duration_s=0.6"])
     fast = run_bilateral(cfg, progress=False)

@@ -1,12 +1,12 @@
 """The extra (5.15) readings of a bilateral run: delayed / displayed torque, mean square, and the
-P+d error split (eaob_teleop.metrics.delayed_torque_readings, pd_contact_error_terms)."""
+P+d error split (eaob_teleop.run.metrics.delayed_torque_readings, pd_contact_error_terms)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from eaob_teleop.metrics import (delayed_torque_readings, four_channel_contact_error_terms,
+from eaob_teleop.run.metrics import (delayed_torque_readings, four_channel_contact_error_terms,
                                  pd_contact_error_terms)
 
 

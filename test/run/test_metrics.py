@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from eaob_teleop.metrics import (
+from eaob_teleop.run.metrics import (
     contact_intervals,
     estimator_metrics,
     json_safe,

@@ -5,7 +5,7 @@ however many tests and files read it."""
 from __future__ import annotations
 
 from eaob_teleop.scenario import load_scenario
-from eaob_teleop.sim.bilateral import run_bilateral
+from eaob_teleop.run.bilateral import run_bilateral
 
 _cache: dict = {}
 

@@ -10,7 +10,7 @@ import pytest
 from eaob_teleop.scenario import load_scenario
 from eaob_teleop.estimation import ESTIMATOR_KINDS
 from eaob_teleop.estimation.base import Estimate, Estimator
-from eaob_teleop.sim.runner import ProgressBar, run_scenario
+from eaob_teleop.run import ProgressBar, run_scenario
 
 
 class SpyObserver(Estimator):

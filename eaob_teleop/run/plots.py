@@ -179,7 +179,7 @@ def plot_te_compare(result, path: Path) -> Path:
 
 
 def plot_result(result, out_dir) -> list[Path]:
-    """All figures of a :class:`~eaob_teleop.sim.runner.Result` into ``out_dir``; returns the paths."""
+    """All figures of a :class:`~eaob_teleop.run.Result` into ``out_dir``; returns the paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if result.scenario.data.get("type") == "bilateral":

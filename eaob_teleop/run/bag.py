@@ -1,7 +1,7 @@
 """An offline run as the node graph records it: ``DIR/run.mcap`` + ``DIR/metadata.yaml``.
 
-:func:`write_run_bag` turns a :class:`~eaob_teleop.sim.bilateral.BilateralResult` or a single-arm
-:class:`~eaob_teleop.sim.runner.Result` into a bag (:func:`eaob_teleop.bag.write_timeseries_bag`)
+:func:`write_run_bag` turns a :class:`~eaob_teleop.run.bilateral.BilateralResult` or a single-arm
+:class:`~eaob_teleop.run.Result` into a bag (:func:`eaob_teleop.bag.write_timeseries_bag`)
 so that the tools that read recorded sessions (``eaob-report``, ``eaob-replay``) read an offline
 run the same way. Stamps are t_k = k dt in integer ns (log time = header stamp, as the lockstep
 recorder stamps with /clock).
@@ -42,9 +42,9 @@ from typing import Any
 
 import numpy as np
 
-from . import write_timeseries_bag
-from .cdr import dicts_from_columns, encode_columns
-from .session import ESTIMATE_FIELDS
+from ..bag import write_timeseries_bag
+from ..bag.cdr import dicts_from_columns, encode_columns
+from ..bag.schema import ESTIMATE_FIELDS
 
 __all__ = ["write_run_bag", "run_topics", "replay_channel", "joint_state_dict", "RELAY_STATS_PERIOD_S"]
 

@@ -30,10 +30,10 @@ truth (master: the observer's te against -T_h; slave: against T_e), ``tracking``
 axis, ``torque_rms_contact`` = RMS over contact of T_h - T_e per joint (truth), and
 ``intervals.contact`` (slave truth contact, listed); plus ``channel`` statistics per direction.
 Other readings in ``tracking`` (extra keys): ``torque_rms_contact_delayed`` / ``_displayed`` /
-``torque_ms_contact`` (:func:`eaob_teleop.metrics.delayed_torque_readings`) and, for the delayed
-P+d law, ``contact_error_terms`` (:func:`eaob_teleop.metrics.pd_contact_error_terms`); for the
+``torque_ms_contact`` (:func:`eaob_teleop.run.metrics.delayed_torque_readings`) and, for the delayed
+P+d law, ``contact_error_terms`` (:func:`eaob_teleop.run.metrics.pd_contact_error_terms`); for the
 four-channel law without a channel, ``contact_error_terms`` of
-:func:`eaob_teleop.metrics.four_channel_contact_error_terms` (inertia, force servo, anchoring, ...).
+:func:`eaob_teleop.run.metrics.four_channel_contact_error_terms` (inertia, force servo, anchoring, ...).
 """
 
 from __future__ import annotations
@@ -44,13 +44,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import metrics as _metrics
+from . import metrics as _metrics
 from ..scenario import Scenario
-from ..errors import NUMERIC_ERRORS, ConfigError
+from ..errors import NUMERIC_ERRORS
 from ..scenario import assemble
 from ..scenario.assemble import Side
-from .plant import fk_series
-from .runner import ProgressBar, _finite, Recorder, LoopResult
+from ..sim.plant import fk_series
+from ..sim.recording import Recorder
+from .progress import ProgressBar
+from .results import LoopResult
+from .single_arm import _finite
 
 __all__ = ["BilateralResult", "run_bilateral", "SIDES"]
 
@@ -59,7 +62,7 @@ SIDES = ("master", "slave")
 
 @dataclass
 class BilateralResult:
-    """A bilateral run; compatible with :func:`~eaob_teleop.sim.runner.write_outputs`.
+    """A bilateral run; compatible with :func:`~eaob_teleop.run.write_outputs`.
 
     ``loops`` has one :class:`LoopResult` per side (keys ``master``, ``slave``); each side's
     arrays hold its truth (``q``, ``qd``, ``te`` = the side's T_ext of (3.9), ``tf``,
@@ -326,7 +329,7 @@ def _result(cfg, model, sides, runs, link, t, samples, failure, wall0) -> Bilate
 
 def four_channel_terms(result: BilateralResult) -> dict | None:
     """The parts of T_h - T_e under the four-channel law (4.23), summed over both sides, for
-    :func:`eaob_teleop.metrics.four_channel_contact_error_terms` (its docstring has the algebra).
+    :func:`eaob_teleop.run.metrics.four_channel_contact_error_terms` (its docstring has the algebra).
 
     Only for a run without a channel: each side's law then read the other side's estimate of the
     same sample (checked on ``remote_seq``), so the terms are exact; None otherwise, or when the

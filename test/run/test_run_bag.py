@@ -1,5 +1,5 @@
 """``eaob-scenario run`` writes DIR/run.mcap + DIR/metadata.yaml: the run as the node graph records
-it (eaob_teleop.bag.runs). Read back with BagReader and compared with DIR/timeseries.npz; the
+it (eaob_teleop.run.bag). Read back with BagReader and compared with DIR/timeseries.npz; the
 topic set, types and per-topic counts are those of the recorded sample session (lockstep graph)."""
 
 from __future__ import annotations

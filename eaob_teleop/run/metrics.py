@@ -282,7 +282,7 @@ def four_channel_contact_error_terms(err, contact, terms: Mapping[str, np.ndarra
     The plants give ``T_h - T_e = sum_sides [M qdd + V qd + g + T_f](truth) - T_c,m - T_c,s``
     exactly, and (4.23)'s torque ``T_c = G a + h_hat + T_f_hat + te_hat`` (``G`` = M_hat at
     acceleration level, I at torque level) splits it into the ``terms`` (each (T, n), summed over
-    both sides by the caller, see :func:`eaob_teleop.sim.bilateral.four_channel_terms`):
+    both sides by the caller, see :func:`eaob_teleop.run.bilateral.four_channel_terms`):
     ``inertia`` = sum M qdd (truth), ``force`` = sum G K_f (te_hat + te_hat_remote) - sum te_hat
     (zero when 2 K_f G = I), ``anchoring`` = sum G D qd_hat, ``coupling`` = the C_p terms (zero
     when both sides see each other's current estimate), ``compensation`` = sum (V qd + g + T_f)

@@ -20,181 +20,20 @@ run goes on with the next loop (a divergence is a result, not a crash).
 
 from __future__ import annotations
 
-import json
 import math
-import sys
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from ..scenario import Scenario
 from ..errors import NUMERIC_ERRORS
-from ..scenario import assemble
-from .. import metrics as _metrics
-from .trajectory import build_trajectory
+from ..scenario import Scenario, assemble
+from ..sim.recording import Recorder
+from ..sim.trajectory import build_trajectory
+from . import metrics as _metrics
+from .progress import ProgressBar
+from .results import TRUTH_FIELDS, LoopResult, Result
 
-__all__ = ["LoopResult", "Result", "run_scenario", "write_outputs", "ProgressBar"]
-
-
-
-@dataclass
-class LoopResult:
-    """One estimator's recorded run.
-
-    Attributes:
-        name, kind: estimator key and kind.
-        loop: "own" (it drove the controller) or the name of the loop it rode along.
-        arrays: recorded series, cut at ``samples`` rows (see :data:`TRUTH_FIELDS`, :data:`EST_FIELDS`).
-        stable: False if the loop stopped early.
-        failure: why it stopped ("" if it ran to the end).
-        t_end_s: time of the last recorded sample.
-        wall_time_s: wall time of the loop (host and riders share it).
-        estimates_theta, estimates_friction: whether theta / vv, vc are estimator states.
-    """
-
-    name: str
-    kind: str
-    loop: str
-    arrays: dict
-    stable: bool = True
-    failure: str = ""
-    t_end_s: float = 0.0
-    wall_time_s: float = 0.0
-    estimates_theta: bool = False
-    estimates_friction: bool = False
-
-    @property
-    def samples(self) -> int:
-        return int(self.arrays["t"].shape[0])
-
-
-@dataclass
-class Result:
-    """A scenario run: the loops, the desired trajectory and the metrics dict (metrics.json)."""
-
-    scenario: Scenario
-    t: np.ndarray
-    q_d: np.ndarray
-    qd_d: np.ndarray
-    qdd_d: np.ndarray
-    loops: dict = field(default_factory=dict)
-    metrics: dict = field(default_factory=dict)
-    wall_time_s: float = 0.0
-
-    @property
-    def stable(self) -> bool:
-        return all(lp.stable for lp in self.loops.values())
-
-
-#: truth series of a loop, per sample (T rows)
-TRUTH_FIELDS = ("q", "qd", "te", "tf", "contact", "y", "tau")
-#: estimate series of a loop, per sample
-EST_FIELDS = ("est_q", "est_qd", "est_qdd", "est_te", "est_tf", "est_theta", "est_vv", "est_vc",
-              "est_p_diag", "est_innovation", "est_nis", "est_contact", "est_te_derivs")
-
-
-class ProgressBar:
-    """A one-line textual progress bar on a stream (stderr), no dependency.
-
-    Args:
-        total: total units of work (samples over all loops).
-        enabled: True (draw when the stream is a TTY), "force" (always), False (never).
-        stream: where to draw.
-        delay_s: draw only once the run has taken this long (short runs stay silent).
-    """
-
-    def __init__(self, total: int, enabled=True, stream=None, delay_s: float = 1.5, width: int = 30) -> None:
-        self.stream = stream if stream is not None else sys.stderr
-        if enabled == "force" or enabled == "always":
-            self.enabled = True
-        elif enabled:
-            isatty = getattr(self.stream, "isatty", None)
-            self.enabled = bool(isatty and isatty())
-        else:
-            self.enabled = False
-        self.total = max(int(total), 1)
-        self.done = 0
-        self.delay_s = float(delay_s)
-        self.width = width
-        self.t0 = time.perf_counter()
-        self._last_draw = 0.0
-        self._drawn = False
-
-    def update(self, done: int, label: str = "") -> None:
-        self.done = done
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        elapsed = now - self.t0
-        if elapsed < self.delay_s or now - self._last_draw < 0.1:
-            return
-        self._last_draw = now
-        frac = min(self.done / self.total, 1.0)
-        fill = int(round(frac * self.width))
-        eta = elapsed * (1.0 - frac) / frac if frac > 0 else float("nan")
-        eta_txt = f"{eta:5.0f} s" if math.isfinite(eta) else "    ? s"
-        self.stream.write(f"\r[{'#' * fill}{'-' * (self.width - fill)}] {100 * frac:5.1f}%  "
-                          f"eta {eta_txt}  {label:<24.24s}")
-        self.stream.flush()
-        self._drawn = True
-
-    def close(self) -> None:
-        if self._drawn:
-            self.stream.write("\r" + " " * (self.width + 60) + "\r")
-            self.stream.flush()
-
-
-class Recorder:
-    """Preallocated arrays for one loop's series."""
-
-    def __init__(self, T: int, n: int, n_theta: int, truth: bool) -> None:
-        self.T, self.n = T, n
-        self.a: dict[str, np.ndarray] = {}
-        if truth:
-            for f in ("q", "qd", "te", "tf", "y", "tau"):
-                self.a[f] = np.full((T, n), np.nan)
-            self.a["contact"] = np.zeros((T, n), dtype=bool)
-        for f in ("est_q", "est_qd", "est_qdd", "est_te", "est_tf", "est_vv", "est_vc"):
-            self.a[f] = np.full((T, n), np.nan)
-        self.a["est_theta"] = np.full((T, n_theta), np.nan)
-        self.a["est_nis"] = np.full(T, np.nan)
-        self.a["est_contact"] = np.zeros(T, dtype=bool)
-        self._pd = None
-        self._td = None
-        self._inn = None
-
-    def estimate(self, k: int, est) -> None:
-        a = self.a
-        a["est_q"][k] = est.q
-        a["est_qd"][k] = est.qd
-        a["est_qdd"][k] = est.qdd
-        a["est_te"][k] = est.te
-        a["est_tf"][k] = est.tf
-        a["est_theta"][k] = est.theta
-        a["est_vv"][k] = est.vv
-        a["est_vc"][k] = est.vc
-        a["est_nis"][k] = est.nis
-        a["est_contact"][k] = est.contact
-        pd = est.p_diag
-        if self._pd is None:
-            self._pd = a["est_p_diag"] = np.full((self.T, len(pd)), np.nan)
-        if len(pd):
-            self._pd[k] = pd
-        inn = est.innovation
-        if self._inn is None:
-            self._inn = a["est_innovation"] = np.full((self.T, len(inn)), np.nan)
-        if len(inn):
-            self._inn[k] = inn
-        td = est.te_derivs
-        if td is not None and td.size:
-            if self._td is None:
-                self._td = a["est_te_derivs"] = np.full((self.T,) + td.shape, np.nan)
-            self._td[k] = td
-
-    def cut(self, samples: int) -> dict:
-        return {k: v[:samples] for k, v in self.a.items()}
+__all__ = ["run_scenario", "scenario_metrics"]
 
 
 def _finite(*arrays) -> bool:
@@ -356,7 +195,7 @@ def _truth(a, k, env, tk, q, qd, plant, y, tau) -> None:
 
 
 def scenario_metrics(result: Result) -> dict:
-    """The metrics.json dict of a run (see :mod:`eaob_teleop.metrics` for the definitions)."""
+    """The metrics.json dict of a run (see :mod:`eaob_teleop.run.metrics` for the definitions)."""
     d = result.scenario.data
     gap = float(d["runner"]["merge_gap_s"])
     p = d["plant"]
@@ -389,41 +228,3 @@ def scenario_metrics(result: Result) -> dict:
         "wall_time_s": result.wall_time_s,
         "overrides": list(result.scenario.overrides),
     })
-
-
-def write_outputs(result: Result, out_dir, plots: bool = True, bag: bool = True) -> dict:
-    """Write DIR/metrics.json, DIR/timeseries.npz, DIR/scenario.yaml, (unless ``bag`` is False)
-    DIR/run.mcap + DIR/metadata.yaml (the run as the node graph records it,
-    :func:`eaob_teleop.bag.runs.write_run_bag`) and (unless ``plots`` is False) DIR/*.png.
-    Returns {"metrics": path, "timeseries": path, "scenario": path, "bag": path or None,
-    "plots": [...]}."""
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths: dict = {}
-    mpath = out / "metrics.json"
-    mpath.write_text(json.dumps(result.metrics, indent=2, allow_nan=False) + "\n", encoding="utf-8")
-    paths["metrics"] = mpath
-    flat = {"t": result.t, "q_d": result.q_d, "qd_d": result.qd_d, "qdd_d": result.qdd_d}
-    for name, lp in result.loops.items():
-        for key, arr in lp.arrays.items():
-            if key in ("t", "q_d"):
-                continue
-            flat[f"{name}.{key}"] = arr
-    npz = out / "timeseries.npz"
-    np.savez_compressed(npz, **flat)
-    paths["timeseries"] = npz
-    spath = out / "scenario.yaml"
-    spath.write_text(result.scenario.to_yaml(), encoding="utf-8")
-    paths["scenario"] = spath
-    paths["bag"] = None
-    if bag:
-        from ..bag.runs import write_run_bag
-
-        paths["bag"] = write_run_bag(result, out)
-    paths["plots"] = []
-    if plots:
-        from .. import plots as _plots
-
-        paths["plots"] = _plots.plot_result(result, out)
-    return paths

@@ -6,7 +6,7 @@ import pytest
 
 from eaob_teleop.scenario import load_scenario
 from eaob_teleop.models import make_model
-from eaob_teleop.sim.runner import run_scenario
+from eaob_teleop.run import run_scenario
 
 _CACHE: dict = {}
 
