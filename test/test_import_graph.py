@@ -147,3 +147,48 @@ def test_no_new_private_import_across_packages():
     assert private - KNOWN_PRIVATE == set(), sorted(private - KNOWN_PRIVATE)
     assert KNOWN_PRIVATE - private == set(), ("gone: take them off KNOWN_PRIVATE",
                                               sorted(KNOWN_PRIVATE - private))
+
+
+#: DESIGN "Layers": a package may import its own layer and the layers before it, never a later
+#: one (models -> estimation / control / network -> sim -> scenario -> run -> replay / bench /
+#: launch -> cli / nodes). native/ serves estimation and sim; safety/ serves the nodes and replay.
+LAYERS = [
+    {"eaob_teleop", "eaob_teleop.errors", "eaob_teleop.checks"},
+    {"eaob_teleop.native", "eaob_teleop.models"},
+    {"eaob_teleop.estimation", "eaob_teleop.control", "eaob_teleop.network"},
+    {"eaob_teleop.sim"},
+    {"eaob_teleop.scenario"},
+    {"eaob_teleop.run", "eaob_teleop.bag", "eaob_teleop.safety"},
+    {"eaob_teleop.replay", "eaob_teleop.launch"},
+    {"eaob_teleop.nodes"},
+    {"eaob_teleop.bench", "eaob_teleop.cli"},
+]
+
+#: (importing package, imported package): the deliberate exceptions, with the reason
+UPWARD_ALLOWED = {
+    # the graph-up probe the launcher starts runs as a node process and dies with the launcher
+    ("eaob_teleop.launch", "eaob_teleop.nodes"),
+}
+
+
+def _layer(module: str) -> int:
+    unit = _unit(module)
+    for i, layer in enumerate(LAYERS):
+        if unit in layer:
+            return i
+    raise AssertionError(f"{unit} is in no layer of LAYERS (DESIGN 'Layers'): place it")
+
+
+def test_imports_follow_the_layer_order():
+    mods, edges, _ = _graph()
+    upward = sorted((src, dst) for src, dsts in edges.items() for dst in dsts
+                    if _layer(dst) > _layer(src) and (_unit(src), _unit(dst)) not in UPWARD_ALLOWED)
+    assert upward == [], upward
+
+
+def test_bag_is_format_only():
+    """bag/ imports nothing of the package but errors and itself."""
+    _, edges, _ = _graph()
+    out = sorted((s, d) for s, ds in edges.items() if _unit(s) == "eaob_teleop.bag" for d in ds
+                 if _unit(d) not in ("eaob_teleop.bag", "eaob_teleop.errors"))
+    assert out == [], out

@@ -3,7 +3,7 @@
 One table (:data:`LAYOUTS`) owns the field layout of each type; :func:`encode` (message dict ->
 CDR bytes) and :func:`decode` (CDR bytes -> an object with the fields as attributes) both walk it.
 They are the fast paths of :class:`~eaob_teleop.bag.BagWriter` and
-:func:`~eaob_teleop.bag.session.load_session` (faster than the generic mcap_ros2 serializer /
+:func:`~eaob_teleop.replay.session.load_session` (faster than the generic mcap_ros2 serializer /
 decoder; Findings);
 the generic ones stay the reference and the fallback: any other type, a bag schema that differs
 from the table (:func:`layout_matches`), a big-endian payload, or input the fast path does not

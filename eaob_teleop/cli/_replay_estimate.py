@@ -7,7 +7,7 @@ Writes DIR/metrics.json (DESIGN keys; ``estimators.<side>_<name>`` with ``force_
 ``theta_error_final``, ``recorded_force_rmse``, ``max_abs_difference_vs_recorded``), DIR/estimates/
 (a bag: ``/<side>/estimate``, eaob_teleop_msgs/msg/Estimate), DIR/<side>_te.png and
 DIR/<side>_params.png; with ``--sweep`` also DIR/sweep.json and a table on stdout.
-The core is :mod:`eaob_teleop.bag.estimate`; this module only parses and prints.
+The core is :mod:`eaob_teleop.replay.estimate`; this module only parses and prints.
 Exit: 0, 1 when the replayed estimator diverged (or a sweep row did), 2 on a bag or
 configuration error (one line on stderr, mapped by :mod:`eaob_teleop.cli.replay`).
 """
@@ -66,9 +66,9 @@ def _fmt(v) -> str:
 
 
 def run(args) -> int:
-    from ..bag.estimate import (estimate_session, format_sweep, plot_estimate, run_sweep,
+    from ..replay.estimate import (estimate_session, format_sweep, plot_estimate, run_sweep,
                                 side_contact, write_estimates_bag)
-    from ..bag.session import load_session, resolve_estimator, resolve_scenario
+    from ..replay.session import load_session, resolve_estimator, resolve_scenario
     from ..errors import ConfigError
     from ..run.metrics import json_safe
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..bag.playback import PlayOptions, parse_remap, topic_list
+from ..replay.playback import PlayOptions, parse_remap, topic_list
 
 __all__ = ["add_parser", "run"]
 

@@ -6,7 +6,7 @@ DIR/metrics.json has DESIGN's keys (``tracking`` per (5.15), ``intervals.contact
 ``estimators.<side>_<name>.force_rmse`` of the RECORDED estimates vs the recorded truth,
 ``stable``, ``duration_s``, ``dt``) plus ``channel`` from the recorded packets and /relay/stats;
 the figures are position.png, forces.png, delays.png, channel.png and <side>_params.png. The core
-is :mod:`eaob_teleop.bag.report` (the offline runner's metric and plot functions on the recorded
+is :mod:`eaob_teleop.replay.report` (the offline runner's metric and plot functions on the recorded
 samples). The scenario (truth parameters, environment for the contact test, model for fk) is the
 bag's scenario.yaml, else ``--params`` (a scenario file) with ``--set`` overrides, else none
 (joint-space positions, contact where T_e truth != 0).
@@ -45,8 +45,8 @@ def _fmt(v) -> str:
 
 
 def run(args) -> int:
-    from ..bag.report import plot_report, report_metrics
-    from ..bag.session import load_session, resolve_scenario
+    from ..replay.report import plot_report, report_metrics
+    from ..replay.session import load_session, resolve_scenario
 
     session = load_session(args.bag)
     cfg, source = resolve_scenario(session, args.params, args.overrides)

@@ -2,7 +2,7 @@
 
 Thin (DESIGN "Layers", STYLE rule 1): the bag is read by :class:`eaob_teleop.bag.BagReader`,
 and which topics play, under which names, with which QoS and when, is decided by the ROS-free
-:mod:`eaob_teleop.bag.playback`. This node only creates one publisher per played topic, of the
+:mod:`eaob_teleop.replay.playback`. This node only creates one publisher per played topic, of the
 bag's type imported from ``<pkg>.msg`` and with the QoS recorded in the bag, and publishes each
 message's raw CDR bytes (``Publisher.publish(bytes)`` is rclpy's ``publish_raw``: no
 deserialization, so payloads go out byte for byte as recorded).
@@ -46,7 +46,7 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from ..bag import BagReader
-from ..bag.playback import CLOCK_TOPIC, PlayOptions, PlayReport, Schedule, plan_playback
+from ..replay.playback import CLOCK_TOPIC, PlayOptions, PlayReport, Schedule, plan_playback
 from ..bag.schema import normalize_type_name, type_hash
 from ..errors import ConfigError
 
@@ -78,7 +78,7 @@ def message_class(type_name: str) -> type:
 
 
 def qos_profile(qos: dict[str, Any]) -> QoSProfile:
-    """A :func:`~eaob_teleop.bag.playback.replay_qos` dict -> rclpy QoSProfile."""
+    """A :func:`~eaob_teleop.replay.playback.replay_qos` dict -> rclpy QoSProfile."""
     if qos["history"] == "keep_all":
         history, depth = HistoryPolicy.KEEP_ALL, 1
     else:
@@ -97,7 +97,7 @@ class BagPlayer(Node):
 
     Args:
         reader: the bag, open (:class:`~eaob_teleop.bag.BagReader`); not closed here.
-        options: :class:`~eaob_teleop.bag.playback.PlayOptions`.
+        options: :class:`~eaob_teleop.replay.playback.PlayOptions`.
         node_name: the node's name (``--ros-args -r __node:=...`` still applies).
         kwargs: passed to :class:`rclpy.node.Node` (``context=...``, ...).
 
@@ -106,9 +106,9 @@ class BagPlayer(Node):
             topic left to play.
 
     Attributes:
-        plan: the :class:`~eaob_teleop.bag.playback.PlayPlan`.
-        schedule: the :class:`~eaob_teleop.bag.playback.Schedule` of every pass.
-        report: the :class:`~eaob_teleop.bag.playback.PlayReport`, filled by :meth:`play`.
+        plan: the :class:`~eaob_teleop.replay.playback.PlayPlan`.
+        schedule: the :class:`~eaob_teleop.replay.playback.Schedule` of every pass.
+        report: the :class:`~eaob_teleop.replay.playback.PlayReport`, filled by :meth:`play`.
     """
 
     def __init__(self, reader: BagReader, options: PlayOptions, *,
@@ -291,13 +291,13 @@ def play_bag(path: str | os.PathLike, options: PlayOptions, *,
 
     Args:
         path: bag directory (with or without metadata.yaml) or MCAP file.
-        options: :class:`~eaob_teleop.bag.playback.PlayOptions`.
+        options: :class:`~eaob_teleop.replay.playback.PlayOptions`.
         ros_args: arguments after ``--ros-args`` (``-r``, ``-p``, ``--log-level``, ...).
         stop: set it to end the playback early (tests, embedding).
         on_ready: called with the node once its publishers exist, before the start-up delay.
 
     Returns:
-        the :class:`~eaob_teleop.bag.playback.PlayReport` (``interrupted`` after Ctrl-C).
+        the :class:`~eaob_teleop.replay.playback.PlayReport` (``interrupted`` after Ctrl-C).
 
     Raises:
         BagError: missing, incomplete or corrupt bag (also one found damaged while playing).

@@ -14,7 +14,7 @@ lockstep graph reproduces the offline runner; DESIGN's causal order), per side S
 - ``/S/joint_states`` (name, position y_k, effort = the torque applied over [k-1, k], 0 at k = 0)
   and ``/S/hw/torque`` (name, effort tau_k), as the device publishes them;
 - ``/S/estimate`` (eaob_teleop_msgs/Estimate, every field as the observer fills it:
-  :func:`eaob_teleop.bag.session.estimate_to_dict`), ``/S/torque_cmd`` (effort tau_k, no names)
+  :func:`eaob_teleop.replay.session.estimate_to_dict`), ``/S/torque_cmd`` (effort tau_k, no names)
   and ``/S/outbound`` (TeleopPacket seq k, send_stamp t_k, the estimate's q, qd, qdd, T_e;
   frame_id S), as the observer and controller publish them;
 - ``/S/inbound``: every packet the channel delivered to S, at the tick it was delivered (header
@@ -99,7 +99,7 @@ def _per_message(x: np.ndarray | None, T: int) -> np.ndarray:
 
 def _estimates(a: dict, stamps: np.ndarray, estimator: str, role: str) -> tuple[np.ndarray, dict]:
     """The recorded estimate series (runner arrays ``est_*``) as Estimate columns, every field as
-    the observer fills it (:func:`eaob_teleop.bag.session.estimate_to_dict`)."""
+    the observer fills it (:func:`eaob_teleop.replay.session.estimate_to_dict`)."""
     T = len(stamps)
     cols: dict[str, Any] = {"header.stamp": stamps, "header.frame_id": "", "estimator": estimator,
                             "role": role}

@@ -21,7 +21,7 @@ import eaob_teleop.bag.writer as writer_mod
 from eaob_teleop.bag import BagReader, BagWriteError, BagWriter, cdr, write_timeseries_bag
 from eaob_teleop.run.bag import run_topics, write_run_bag
 from eaob_teleop.bag.schema import message_definition
-from eaob_teleop.bag.session import ESTIMATE_FIELDS, _decode_fast
+from eaob_teleop.bag.schema import ESTIMATE_FIELDS
 
 JS = "sensor_msgs/msg/JointState"
 EST = "eaob_teleop_msgs/msg/Estimate"
@@ -138,7 +138,7 @@ def test_fast_encoder_equals_the_generic_serializer_byte_for_byte(type_name):
         fast = cdr.encode(type_name, m)
         assert fast is not None, m
         assert fast == generic(writer_mod._plain(m)), m
-        dec = _decode_fast(type_name, fast)                 # and back through session.py's reader
+        dec = cdr.decode(type_name, fast)                  # and back through the reader replay uses
         assert dec is not None
         _check_decoded(type_name, m, dec)
 

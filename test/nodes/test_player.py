@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 
 from eaob_teleop.bag import BagReader, BagWriter
-from eaob_teleop.bag.playback import PlayOptions
+from eaob_teleop.replay.playback import PlayOptions
 from eaob_teleop.nodes.player import message_class, play_bag
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -1,4 +1,4 @@
-"""``eaob-replay estimate`` (eaob_teleop.bag.estimate + cli/_replay_estimate).
+"""``eaob-replay estimate`` (eaob_teleop.replay.estimate + cli/_replay_estimate).
 
 Reproduction is checked twice: against the offline runner's own estimates (a bag written from
 an offline run: same arithmetic, so the difference must be 0) and against the estimates the
@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from eaob_teleop.bag import BagReader
-from eaob_teleop.bag.estimate import estimate_session, parse_sweep, replay, sweep_grid
-from eaob_teleop.bag.session import load_session, resolve_estimator, resolve_scenario
+from eaob_teleop.replay.estimate import estimate_session, parse_sweep, replay, sweep_grid
+from eaob_teleop.replay.session import load_session, resolve_estimator, resolve_scenario
 from eaob_teleop.errors import ConfigError
 
 from replay_data import SAMPLE, replay_main, write_session

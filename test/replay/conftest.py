@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from eaob_teleop.bag.session import load_session
+from eaob_teleop.replay.session import load_session
 
 from replay_data import CONTACT, run_offline, write_session
 

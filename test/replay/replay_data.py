@@ -9,7 +9,7 @@ import numpy as np
 import yaml
 
 from eaob_teleop.bag import write_timeseries_bag
-from eaob_teleop.bag.session import estimate_to_dict
+from eaob_teleop.replay.session import estimate_to_dict
 from eaob_teleop.scenario import load_scenario
 from eaob_teleop.scenario import assemble as A
 from eaob_teleop.scenario import assemble as A

@@ -1,4 +1,4 @@
-"""eaob_teleop.bag.session: a recorded session as per-side numpy series.
+"""eaob_teleop.replay.session: a recorded session as per-side numpy series.
 
 Checked against an independent answer: a bag written from an offline bilateral run (whose
 arrays are the truth of what the lockstep graph records), and the generic mcap_ros2 decoder for
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from eaob_teleop.bag import BagReader
-from eaob_teleop.bag.session import (MissingTopicError, _decode_fast, load_session,
+from eaob_teleop.replay.session import (MissingTopicError, _decode_fast, load_session,
                                      resolve_estimator, resolve_scenario)
 from eaob_teleop.errors import ConfigError
 

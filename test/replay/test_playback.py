@@ -2,7 +2,7 @@
 
 import pytest
 
-from eaob_teleop.bag.playback import (UNKNOWN_DEPTH, PlayOptions, PlayReport, Schedule,
+from eaob_teleop.replay.playback import (UNKNOWN_DEPTH, PlayOptions, PlayReport, Schedule,
                                       parse_remap, plan_playback, replay_qos, topic_list)
 from eaob_teleop.bag.writer import TopicInfo
 from eaob_teleop.errors import ConfigError
@@ -119,7 +119,7 @@ def test_playback_and_the_play_cli_module_import_no_rclpy():
     import sys
     from pathlib import Path
 
-    code = ("import sys; import eaob_teleop.bag.playback, eaob_teleop.cli._replay_play; "
+    code = ("import sys; import eaob_teleop.replay.playback, eaob_teleop.cli._replay_play; "
             "print(sorted(m for m in sys.modules if m.split('.')[0] in ('rclpy', "
             "'rosidl_runtime_py')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -1,4 +1,4 @@
-"""``eaob-report`` (eaob_teleop.bag.report + cli/report).
+"""``eaob-report`` (eaob_teleop.replay.report + cli/report).
 
 Independent answer: a bag written from an offline bilateral run with contacts; its report must
 give the runner's own tracking (5.15), contact intervals and force RMSE exactly (same samples,
@@ -12,8 +12,8 @@ import json
 
 import pytest
 
-from eaob_teleop.bag.report import report_metrics
-from eaob_teleop.bag.session import load_session, resolve_scenario
+from eaob_teleop.replay.report import report_metrics
+from eaob_teleop.replay.session import load_session, resolve_scenario
 from eaob_teleop.cli import report as cli
 
 from replay_data import SAMPLE, write_session

@@ -43,10 +43,10 @@ import numpy as np
 
 from ..scenario import Scenario, load_scenario, load_yaml, parse_value
 from ..errors import ConfigError
-from .cdr import decode as _decode_fast
-from .errors import BagError
-from .reader import BagReader
-from .schema import ESTIMATE_FIELDS
+from ..bag.cdr import decode as _decode_fast
+from ..bag.errors import BagError
+from ..bag.reader import BagReader
+from ..bag.schema import ESTIMATE_FIELDS
 
 __all__ = ["Session", "SideData", "MissingTopicError", "load_session", "resolve_scenario",
            "resolve_estimator", "EstimatorSetup", "estimate_to_dict", "align", "times_s",

@@ -78,7 +78,7 @@ def replay(setup: EstimatorSetup, joint_states: dict, dt: float, *,
     module docstring).
 
     Args:
-        setup: from :func:`~eaob_teleop.bag.session.resolve_estimator` (a fresh estimator).
+        setup: from :func:`~eaob_teleop.replay.session.resolve_estimator` (a fresh estimator).
         joint_states: a side's ``joint_states`` series (``stamp_ns``, ``position``, ``effort``).
         dt: the sample period (s), the scenario's.
         max_gap_s: the node's ``max_gap_s`` parameter (default as the node's).
@@ -379,7 +379,7 @@ def format_sweep(result: dict) -> str:
 def write_estimates_bag(path, run: ReplayRun, side: str) -> Path:
     """The new estimates as a bag (rosbag2 layout): topic ``/<side>/estimate``,
     eaob_teleop_msgs/msg/Estimate filled as the observer node fills it, log time = stamp."""
-    from . import write_timeseries_bag
+    from ..bag import write_timeseries_bag
 
     name = getattr(run.setup.estimator, "name", "") or ""
     msgs = [(int(ns), estimate_to_dict(e, int(ns), estimator=name, role=side))

@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..errors import ConfigError
-from .metadata import DEFAULT_QOS
-from .writer import TopicInfo
+from ..bag.metadata import DEFAULT_QOS
+from ..bag.writer import TopicInfo
 
 __all__ = ["PlayOptions", "PlayPlan", "PlannedTopic", "PlayReport", "Schedule", "parse_remap",
            "plan_playback", "replay_qos", "topic_list", "CLOCK_TOPIC", "UNKNOWN_DEPTH"]
