@@ -157,6 +157,13 @@ class PhantomSimNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("phantom_sim", **kwargs)
+        self._declare_parameters()
+        g = self._settings()
+        self._build_world(g)
+        self._init_state()
+        self._create_interfaces()
+
+    def _declare_parameters(self) -> None:
         ro = dict(read_only=True)
         self.declare_parameter("scenario", "phantom_3dof_delayed", ParameterDescriptor(
             description="scenario name (config/scenarios/NAME.yaml) or path to a scenario file", **ro))
@@ -205,6 +212,9 @@ class PhantomSimNode(Node):
         self.declare_parameter("max_torque", 10.0, ParameterDescriptor(
             description="the simulated actuators' physical maximum (N m): an hw/torque beyond it "
                         "(or of the wrong size, or non-finite) is rejected and counted", **ro))
+
+    def _settings(self) -> dict:
+        """The structural parameters, checked."""
         g = {k: self.get_parameter(k).value for k in ("scenario", "role", "mode", "seed", "max_steps")}
         try:
             g["scenario_overrides"] = [s for s in self.get_parameter("scenario_overrides").value if s]
@@ -217,6 +227,10 @@ class PhantomSimNode(Node):
         if self.get_parameter("use_sim_time").value:
             self.get_logger().warning("use_sim_time is ignored: phantom_sim runs on the wall clock "
                                       "(in lockstep it publishes /clock itself)")
+        return g
+
+    def _build_world(self, g: dict) -> None:
+        """The scenario and its devices (the offline runners' builder)."""
         self.cfg = load_scenario(g["scenario"], overrides=list(g["scenario_overrides"] or []))
         self.role, self.mode = g["role"], g["mode"]
         self.sides = SIDES if self.role == "both" else (self.role,)
@@ -228,7 +242,9 @@ class PhantomSimNode(Node):
         N = int(round(self.cfg.duration_s / self.dt)) + 1
         self.max_steps = int(g["max_steps"]) or N
 
-        # state: k = index of the sample last published (-1: none yet)
+    def _init_state(self) -> None:
+        """The step counter, the torques held, the counters."""
+        # k = index of the sample last published (-1: none yet)
         self.k = -1
         self.finished = False
         self.published = {s: 0 for s in self.sides}
@@ -249,6 +265,8 @@ class PhantomSimNode(Node):
         runner = self.cfg.data.get("runner") or {}
         self._divergence_bound = float(runner.get("divergence_bound", 50.0))
 
+    def _create_interfaces(self) -> None:
+        """Publishers, subscriptions and timers of the configured role and mode."""
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         prefix = {s: (f"{s}/" if self.role == "both" else "") for s in self.sides}
         self.enc_pub = {s: self.create_publisher(JointState, f"{prefix[s]}hw/encoder", 10) for s in self.sides}

@@ -84,104 +84,122 @@ def run_scenario(cfg: Scenario, progress=True, seed: int | None = None) -> Resul
     return result
 
 
+class _Rider:
+    """An estimator riding along another loop: same y and tau, its estimate not used."""
+
+    def __init__(self, spec, model, N: int) -> None:
+        self.spec = spec
+        self.estimator = assemble.build_estimator(spec, model)
+        self.rec = Recorder(N, model.n, model.n_theta, truth=False)
+        self.alive, self.failure, self.last = True, "", -1
+
+    def step(self, k: int, y, tau_prev, dt: float) -> None:
+        if not self.alive:
+            return
+        try:
+            r = self.estimator.step(y, tau_prev, dt)
+            ok = r.healthy and _finite(r.q, r.qd, r.te, r.theta)
+        except NUMERIC_ERRORS as exc:
+            r, ok = None, False
+            self.failure = f"estimator raised {type(exc).__name__}: {exc}"
+        if r is not None:
+            self.rec.estimate(k, r)
+            self.last = k
+        if not ok:
+            self.alive = False
+            self.failure = self.failure or "estimate non-finite or unhealthy"
+
+
+def _host_step(estimator, ctrl, y, tau_prev, dt, tk, bound, qd_k) -> tuple:
+    """The host estimator's step and the controller's torque: (est, tau, "") or (.., failure)."""
+    try:
+        est = estimator.step(y, tau_prev, dt)
+    except NUMERIC_ERRORS as exc:
+        return None, None, f"estimator raised {type(exc).__name__}: {exc}"
+    if not (est.healthy and _finite(est.q, est.qd, est.te, est.theta)):
+        return est, None, f"estimate non-finite or unhealthy at t = {tk:.4f} s"
+    if float(np.max(np.abs(est.q))) > bound:
+        return est, None, f"estimate |q_hat| exceeded runner.divergence_bound = {bound:g} rad at t = {tk:.4f} s"
+    tau = ctrl.torque(est, *qd_k)
+    if not _finite(tau):
+        return est, None, "control torque non-finite"
+    return est, tau, ""
+
+
+def _integrate(plant, tau, dt: float, tk: float, bound: float) -> str:
+    """The plant over [t_k, t_k+1] with tau_k held; "" or why the loop stops."""
+    q1, _ = plant.step(tau, dt, tk)
+    if not _finite(plant.q, plant.qd):
+        return f"plant state non-finite after t = {tk:.4f} s"
+    if float(np.max(np.abs(q1))) > bound:
+        return f"|q| exceeded runner.divergence_bound = {bound:g} rad after t = {tk:.4f} s"
+    return ""
+
+
 def _run_loop(cfg, model, host, rider_names, t, q_d, qd_d, qdd_d, seed, bar, done0) -> dict:
-    n, n_theta = model.n, model.n_theta
+    """One closed loop (its host estimator feeds the controller) and its riders."""
     N = t.shape[0]
     spec = cfg.spec
-    dt = spec.dt
+    dt, bound = spec.dt, spec.runner.divergence_bound
     device = assemble.build_device(cfg, "arm", model, seed=seed)
     plant, enc, env = device.plant, device.encoder, device.plant.environment
     ctrl = assemble.build_arm_controller(cfg, model)
-    bound = spec.runner.divergence_bound
-
-    names = [host] + list(rider_names)
-    entries = {e.name: e for e in spec.estimators if e.name in names}
-    est_objs = {nm: assemble.build_estimator(entries[nm], model) for nm in names}
-    recs = {nm: Recorder(N, n, n_theta, truth=(nm == host)) for nm in names}
-    alive = {nm: True for nm in names}
-    failure = {nm: "" for nm in names}
-    last = {nm: -1 for nm in names}
-    truth = recs[host].a
-    tau_prev = np.zeros(n)
-    estimator = est_objs[host]
-    host_failure = ""
+    entries = {e.name: e for e in spec.estimators}
+    estimator = assemble.build_estimator(entries[host], model)
+    riders = {nm: _Rider(entries[nm], model, N) for nm in rider_names}
+    rec = Recorder(N, model.n, model.n_theta, truth=True)
+    tau_prev = np.zeros(model.n)
+    host_failure, last = "", -1
     wall0 = time.perf_counter()
-    k = 0
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         for k in range(N):
             tk = float(t[k])
             q, qd = plant.q, plant.qd
             y = enc.measure(q)
-            # --- the host estimator: its estimate feeds the controller
-            try:
-                est = estimator.step(y, tau_prev, dt)
-            except NUMERIC_ERRORS as exc:
-                host_failure = f"estimator raised {type(exc).__name__}: {exc}"
+            est, tau, host_failure = _host_step(estimator, ctrl, y, tau_prev, dt, tk, bound,
+                                                (q_d[k], qd_d[k], qdd_d[k]))
+            if host_failure:
                 break
-            if not (est.healthy and _finite(est.q, est.qd, est.te, est.theta)):
-                host_failure = f"estimate non-finite or unhealthy at t = {tk:.4f} s"
-                break
-            if float(np.max(np.abs(est.q))) > bound:
-                host_failure = f"estimate |q_hat| exceeded runner.divergence_bound = {bound:g} rad at t = {tk:.4f} s"
-                break
-            tau = ctrl.torque(est, q_d[k], qd_d[k], qdd_d[k])
-            if not _finite(tau):
-                host_failure = "control torque non-finite"
-                break
-            _truth(truth, k, env, tk, q, qd, plant, y, tau)
-            recs[host].estimate(k, est)
-            last[host] = k
-            # --- passive riders see the same y and tau
-            for nm in rider_names:
-                if not alive[nm]:
-                    continue
-                try:
-                    r = est_objs[nm].step(y, tau_prev, dt)
-                    ok = r.healthy and _finite(r.q, r.qd, r.te, r.theta)
-                except NUMERIC_ERRORS as exc:
-                    r, ok = None, False
-                    failure[nm] = f"estimator raised {type(exc).__name__}: {exc}"
-                if r is not None:
-                    recs[nm].estimate(k, r)
-                    last[nm] = k
-                if not ok:
-                    alive[nm] = False
-                    failure[nm] = failure[nm] or "estimate non-finite or unhealthy"
-            # --- the plant over [t_k, t_k+1] with tau_k held
+            _truth(rec.a, k, env, tk, q, qd, plant, y, tau)
+            rec.estimate(k, est)
+            last = k
+            for r in riders.values():                       # the same y and tau
+                r.step(k, y, tau_prev, dt)
             if k < N - 1:
-                q1, _ = plant.step(tau, dt, tk)
-                if not _finite(plant.q, plant.qd):
-                    host_failure = f"plant state non-finite after t = {tk:.4f} s"
-                    break
-                if float(np.max(np.abs(q1))) > bound:
-                    host_failure = f"|q| exceeded runner.divergence_bound = {bound:g} rad after t = {tk:.4f} s"
+                host_failure = _integrate(plant, tau, dt, tk, bound)
+                if host_failure:
                     break
             tau_prev = tau
             if (k & 255) == 0:
                 bar.update(done0 + k, f"{host} {tk:6.2f} s")
     wall = time.perf_counter() - wall0
     bar.update(done0 + N, host)
-    out = {}
-    failure[host] = host_failure
-    for nm in names:
-        samples = last[nm] + 1
-        if nm != host:
-            if host_failure and alive[nm]:
-                failure[nm] = failure[nm] or f"host loop {host!r} stopped: {host_failure}"
-        arrays = recs[nm].cut(samples)
-        if nm != host:
-            for f in TRUTH_FIELDS:
-                arrays[f] = truth[f][:samples]
-        arrays["t"] = t[:samples]
-        arrays["q_d"] = q_d[:samples]
-        flags = assemble.estimator_flags(entries[nm].kind, entries[nm].params, est_objs[nm])
-        out[nm] = LoopResult(
-            name=nm, kind=entries[nm].kind, loop="own" if nm == host else host, arrays=arrays,
-            stable=(failure[nm] == "" and samples == N), failure=failure[nm] or ("" if samples == N else "stopped early"),
-            t_end_s=float(t[samples - 1]) if samples else 0.0, wall_time_s=wall,
-            estimates_theta=flags[0], estimates_friction=flags[1],
-        )
+    out = {host: _loop_result(host, entries[host], estimator, rec.cut(last + 1), host_failure, "own",
+                              t, q_d, wall)}
+    for nm, r in riders.items():
+        samples = r.last + 1
+        failure = r.failure
+        if host_failure and r.alive:
+            failure = failure or f"host loop {host!r} stopped: {host_failure}"
+        arrays = r.rec.cut(samples)
+        for f in TRUTH_FIELDS:
+            arrays[f] = rec.a[f][:samples]
+        out[nm] = _loop_result(nm, entries[nm], r.estimator, arrays, failure, host, t, q_d, wall)
     return out
+
+
+def _loop_result(name, entry, estimator, arrays, failure, loop, t, q_d, wall) -> LoopResult:
+    N = t.shape[0]
+    samples = arrays["est_q"].shape[0]
+    arrays["t"] = t[:samples]
+    arrays["q_d"] = q_d[:samples]
+    flags = assemble.estimator_flags(entry.kind, entry.params, estimator)
+    return LoopResult(
+        name=name, kind=entry.kind, loop=loop, arrays=arrays,
+        stable=(failure == "" and samples == N), failure=failure or ("" if samples == N else "stopped early"),
+        t_end_s=float(t[samples - 1]) if samples else 0.0, wall_time_s=wall,
+        estimates_theta=flags[0], estimates_friction=flags[1],
+    )
 
 
 def _truth(a, k, env, tk, q, qd, plant, y, tau) -> None:

@@ -220,39 +220,64 @@ def _model_names(models_pkg) -> set[str]:
     return set()
 
 
-def _validate_single_arm(data: dict) -> dict:
-    """Validate (and fill defaults of) a single-arm scenario in place; returns it."""
-    mapping("", data, _SINGLE_ARM_KEYS, _SINGLE_ARM_REQUIRED)
-    check_finite_tree("", {k: v for k, v in data.items() if k not in ("estimators",)})
+def _header(data: dict, keys, required, nested: tuple[str, ...]):
+    """The top level: known and required keys, no NaN / inf outside the ``nested`` sections
+    (their own validators check those), description, dt, duration_s, seed. Returns the model."""
+    mapping("", data, keys, required)
+    check_finite_tree("", {k: v for k, v in data.items() if k not in nested})
     if "description" in data and not isinstance(data["description"], str):
         raise ConfigError("description", "expected a string", data["description"])
     model = build_model(data)
-    n, m = model.n, model.n_theta
     data["dt"] = float(number("dt", data["dt"], minimum=0.0, strict=True))
     data["duration_s"] = float(number("duration_s", data["duration_s"], minimum=0.0, strict=True))
     if data["duration_s"] < data["dt"]:
         raise ConfigError("duration_s", f"shorter than one period dt={data['dt']:g}", data["duration_s"])
     data["seed"] = int(number("seed", data.get("seed", 0), minimum=0, integer=True))
+    return model
 
-    plant = dict(data.get("plant") or {})
-    mapping("plant", plant, _SINGLE_ARM_PLANT_KEYS)
-    plant["theta"] = vector("plant.theta", plant.get("theta", model.theta_nominal.tolist()), m,
-                             scalar_ok=(m == 1), what=" (n_theta)")
+
+def _device_truth(key: str, p: dict, model) -> None:
+    """A device's true theta, friction and initial state, defaults filled (in place)."""
+    n, m = model.n, model.n_theta
+    p["theta"] = vector(f"{key}.theta", p.get("theta", model.theta_nominal.tolist()), m,
+                        scalar_ok=(m == 1), what=" (n_theta)")
     for k in ("vv", "vc", "q0", "qd0"):
-        plant[k] = vector(f"plant.{k}", plant.get(k, 0.0), n, what=" (one per joint)")
-    plant["substeps"] = int(number("plant.substeps", plant.get("substeps", 2), minimum=1, integer=True))
-    data["plant"] = plant
+        p[k] = vector(f"{key}.{k}", p.get(k, 0.0), n, what=" (one per joint)")
 
-    sensor = dict(data.get("sensor") or {})
-    mapping("sensor", sensor, _SENSOR_KEYS)
-    res = sensor.get("resolution")
-    sensor["resolution"] = None if res is None else vector("sensor.resolution", res, n, minimum=0.0)
-    sensor["noise_var"] = vector("sensor.noise_var", sensor.get("noise_var", 0.0), n, minimum=0.0)
-    data["sensor"] = sensor
 
-    data["desired"] = _validate_desired(data["desired"], n)
+def _substeps(key: str, p: dict) -> int:
+    return int(number(key, p.get("substeps", 2), minimum=1, integer=True))
 
-    ctrl = dict(data["controller"] or {})
+
+def _sensor(key: str, s, n: int) -> dict:
+    """An encoder: quantization step and noise variance per joint, defaults filled."""
+    s = dict(s or {})
+    mapping(key, s, _SENSOR_KEYS)
+    res = s.get("resolution")
+    s["resolution"] = None if res is None else vector(f"{key}.resolution", res, n, minimum=0.0)
+    s["noise_var"] = vector(f"{key}.noise_var", s.get("noise_var", 0.0), n, minimum=0.0)
+    return s
+
+
+def _runner(data: dict) -> None:
+    runner = dict(data.get("runner") or {})
+    mapping("runner", runner, _RUNNER_KEYS)
+    runner["divergence_bound"] = float(number("runner.divergence_bound", runner.get("divergence_bound", 50.0),
+                                              minimum=0.0, strict=True))
+    runner["merge_gap_s"] = float(number("runner.merge_gap_s", runner.get("merge_gap_s", 0.0), minimum=0.0))
+    data["runner"] = runner
+
+
+def _estimator_entry(key: str, entry) -> None:
+    if not isinstance(entry, dict):
+        raise ConfigError(key, "expected a mapping with 'kind'", entry)
+    if "kind" not in entry:
+        raise ConfigError(f"{key}.kind", "missing required key", has_value=False)
+
+
+def _computed_torque(ctrl, n: int) -> dict:
+    """The single-arm controller: computed torque (3.39) gains, limit, friction compensation."""
+    ctrl = dict(ctrl or {})
     mapping("controller", ctrl, _CONTROLLER_KEYS, ("Kp", "Kd"))
     law = ctrl.setdefault("law", "computed_torque")
     if law != "computed_torque":
@@ -262,18 +287,11 @@ def _validate_single_arm(data: dict) -> dict:
     if ctrl.get("tau_max") is not None:
         ctrl["tau_max"] = vector("controller.tau_max", ctrl["tau_max"], n, minimum=0.0, strict=True)
     ctrl["compensate_friction"] = boolean("controller.compensate_friction", ctrl.get("compensate_friction", True))
-    data["controller"] = ctrl
+    return ctrl
 
-    data["environment"] = _validate_environment(data.get("environment"), n)
 
-    runner = dict(data.get("runner") or {})
-    mapping("runner", runner, _RUNNER_KEYS)
-    runner["divergence_bound"] = float(number("runner.divergence_bound", runner.get("divergence_bound", 50.0),
-                                               minimum=0.0, strict=True))
-    runner["merge_gap_s"] = float(number("runner.merge_gap_s", runner.get("merge_gap_s", 0.0), minimum=0.0))
-    data["runner"] = runner
-
-    ests = data["estimators"]
+def _loop_estimators(ests, model) -> dict:
+    """The single-arm estimators: NAME -> entry; ``null`` entries dropped; ``loop`` checked."""
     if not isinstance(ests, dict):
         raise ConfigError("estimators", "expected a mapping NAME -> {kind: ..., ...}", ests)
     ests = {k: v for k, v in ests.items() if v is not None}
@@ -283,10 +301,7 @@ def _validate_single_arm(data: dict) -> dict:
         key = f"estimators.{name}"
         if not isinstance(name, str) or not _NAME_RE.match(name):
             raise ConfigError(key, "estimator names are identifiers (letters, digits, _)", name)
-        if not isinstance(entry, dict):
-            raise ConfigError(key, "expected a mapping with 'kind'", entry)
-        if "kind" not in entry:
-            raise ConfigError(f"{key}.kind", "missing required key", has_value=False)
+        _estimator_entry(key, entry)
         loop = entry.get("loop", "own")
         if loop != "own":
             if loop not in ests or loop == name:
@@ -296,7 +311,24 @@ def _validate_single_arm(data: dict) -> dict:
                 raise ConfigError(f"{key}.loop", f"{loop!r} itself rides along another loop", loop)
         params = {k: v for k, v in entry.items() if k not in _ENTRY_KEYS}
         validate_estimator(key, entry["kind"], model, params)
-    data["estimators"] = ests
+    return ests
+
+
+def _validate_single_arm(data: dict) -> dict:
+    """Validate (and fill defaults of) a single-arm scenario in place; returns it."""
+    model = _header(data, _SINGLE_ARM_KEYS, _SINGLE_ARM_REQUIRED, ("estimators",))
+    n = model.n
+    plant = dict(data.get("plant") or {})
+    mapping("plant", plant, _SINGLE_ARM_PLANT_KEYS)
+    _device_truth("plant", plant, model)
+    plant["substeps"] = _substeps("plant.substeps", plant)
+    data["plant"] = plant
+    data["sensor"] = _sensor("sensor", data.get("sensor"), n)
+    data["desired"] = _validate_desired(data["desired"], n)
+    data["controller"] = _computed_torque(data["controller"], n)
+    data["environment"] = _validate_environment(data.get("environment"), n)
+    _runner(data)
+    data["estimators"] = _loop_estimators(data["estimators"], model)
     data.setdefault("type", "single_arm")
     return data
 
@@ -428,87 +460,56 @@ def _validate_bilateral(data: dict) -> dict:
     Raises:
         ConfigError: the first problem, naming its dotted key.
     """
+    model = _header(data, _BILATERAL_KEYS, _BILATERAL_REQUIRED,
+                    ("estimators", "channel", "operator", "environment"))
+    plant = dict(data.get("plant") or {})
+    mapping("plant", plant, {"substeps", "master", "slave"})
+    plant["substeps"] = _substeps("plant.substeps", plant)
+    for side in SIDES:
+        ps = dict(plant.get(side) or {})
+        mapping(f"plant.{side}", ps, _PLANT_SIDE_KEYS)
+        _device_truth(f"plant.{side}", ps, model)
+        plant[side] = ps
+    data["plant"] = plant
+    sensor = dict(data.get("sensor") or {})
+    mapping("sensor", sensor, {"master", "slave"})
+    data["sensor"] = {**sensor, **{side: _sensor(f"sensor.{side}", sensor.get(side), model.n) for side in SIDES}}
+    _bilateral_world(data, model)
+    ests = data["estimators"]
+    if not isinstance(ests, dict):
+        raise ConfigError("estimators", "expected {master: {kind: ...}, slave: {kind: ...}}", ests)
+    mapping("estimators", ests, SIDES, SIDES)
+    for side in SIDES:
+        _estimator_entry(f"estimators.{side}", ests[side])
+        params = {k: v for k, v in ests[side].items() if k != "kind"}
+        validate_estimator(f"estimators.{side}", ests[side]["kind"], model, params)
+    _runner(data)
+    return data
+
+
+def _bilateral_world(data: dict, model) -> None:
+    """The operator, the environment, the channel and both laws: each built once by its own
+    module, which raises ConfigError naming the key."""
     from ..control import build_law
     from ..network import Link
     from ..sim.environment import build_environment
     from ..sim.operator import build_operator
 
-    mapping("", data, _BILATERAL_KEYS, _BILATERAL_REQUIRED)
-    check_finite_tree("", {k: v for k, v in data.items()
-                              if k not in ("estimators", "channel", "operator", "environment")})
-    if "description" in data and not isinstance(data["description"], str):
-        raise ConfigError("description", "expected a string", data["description"])
-    model = build_model(data)
-    n, m = model.n, model.n_theta
-    data["dt"] = float(number("dt", data["dt"], minimum=0.0, strict=True))
-    data["duration_s"] = float(number("duration_s", data["duration_s"], minimum=0.0, strict=True))
-    if data["duration_s"] < data["dt"]:
-        raise ConfigError("duration_s", f"shorter than one period dt={data['dt']:g}", data["duration_s"])
-    data["seed"] = int(number("seed", data.get("seed", 0), minimum=0, integer=True))
-
-    plant = dict(data.get("plant") or {})
-    mapping("plant", plant, {"substeps", "master", "slave"})
-    plant["substeps"] = int(number("plant.substeps", plant.get("substeps", 2), minimum=1, integer=True))
-    for side in SIDES:
-        ps = dict(plant.get(side) or {})
-        mapping(f"plant.{side}", ps, _PLANT_SIDE_KEYS)
-        ps["theta"] = vector(f"plant.{side}.theta", ps.get("theta", model.theta_nominal.tolist()),
-                                m, scalar_ok=(m == 1), what=" (n_theta)")
-        for k in ("vv", "vc", "q0", "qd0"):
-            ps[k] = vector(f"plant.{side}.{k}", ps.get(k, 0.0), n, what=" (one per joint)")
-        plant[side] = ps
-    data["plant"] = plant
-
-    sensor = dict(data.get("sensor") or {})
-    mapping("sensor", sensor, {"master", "slave"})
-    for side in SIDES:
-        ss = dict(sensor.get(side) or {})
-        mapping(f"sensor.{side}", ss, _SENSOR_KEYS)
-        res = ss.get("resolution")
-        ss["resolution"] = None if res is None else vector(f"sensor.{side}.resolution", res, n, minimum=0.0)
-        ss["noise_var"] = vector(f"sensor.{side}.noise_var", ss.get("noise_var", 0.0), n, minimum=0.0)
-        sensor[side] = ss
-    data["sensor"] = sensor
-
-    build_operator(data["operator"], model)                       # raises ConfigError
+    build_operator(data["operator"], model)
     env = data.get("environment") or []
     if isinstance(env, dict):
         env = [env]
     if not isinstance(env, list):
         raise ConfigError("environment", "expected a list of {type: ..., ...}", env)
     try:
-        build_environment(env, n, model)
+        build_environment(env, model.n, model)
     except (ValueError, TypeError, KeyError) as exc:
         raise ConfigError("environment", str(exc), has_value=False) from None
     data["environment"] = env
-
-    base_dir = None
-    link = Link.from_spec(data.get("channel"), data["seed"], key="channel", base_dir=base_dir)
+    link = Link.from_spec(data.get("channel"), data["seed"], key="channel", base_dir=None)
     data.setdefault("channel", None)
     for side in SIDES:
         build_law(data["controller"], model, side, delay_bounds=link.delay_bounds)
-
-    ests = data["estimators"]
-    if not isinstance(ests, dict):
-        raise ConfigError("estimators", "expected {master: {kind: ...}, slave: {kind: ...}}", ests)
-    mapping("estimators", ests, SIDES, SIDES)
-    for side in SIDES:
-        entry = ests[side]
-        key = f"estimators.{side}"
-        if not isinstance(entry, dict):
-            raise ConfigError(key, "expected a mapping with 'kind'", entry)
-        if "kind" not in entry:
-            raise ConfigError(f"{key}.kind", "missing required key", has_value=False)
-        params = {k: v for k, v in entry.items() if k != "kind"}
-        validate_estimator(key, entry["kind"], model, params)
-
-    runner = dict(data.get("runner") or {})
-    mapping("runner", runner, _RUNNER_KEYS)
-    runner["divergence_bound"] = float(number("runner.divergence_bound", runner.get("divergence_bound", 50.0),
-                                                 minimum=0.0, strict=True))
-    runner["merge_gap_s"] = float(number("runner.merge_gap_s", runner.get("merge_gap_s", 0.0), minimum=0.0))
-    data["runner"] = runner
-    return data
 
 
 #: scenario ``type`` -> validator (fills defaults in place, raises ConfigError)
