@@ -10,13 +10,13 @@
 #   3 cmake-paths point the ROS wheels' hard-coded builder paths (/opt/python/cp311-cp311/...) at
 #                 this interpreter's include dir and numpy's include dir
 #   4 msg         cmake-build msg/ (eaob_teleop_msgs) into build/msg, install into the venv prefix
-#   5 c-kernel    gcc each eaob_teleop/**/_*_kernel.c (e.g. estimation/_ieaob_kernel.c) -> .so beside it
-#   6 package     pip install -e . --no-deps (console_scripts into .venv/bin, share/eaob_teleop/...)
-#   7 verify      import rclpy and the generated messages in a fresh interpreter
+#   5 package     pip install -e . --no-deps (console_scripts into .venv/bin, share/eaob_teleop/...);
+#                 its build_ext compiles the C kernels eaob_teleop/native/_*_kernel.c (optional)
+#   6 verify      import rclpy and the generated messages in a fresh interpreter; the kernels' status
 #
-# Environment: PYTHON (interpreter for a new venv, default python3.11), EAOB_NO_C_KERNEL=1 (skip
-# step 5), EAOB_SETUP_FORCE=1 (ignore the stamps, redo every step), EAOB_SETUP_VERBOSE=1 (show the
-# commands' output even on success).
+# Environment: PYTHON (interpreter for a new venv, default python3.11), CC (the kernels' compiler,
+# default gcc), EAOB_NO_C_KERNEL=1 (build without the kernels), EAOB_SETUP_FORCE=1 (ignore the
+# stamps, redo every step), EAOB_SETUP_VERBOSE=1 (show the commands' output even on success).
 set -euo pipefail
 set -o errtrace  # the ERR trap (the FAILED report) also fires inside functions
 
@@ -29,16 +29,9 @@ STAMP="$VENV/.eaob_setup_stamp"
 BUILD_MSG="$ROOT/build/msg"
 LOG_DIR="$ROOT/build/setup-logs"
 PY_FOR_VENV="${PYTHON:-python3.11}"
-# -march=native: the kernel is built on the machine that runs it (gitignored, rebuilt per checkout);
-# AVX2/FMA halve the UD step. Falls back to a portable baseline if gcc rejects native.
-if command -v gcc > /dev/null && echo 'int main(void){return 0;}' | gcc -march=native -x c -o /dev/null - 2> /dev/null; then
-    KERNEL_FLAGS=(-O3 -march=native -fPIC -shared)
-else
-    KERNEL_FLAGS=(-O3 -march=x86-64-v2 -fPIC -shared)
-fi
 BUILDER_PYINC="/opt/python/cp311-cp311/include/python3.11"
 BUILDER_NPINC="/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include"
-TOTAL=7
+TOTAL=6
 T0=$(date +%s.%N)
 
 # The ROS wheels' ros_wheels_bootstrapper.pth re-execs every venv interpreter once with
@@ -94,7 +87,7 @@ up_to_date() {  # up_to_date KEY HASH: true when the stamp matches (and no force
     [[ "${EAOB_SETUP_FORCE:-0}" != 1 && "$(stamp_get "$1")" == "$2" ]]
 }
 skip() { say "    up to date, skipped ($1)"; }
-CHANGED=0  # set when any step did work: step 7 then verifies
+CHANGED=0  # set when any step did work: step 6 then verifies
 
 # hash_of PATH...: one hash over the names and contents of the files (directories recursively,
 # __pycache__ and build products excluded); missing paths hash as "absent".
@@ -202,54 +195,45 @@ else
     CHANGED=1
 fi
 
-# --- 5. optional C kernels ----------------------------------------------------------------------
-# Every eaob_teleop/**/_*_kernel.c (e.g. estimation/_ieaob_kernel.c) becomes the .so beside it, which
-# the Python code loads through ctypes when present (and falls back to numpy when not).
-step 5 c-kernel "C kernels eaob_teleop/**/_*_kernel.c (optional)"
-mapfile -t KERNEL_SRCS < <(find eaob_teleop -name '_*_kernel.c' -type f 2>/dev/null | LC_ALL=C sort)
-# A .so whose source is gone is a stale build product of this step: remove it.
+# --- 5. the eaob_teleop package itself, and its C kernels -----------------------------------------
+step 5 package "pip install -e . (eaob_teleop, console_scripts, C kernels)"
+# The package build compiles every eaob_teleop/native/_<name>_kernel.c into _<name>_kernel.so beside
+# it (setup.py's build_ext): its inputs are the sources and the compiler, so they are in the hash.
+# A library of an earlier layout whose source is gone (e.g. estimation/_ieaob_kernel.so): removed.
 while IFS= read -r so; do
     [[ -f "${so%.so}.c" ]] || { rm -f "$so"; say "    removed $so (its source is gone)"; }
 done < <(find eaob_teleop -name '_*_kernel.so' -type f 2>/dev/null)
-if [[ "${EAOB_NO_C_KERNEL:-0}" == 1 ]]; then
-    skip "EAOB_NO_C_KERNEL=1"
-elif (( ${#KERNEL_SRCS[@]} == 0 )); then
-    skip "no eaob_teleop/**/_*_kernel.c in the tree"
-elif ! command -v gcc > /dev/null; then
-    echo "[setup] WARNING: gcc not found: ${KERNEL_SRCS[*]} not compiled, the Python fallback will be used" >&2
-    skip "no gcc"
-else
-    K_HASH="$(printf '%s\n' "$(hash_of "${KERNEL_SRCS[@]}")" "${KERNEL_FLAGS[*]}" \
-        "$(gcc -dumpfullversion 2>/dev/null || true)" | sha256sum | cut -c1-64)"
-    ALL_BUILT=1
-    for src in "${KERNEL_SRCS[@]}"; do [[ -f "${src%.c}.so" ]] || ALL_BUILT=0; done
-    if up_to_date c-kernel "$K_HASH" && (( ALL_BUILT )); then
-        skip "${KERNEL_SRCS[*]} unchanged"
-    else
-        for src in "${KERNEL_SRCS[@]}"; do
-            so="${src%.c}.so"
-            run gcc "${KERNEL_FLAGS[@]}" -o "$so.tmp" "$src" -lm
-            run mv -f "$so.tmp" "$so"
-            say "    built $so"
-        done
-        stamp_set c-kernel "$K_HASH"
-        CHANGED=1
-    fi
-fi
-
-# --- 6. the eaob_teleop package itself -----------------------------------------------------------
-step 6 package "pip install -e . (eaob_teleop, console_scripts)"
-PKG_HASH="$(printf '%s\n' "$LOCK_HASH" "$VENV" "$(hash_of setup.py setup.cfg package.xml resource scripts/setup.sh)" \
-    | sha256sum | cut -c1-64)"
+mapfile -t KERNEL_SRCS < <(find eaob_teleop/native -name '_*_kernel.c' -type f 2>/dev/null | LC_ALL=C sort)
+KCC="${CC:-gcc}"
+CC_ID="$(command -v "${KCC%% *}" 2>/dev/null || echo none) $($KCC -dumpfullversion 2>/dev/null || true)"
+PKG_HASH="$(printf '%s\n' "$LOCK_HASH" "$VENV" "$(hash_of setup.py setup.cfg package.xml resource scripts/setup.sh \
+    "${KERNEL_SRCS[@]}")" "$CC_ID" "${EAOB_NO_C_KERNEL:-0}" | sha256sum | cut -c1-64)"
 SHARE="$VENV/share/eaob_teleop"
 AMENT_PTH="$SITE/eaob_ament_prefix.pth"
+# kernels_as_built: every library the last build made is still there (the stamp "kernels" lists
+# the sources it could not compile, comma-separated, "-" for none)
+kernels_as_built() {
+    local src missing
+    missing=",$(stamp_get kernels),"
+    for src in "${KERNEL_SRCS[@]}"; do
+        [[ -f "${src%.c}.so" || "$missing" == *",$src,"* ]] || return 1
+    done
+}
 if up_to_date package "$PKG_HASH" && compgen -G "$SITE/eaob_teleop-*.dist-info" > /dev/null \
-        && [[ -f "$AMENT_PTH" && -L "$SHARE/package.xml" ]]; then
-    skip "setup.py, setup.cfg, package.xml, resource/ unchanged"
+        && [[ -f "$AMENT_PTH" && -L "$SHARE/package.xml" ]] && kernels_as_built; then
+    skip "setup.py, setup.cfg, package.xml, resource/, the C kernels unchanged"
 else
     # --no-deps: the lock installed the dependencies; --no-build-isolation: build with the locked
-    # setuptools, no index access.
-    run "$VPY" -m pip install --no-deps --no-build-isolation -e .
+    # setuptools, no index access. -v: build_ext's lines (compiler command, warning) in the log.
+    run "$VPY" -m pip install -v --no-deps --no-build-isolation -e .
+    NOT_BUILT=()
+    for src in "${KERNEL_SRCS[@]}"; do [[ -f "${src%.c}.so" ]] || NOT_BUILT+=("$src"); done
+    if (( ${#NOT_BUILT[@]} )); then
+        # build_ext's one warning line (no compiler, EAOB_NO_C_KERNEL=1), shown here as well
+        W="$(grep -m1 -o 'WARNING: C kernels not compiled.*' "$CURRENT_LOG" || true)"
+        echo "[setup] ${W:-WARNING: ${NOT_BUILT[*]} not compiled, the numpy path will be used}" >&2
+    fi
+    stamp_set kernels "$(IFS=,; echo "${NOT_BUILT[*]:--}")"
     # An editable wheel carries no data_files: lay out the ROS side of the install by hand, as
     # `colcon build --symlink-install` would: the ament index marker, and share/eaob_teleop/ with
     # package.xml and config/ as links into the tree (config edits are live, no reinstall).
@@ -268,8 +252,8 @@ else
     CHANGED=1
 fi
 
-# --- 7. verify -------------------------------------------------------------------------------------
-step 7 verify "import check in a fresh interpreter"
+# --- 6. verify -------------------------------------------------------------------------------------
+step 6 verify "import check in a fresh interpreter"
 if [[ "$CHANGED" == 0 && "${EAOB_SETUP_FORCE:-0}" != 1 ]]; then
     skip "nothing changed"
 else
@@ -290,8 +274,12 @@ assert os.path.isdir(os.path.join(get_package_share_directory("eaob_teleop_msgs"
 e = Estimate(position=[1.0, 2.0], estimator="ieaob1")
 assert list(e.position) == [1.0, 2.0], e.position
 print("ok: rclpy", rclpy.__file__, "| eaob_teleop", eaob_teleop.__file__)
+from eaob_teleop import native
+for name, why in native.status().items():
+    print("kernel", name + ":", why)
 '
     say "    rclpy, eaob_teleop_msgs and eaob_teleop import"
+    while IFS= read -r line; do say "    $line"; done < <(grep '^kernel ' "$CURRENT_LOG" || true)
 fi
 
 CURRENT_STEP=""

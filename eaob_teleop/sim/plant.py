@@ -15,7 +15,7 @@ controllers never read it.
 
 Fast path. For the closed-form phantom_omni_3dof with an environment of a known kind (none,
 impedance hand, task-space wall, joint spring / Hunt-Crossley wall; see :func:`_env_spec`),
-``step`` runs the RK4 substeps in the compiled ``_plant_kernel.c`` (built by scripts/setup.sh),
+``step`` runs the RK4 substeps in the compiled ``native/_plant_kernel.c`` (the package build),
 which repeats the Python arithmetic operation by operation, so the state is bit-for-bit the
 reference's. Used only when the library loads, its numpy-product patterns match this numpy at
 import, and one step of each new plant matches the Python step exactly; otherwise (and with
@@ -25,10 +25,9 @@ plant is built.
 
 from __future__ import annotations
 
-import ctypes
-from pathlib import Path
-
 import numpy as np
+
+from .. import native
 
 from .environment import (Environment, HuntCrossleyWall, NoEnvironment, SpringWall,
                           TaskSpaceWall)
@@ -246,50 +245,10 @@ class Plant:
         return self.model.energy(self.q, self.qd, self.theta)
 
 
-_LIB_PATH = Path(__file__).with_name("_plant_kernel.so")
 _ENV_NONE, _ENV_HAND_JOINT, _ENV_HAND_TASK, _ENV_TASK_WALL, _ENV_SPRING, _ENV_HUNT = range(6)
 
-
-def _load_kernel():
-    """The compiled plant kernel, or None (missing, unloadable, or numpy rounds differently)."""
-    if not _LIB_PATH.exists():
-        return None
-    try:
-        lib = ctypes.CDLL(str(_LIB_PATH))
-    except OSError:
-        return None
-    P, D, I = ctypes.c_void_p, ctypes.c_double, ctypes.c_int  # noqa: E741
-    lib.phantom3_step.restype = None
-    lib.phantom3_step.argtypes = [P, P, D, D, I, I, P]
-    lib.phantom3_acc.restype = None
-    lib.phantom3_acc.argtypes = [P, P, D, I, P, P]
-    lib.phantom3_env_te.restype = None
-    lib.phantom3_env_te.argtypes = [P, D, I, P, P]
-    if hasattr(lib, "phantom3_env_series"):  # absent from older builds: the Python loop then
-        lib.phantom3_env_series.restype = None
-        lib.phantom3_env_series.argtypes = [I, P, P, P, I, P, P, P]
-    if hasattr(lib, "phantom3_fk_series"):
-        lib.phantom3_fk_series.restype = None
-        lib.phantom3_fk_series.argtypes = [I, P, P]
-    if hasattr(lib, "phantom3_step_tbl"):
-        lib.phantom3_step_tbl.restype = None
-        lib.phantom3_step_tbl.argtypes = [P]
-    lib.blas_patterns.restype = None
-    lib.blas_patterns.argtypes = [P, P, P]
-    # the reference's numpy products J @ v, J.T @ v, nu @ v must round as the kernel's fma chains
-    rng = np.random.default_rng(12345)
-    out = np.empty(7)
-    for _ in range(200):
-        J = rng.normal(size=(3, 3)) * rng.uniform(1e-3, 1e3)
-        v = rng.normal(size=3)
-        lib.blas_patterns(J.ctypes.data, v.ctypes.data, out.ctypes.data)
-        ref = [*(J @ v).tolist(), *(J.T @ v).tolist(), float(J[0] @ v)]
-        if out.tolist() != ref:
-            return None
-    return lib
-
-
-_LIB = _load_kernel()
+# the library, or None (not built, or refused by its BLAS-rounding check: native.status())
+_LIB = native.load("plant")[0]
 
 
 def _fk_kernel_ok() -> bool:
