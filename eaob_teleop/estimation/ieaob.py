@@ -33,9 +33,11 @@ is the "external force only" observer of 3.7 simulation 2. ``form="ud"`` runs th
 (5.8)-(5.11)), mathematically equal to the standard form. ``contact`` enables contact-aware
 process noise for the T_e states (:mod:`eaob_teleop.estimation.contact`).
 
-Structure used for speed: H only selects q, so the update touches P[:, :n]; F differs from the
-constant part only in the n rows of qd, so Phi and Gamma are kept as buffers whose constant rows
-are written once and only the qd rows are rewritten each step.
+This module is the numpy reference of (3.25)-(3.27); with ``kernel="c"`` the class delegates the
+same step to its compiled backend (:mod:`eaob_teleop.estimation.ieaob_native`), held to this
+reference by the tests. Why both: the reference is the one to read; the backend meets the 1 kHz
+budget (docs/findings/estimation_kernels.md). Phi and Gamma are buffers whose constant rows are
+written once (F differs from its constant part only in the n rows of qd).
 """
 
 from __future__ import annotations
@@ -45,22 +47,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _kernel
+from . import ieaob_native
 from . import ud as _ud
 from .base import Estimate, Estimator
 from .contact import ContactAwareQ
 from .covariance import as_covariance, as_vector
 
 __all__ = ["IEAOB", "StateLayout"]
-
-
-def _model_linearization(name: str):
-    """The closed-form ``linearization`` the fused kernel step reproduces, by model name."""
-    if name == "phantom_omni_3dof":
-        from ..models.phantom_omni_3dof import PhantomOmni3Dof
-
-        return PhantomOmni3Dof.linearization
-    return None
 
 
 @dataclass(frozen=True)
@@ -146,7 +139,7 @@ class IEAOB(Estimator):
             to be the first measurement"), else start from x0's q.
         contact: contact-aware T_e process noise config (dict) or None.
         name: metrics name; default ``ieaob<N>`` / ``ud_ieaob<N>`` / ``eaob``.
-        kernel: ``"c"`` (compiled kernel, _ieaob_kernel.c), ``"numpy"`` (the reference
+        kernel: ``"c"`` (the compiled backend, :mod:`.ieaob_native`), ``"numpy"`` (the reference
             implementation) or None (the kernel when it is built). A full (non-diagonal) Q, and
             in the UD form a full R, always take the numpy path.
 
@@ -175,6 +168,7 @@ class IEAOB(Estimator):
         kernel: str | None = None,
     ) -> None:
         super().__init__(model)
+        self._backend: ieaob_native.CompiledSteps | None = None
         if int(order) != order or order < 1:
             raise ValueError(f"order: must be an integer >= 1, got {order!r}")
         if form not in ("standard", "ud"):
@@ -227,110 +221,24 @@ class IEAOB(Estimator):
         self._s_q, self._s_qd, self._s_theta = L.q, L.qd, L.theta
         self._s_vv, self._s_vc, self._s_te = L.vv, L.vc, L.te(0)
         self._s_derivs = slice(L.te(0).stop, L.te_chain.stop)
+        self._no_derivs = np.zeros((0, n))     # te_derivs of an IEAOB-1 (empty: nothing to share)
         # persistent state buffers (the compiled kernel updates them in place)
         self.x = np.zeros(nx)
         self.P = np.zeros((nx, nx))
         if kernel is None:
-            kernel = "c" if _kernel.LIB is not None else "numpy"
+            kernel = "c" if ieaob_native.LIB is not None else "numpy"
         if kernel not in ("c", "numpy"):
             raise ValueError(f"kernel: must be 'c' or 'numpy', got {kernel!r}")
-        if kernel == "c" and _kernel.LIB is None:
-            raise ValueError("kernel: the compiled IEAOB kernel is not built (run scripts/setup.sh)")
+        if kernel == "c" and ieaob_native.LIB is None:
+            raise ValueError(f"kernel: the compiled IEAOB kernel is not available ({ieaob_native.REASON})")
         self.kernel = kernel
-        self._fused = 0     # the fused kernel step's model id (_setup_fused), 0: not fused
         if form == "ud":
             H = np.zeros((n, nx))
             H[:, L.q] = np.eye(n)
             self._ud = _ud.UDStep(nx, n, H, kernel=kernel)
         if kernel == "c":
-            self._setup_kernel_buffers()
+            self._backend = ieaob_native.CompiledSteps(self)
         self.reset()
-
-    def _setup_kernel_buffers(self) -> None:
-        L, n, nx, m = self.layout, self.n, self.nx, self.model.n_theta
-        self._lay = np.array([n, m, nx, self.order, L.theta.start, int(L.estimate_theta),
-                              int(L.estimate_friction), L.vv.start, L.vc.start, L.te(0).start],
-                             dtype=np.int32)
-        self._lin = np.zeros(n + 3 * n * n + n * m)
-        o = np.cumsum([0, n, n * n, n * n, n * n, n * m])
-        self._lin_parts = [self._lin[o[i]:o[i + 1]] for i in range(5)]
-        self._fixed = np.concatenate([self.vv_fixed, self.vc_fixed])
-        self._qbuf = np.zeros(nx)
-        self._ybuf = np.zeros(n)
-        self._out = np.zeros(n + 1)
-        self._ebuf = np.zeros(n)
-        self._rdiag = np.zeros(n)
-        self._Rbuf = np.zeros((n, n))
-        ud_work = 2 * nx * nx + 12 * nx + n * (2 * nx + 2 * n + 1)
-        self._work = np.zeros(4 * n * nx + 2 * nx * nx + 3 * nx + n * n + ud_work)
-        self._unit = np.zeros(2 * nx, dtype=np.int32)
-        addr = lambda a: a.ctypes.data  # noqa: E731
-        self._addr_std = [addr(self._lay), m, None, addr(self.x), addr(self.P), addr(self._qbuf),
-                          addr(self._Rbuf), addr(self._ybuf), addr(self._lin), addr(self._fixed),
-                          addr(self._out), addr(self._ebuf), addr(self._work), addr(self._unit)]
-        if self.form == "ud":
-            self._addr_ud = [addr(self._lay), m, None, addr(self.x), addr(self._ud.U),
-                             addr(self._ud.D), addr(self._qbuf), addr(self._rdiag), addr(self._ybuf),
-                             addr(self._lin), addr(self._fixed), addr(self._out), addr(self._work),
-                             addr(self._unit)]
-        self._setup_fused()
-
-    def _setup_fused(self) -> None:
-        """The fused kernel step (the model's linearization in C too) for the closed-form models
-        the kernel implements (``_kernel.MODEL_IDS``), if its linearization equals the Python
-        model's exactly at a few states; otherwise the step stays on the Python linearization."""
-        lib = _kernel.LIB
-        model_id = _kernel.MODEL_IDS.get(getattr(self.model, "name", None), 0)
-        entry = "ieaob_fused_step" if self.form == "standard" else "ieaob_fused_ud_step"
-        if not model_id or not hasattr(lib, entry) or type(self.model).linearization \
-                is not _model_linearization(self.model.name):
-            return
-        n, nx, L = self.n, self.nx, self.layout
-        self._taubuf = np.zeros(n)
-        self._theta_buf = np.array(self.theta_fixed, dtype=float)
-        # est = [x (nx), qdd (n), tf (n), diag P (nx), e (n), S_ii (n), NIS], see the .c
-        self._est = np.zeros(2 * nx + 4 * n + 1)
-        o = {"x": 0, "qdd": nx, "tf": nx + n, "p": nx + 2 * n, "e": 2 * nx + 2 * n,
-             "s": 2 * nx + 3 * n, "nis": 2 * nx + 4 * n}
-        th = self._s_theta
-        self._fused_fn = getattr(lib, entry)
-        self._no_derivs = np.zeros((0, n))     # te_derivs of an IEAOB-1 (empty: nothing to share)
-        self._o = (o["nis"], slice(0, n), slice(n, 2 * n),
-                   slice(th.start, th.stop) if L.estimate_theta else None,
-                   self._s_vv if L.estimate_friction else None, self._s_vc if L.estimate_friction else None,
-                   self._s_te, self._s_derivs, slice(o["qdd"], o["qdd"] + n), slice(o["tf"], o["tf"] + n),
-                   slice(o["p"], o["p"] + nx), slice(o["e"], o["e"] + n), slice(o["s"], o["s"] + n))
-        if self.form == "standard":
-            bufs = [self._lay, self.x, self.P, self._qbuf, self._Rbuf, self._ybuf, self._taubuf,
-                    self._theta_buf, self._fixed, self._out, self._ebuf, self._work, self._unit,
-                    self._lin, self._est]
-        else:   # the table of ieaob_fused_ud_step (U_* in the .c)
-            bufs = [self._lay, self.x, self._ud.U, self._ud.D, self._qbuf, self._rdiag, self._ybuf,
-                    self._taubuf, self._theta_buf, self._fixed, self._out, self._work, self._unit,
-                    self._lin, self._est]
-        self._ptr = np.array([b.ctypes.data for b in bufs], dtype=np.int64)
-        self._ptr_addr = self._ptr.ctypes.data
-        self._qkey = None
-        p = L.params
-        self._p01 = (p.start, p.stop)
-        # the C linearization against the Python model's, bit for bit, at a few states
-        rng = np.random.default_rng(2024)
-        x = np.array(self.x0, dtype=float)
-        lin = np.zeros_like(self._lin)
-        lim = np.array([1.0, 0.5, 0.5] * (n // 3 + 1))[:n]
-        for i in range(4):
-            if i:
-                x[:n] = rng.uniform(-lim, lim)
-                x[n:2 * n] = rng.uniform(-2.0, 2.0, n) * (i != 2)
-                x[self._s_te] = rng.normal(0.0, 0.05, n)
-            tau = rng.uniform(-0.1, 0.1, n)
-            ok = lib.ieaob_model_lin(model_id, self._lay.ctypes.data, x.ctypes.data, tau.ctypes.data,
-                                     self._theta_buf.ctypes.data, self._fixed.ctypes.data,
-                                     lin.ctypes.data)
-            ref = self._linearize(x, tau).flat
-            if ok != 1 or ref is None or lin.tolist() != ref.tolist():
-                return
-        self._fused = model_id
 
     # --- configuration at run time ----------------------------------------------------
     def set_noise(self, Q=None, R=None) -> None:
@@ -344,9 +252,8 @@ class IEAOB(Estimator):
         if Rm is not None:
             self.R = Rm
             self._R_diagonal = not np.any(Rm - np.diag(np.diag(Rm)))
-            if hasattr(self, "_Rbuf"):
-                self._Rbuf[:] = Rm
-                self._rdiag[:] = np.diag(Rm)
+            if self._backend is not None:
+                self._backend.set_R(Rm)
 
     def set_initial(self, x0=None, P0=None) -> None:
         """Replace x0 and/or P0; takes effect on :meth:`reset`."""
@@ -362,9 +269,8 @@ class IEAOB(Estimator):
         self.P[:] = self.P0
         if self.form == "ud":
             self._ud.set_P(self.P)
-        if self.kernel == "c":
-            self._Rbuf[:] = self.R
-            self._rdiag[:] = np.diag(self.R)
+        if self._backend is not None:
+            self._backend.set_R(self.R)
         self._initialized = False
         self.k = 0
         self._last_qdd = np.zeros(self.n)
@@ -466,7 +372,8 @@ class IEAOB(Estimator):
 
     # --- the step -----------------------------------------------------------------------
     def step(self, y: np.ndarray, tau_applied: np.ndarray, dt: float) -> Estimate:
-        if self._fused and self._initialized and self._Q_diag is not None:
+        b = self._backend
+        if b is not None and b.fused and self._initialized and self._Q_diag is not None:
             if self.form == "standard" or self._R_diagonal:
                 return self._step_fused(y, tau_applied, dt)
         y = np.asarray(y, dtype=float)
@@ -481,8 +388,8 @@ class IEAOB(Estimator):
         lin = self._linearize(x, tau)
         qvec = self._noise_diag()
         frozen = self.contact is not None and self.contact.frozen()
-        if self.kernel == "c" and qvec is not None and (self.form == "standard" or self._R_diagonal):
-            S_diag, e, ok = self._step_kernel(lin, qvec, y, dt, frozen)
+        if b is not None and qvec is not None and (self.form == "standard" or self._R_diagonal):
+            S_diag, e, ok, self._last_nis = b.step(lin, qvec, y, dt, frozen)   # the same, compiled
         else:
             S_diag, e = self._step_numpy(lin, y, dt, frozen)
             ok = math.isfinite(float(self.x.sum())) and S_diag.min() > 0
@@ -531,49 +438,13 @@ class IEAOB(Estimator):
             self.x[:] = xs
         return S_diag, e
 
-    def _step_kernel(self, lin, qvec: np.ndarray, y: np.ndarray, dt: float, frozen: bool = False):
-        """The same step through the compiled kernel (_ieaob_kernel.c), in place on x and P/UD."""
-        n = self.n
-        flat = lin.flat
-        if flat is not None and flat.size == self._lin.size:
-            self._lin[:] = flat                                   # one copy (models' packed layout)
-        else:
-            lp = self._lin_parts
-            lp[0][:] = lin.qdd
-            lp[1][:] = lin.Minv.ravel()
-            lp[2][:] = lin.dtau_dq.ravel()
-            lp[3][:] = lin.dtau_dqd.ravel()
-            lp[4][:] = lin.Y.T.ravel()                            # Y column by column
-        self._qbuf[:] = qvec
-        self._ybuf[:] = y
-        p = self.layout.params
-        p0, p1 = (p.start, p.stop) if frozen else (0, 0)
-        if self.form == "standard":
-            a = self._addr_std
-            a[2] = dt
-            ok = _kernel.LIB.ieaob_std_step(*a, p0, p1) == 1
-            e = self._ebuf.copy()
-            S_diag = self._out[:n].copy()
-        else:
-            e = y - (self.x[:n] + self.x[n:2 * n] * dt)          # (3.27d) against the prediction
-            a = self._addr_ud
-            a[2] = dt
-            _kernel.LIB.ieaob_ud_step(*a, p0, p1)
-            S_diag = self._out[:n].copy()
-            ok = math.isfinite(float(self.x.sum())) and S_diag.min() > 0
-        self._last_nis = float(self._out[n])
-        return S_diag, e, ok
-
     def _step_fused(self, y, tau, dt: float) -> Estimate:
-        """:meth:`step` through ``ieaob_fused_step`` (``ieaob_fused_ud_step`` in the UD form):
-        linearization, (3.26)-(3.27) (UD: (5.2)-(5.11)) and the Estimate's vectors in one C call
-        (the same arithmetic as the kernel path with the model's Python linearization, which is
-        bit-for-bit the C one)."""
-        c = self._fused_inputs(y, tau)
-        p0, p1 = self._p01 if (c is not None and c.freeze_params and c.in_contact) else (0, 0)
-        rc = self._fused_fn(self._ptr_addr, self._fused, dt, p0, p1)
-        o = self._est.copy()
-        inis, sq, sqd, sth, svv, svc, ste, sder, sqdd, stf, sp, se, ss = self._o
+        """:meth:`step` through the backend's fused step (the model's linearization in C too,
+        bit-for-bit the Python one): its output vector into this observer's Estimate."""
+        b = self._backend
+        rc, o = b.step_fused(y, tau, dt)
+        c = self.contact
+        inis, sq, sqd, sth, svv, svc, ste, sder, sqdd, stf, sp, se, ss = b.slices
         e = o[se]
         nis = self._last_nis = float(o[inis])
         self.k += 1
@@ -593,22 +464,6 @@ class IEAOB(Estimator):
             p_diag=o[sp], innovation=e, nis=nis,
             contact=bool(c is not None and c.in_contact), healthy=self.healthy,
         )
-
-    def _fused_inputs(self, y, tau):
-        """y, tau and this step's diagonal Q into the fused kernel's buffers; the contact detector."""
-        self._ybuf[:] = y
-        self._taubuf[:] = tau
-        c = self.contact
-        k = self._qkey                 # this step's diagonal Q into the kernel's buffer, if it changed
-        if c is None:
-            if k is not self._Q_diag:
-                self._qbuf[:] = self._Q_diag
-                self._qkey = self._Q_diag
-        elif (k is None or k[0] is not self._Q_diag or k[1] != c.in_contact or k[2] is not c.q_te_free
-              or k[3] is not c.q_te_contact or k[4] != c.param_q_scale_contact):
-            self._qbuf[:] = self._noise_diag()
-            self._qkey = (self._Q_diag, c.in_contact, c.q_te_free, c.q_te_contact, c.param_q_scale_contact)
-        return c
 
     # --- outputs ------------------------------------------------------------------------
     @property

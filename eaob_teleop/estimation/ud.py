@@ -8,19 +8,18 @@ update (5.1g) is processed one scalar measurement at a time by Bierman's algorit
 is decorrelated by its Cholesky factor (y -> L^-1 y, H -> L^-1 H), so every scalar update has
 an independent noise.
 
-Two implementations of the same algorithm:
-- ``_ieaob_kernel.c`` (built by scripts/setup.sh, called through ctypes, see ``_kernel.py``):
-  the fast path. At 25 states a numpy MWGS costs ~25 sequential rounds of several numpy calls
-  each (~0.3-0.4 ms), while the same loops in C take tens of microseconds;
-- :func:`mwgs` / :func:`bierman` below in numpy: the reference the tests compare the kernel
-  against, and the fallback when the library is missing (``KERNEL == "numpy"``).
+Two implementations of the same algorithm: :func:`mwgs` / :func:`bierman` below in numpy, the
+reference (and the path when the library is missing, ``KERNEL == "numpy"``), and ``ud_step`` of
+``native/_ieaob_kernel.c`` (:mod:`eaob_teleop.native`), which the tests hold to it. Why the
+kernel: MWGS is n sequential rounds, too many numpy calls for 1 kHz at 25 states
+(docs/findings/estimation_kernels.md).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ._kernel import LIB
+from .ieaob_native import LIB, REASON
 
 __all__ = ["udu", "mwgs", "bierman", "agee_turner", "UDStep", "KERNEL"]
 
@@ -114,7 +113,7 @@ class UDStep:
         if kernel is None:
             kernel = KERNEL
         if kernel == "c" and _KERNEL_FN is None:
-            raise ValueError("kernel: the compiled UD kernel is not built (run scripts/setup.sh)")
+            raise ValueError(f"kernel: the compiled UD kernel is not available ({REASON})")
         if kernel not in ("c", "numpy"):
             raise ValueError(f"kernel: must be 'c' or 'numpy', got {kernel!r}")
         self.kernel = kernel

@@ -11,8 +11,8 @@ Kernels (``KERNELS``), each ``_<name>_kernel.c`` compiled to ``_<name>_kernel.so
 the package build (setup.py's build_ext, run by ``pip install -e .``):
 
 - ``"ieaob"``: the IEAOB / UD-IEAOB steps (3.25)-(3.27), (5.2)-(5.11) of
-  :mod:`eaob_teleop.estimation` (ieaob.py, ud.py);
-- ``"plant"``: the phantom_omni_3dof RK4 step of (3.9) of :mod:`eaob_teleop.sim.plant`;
+  :mod:`eaob_teleop.estimation.ieaob_native` and :mod:`eaob_teleop.estimation.ud`;
+- ``"plant"``: the phantom_omni_3dof RK4 step of (3.9) of :mod:`eaob_teleop.sim.plant_native`;
   accepted only if its fma chains round as this process' numpy does ``J @ v``, ``J.T @ v`` and
   ``v @ w`` on 3-vectors (the reference path's products; see blas_patterns in the .c).
 

@@ -7,13 +7,14 @@ import numpy as np
 import pytest
 
 from eaob_teleop.bench import observer_data
-from eaob_teleop.estimation import _kernel
+from eaob_teleop import native
+from eaob_teleop.estimation import ieaob_native
 from eaob_teleop.estimation.ieaob import IEAOB
 from eaob_teleop.models import make_model
 from eaob_teleop.models.phantom_omni_3dof import FRICTION_TABLE_5_1, THETA_TABLE_5_1
 
-needs_fused = pytest.mark.skipif(_kernel.LIB is None or not hasattr(_kernel.LIB, "ieaob_fused_step"),
-                                 reason="compiled IEAOB kernel with the fused step not built")
+needs_fused = pytest.mark.skipif(ieaob_native.LIB is None,
+                                 reason="IEAOB kernel " + native.status()["ieaob"])
 
 MODEL = make_model("phantom_omni_3dof")
 Q = [1e-7] * 3 + [1e-4] * 3 + [1e-7] * 10 + [1e-8] * 6 + [5e-7] * 3
@@ -33,7 +34,7 @@ def _observer(kernel="c", fused=True, contact=None, **variant):
     o = IEAOB(MODEL, R=[1e-4] * 3, Q=q, P0=p0, theta=theta0, vv=FRICTION_TABLE_5_1["vv"],
               vc=FRICTION_TABLE_5_1["vc"], kernel=kernel, contact=contact, **variant)
     if not fused:
-        o._fused = 0
+        o._backend.fused = 0
     return o
 
 
@@ -51,9 +52,9 @@ FIELDS = ("q", "qd", "qdd", "te", "tf", "theta", "vv", "vc", "te_derivs", "p_dia
 @needs_fused
 def test_c_linearization_equals_python_model_bit_for_bit():
     o = _observer()
-    assert o._fused == _kernel.MODEL_IDS["phantom_omni_3dof"]
+    assert o._backend.fused == ieaob_native.MODEL_IDS["phantom_omni_3dof"]
     rng = np.random.default_rng(7)
-    lin = np.zeros_like(o._lin)
+    lin = np.zeros_like(o._backend._lin)
     for _ in range(500):
         x = o.x0.copy()
         x[:3] = rng.uniform([-1, -0.5, -0.5], [1, 0.5, 0.5])
@@ -62,9 +63,10 @@ def test_c_linearization_equals_python_model_bit_for_bit():
         x[16:22] = rng.normal(0.0, 2e-3, 6)
         x[22:25] = rng.normal(0.0, 0.05, 3)
         tau = rng.normal(0.0, 0.1, 3)
-        ok = _kernel.LIB.ieaob_model_lin(o._fused, o._lay.ctypes.data, x.ctypes.data, tau.ctypes.data,
-                                         o._theta_buf.ctypes.data, o._fixed.ctypes.data,
-                                         lin.ctypes.data)
+        b = o._backend
+        ok = ieaob_native.LIB.ieaob_model_lin(b.fused, b._lay.ctypes.data, x.ctypes.data,
+                                              tau.ctypes.data, b._theta_buf.ctypes.data,
+                                              b._fixed.ctypes.data, lin.ctypes.data)
         assert ok == 1
         assert lin.tolist() == o._linearize(x, tau).flat.tolist()
 
@@ -77,7 +79,7 @@ def test_c_linearization_equals_python_model_bit_for_bit():
 def test_fused_step_equals_kernel_step_with_python_linearization(variant, contact):
     a = _observer(contact=contact, **variant)
     b = _observer(fused=False, contact=contact, **variant)
-    assert a._fused and not b._fused
+    assert a._backend.fused and not b._backend.fused
     y, tau = _data(1500, push=contact is not None)
     froze = 0
     for k in range(len(y)):
@@ -124,7 +126,7 @@ def test_fused_estimate_owns_its_arrays():
 def test_fused_ud_step_equals_ud_kernel_step_with_python_linearization(contact):
     a = _observer(form="ud", contact=contact)
     b = _observer(form="ud", fused=False, contact=contact)
-    assert a._fused and not b._fused
+    assert a._backend.fused and not b._backend.fused
     y, tau = _data(1500, push=contact is not None)
     for k in range(len(y)):
         ea, eb = a.step(y[k], tau[k], 1e-3), b.step(y[k], tau[k], 1e-3)
@@ -137,9 +139,9 @@ def test_fused_ud_step_equals_ud_kernel_step_with_python_linearization(contact):
 
 @needs_fused
 def test_not_fused_for_other_models_or_numpy():
-    assert _observer(kernel="numpy")._fused == 0
-    assert _observer(form="ud", kernel="numpy")._fused == 0
-    assert IEAOB(make_model("planar_2dof"), kernel="c")._fused == 0
+    assert _observer(kernel="numpy")._backend is None
+    assert _observer(form="ud", kernel="numpy")._backend is None
+    assert IEAOB(make_model("planar_2dof"), kernel="c")._backend.fused == 0
 
 
 @needs_fused
@@ -164,14 +166,12 @@ def test_full_q_at_run_time_leaves_the_fused_step():
 def test_kernel_sum_is_numpys_pairwise_sum():
     """The UD health test sums x in C as numpy does (bit for bit), so it fails exactly where the
     kernel path's ``isfinite(x.sum())`` does (overflowing partial sums included)."""
-    if not hasattr(_kernel.LIB, "ieaob_np_sum"):
-        pytest.skip("older kernel build")
     rng = np.random.default_rng(5)
     for n in (1, 5, 7, 8, 9, 16, 25, 31, 64, 128, 129, 200, 300):
         for _ in range(300):
             x = rng.normal(size=n) * 10.0 ** rng.uniform(-12, 12, n)
-            assert _kernel.LIB.ieaob_np_sum(x.ctypes.data, n) == float(x.sum())
+            assert ieaob_native.LIB.ieaob_np_sum(x.ctypes.data, n) == float(x.sum())
     x = np.full(25, 1e308)
     x[1::2] = -1e308
     with np.errstate(over="ignore", invalid="ignore"):
-        assert np.isfinite(_kernel.LIB.ieaob_np_sum(x.ctypes.data, 25)) == np.isfinite(x.sum())
+        assert np.isfinite(ieaob_native.LIB.ieaob_np_sum(x.ctypes.data, 25)) == np.isfinite(x.sum())

@@ -4,12 +4,13 @@ kernel against the numpy reference, and the UD-IEAOB against the standard IEAOB.
 import numpy as np
 import pytest
 
+from eaob_teleop import native
 from eaob_teleop.bench import observer_data
 from eaob_teleop.estimation import ud
 from eaob_teleop.estimation.ieaob import IEAOB
 from eaob_teleop.models import make_model
 
-needs_kernel = pytest.mark.skipif(ud.KERNEL != "c", reason="compiled UD kernel not built")
+needs_kernel = pytest.mark.skipif(ud.KERNEL != "c", reason="IEAOB kernel " + native.status()["ieaob"])
 
 
 def _spd(n, rng):

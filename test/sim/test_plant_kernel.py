@@ -1,4 +1,4 @@
-"""Guard of the compiled plant step (sim/_plant_kernel.c): bit-for-bit the Python RK4 reference.
+"""Guard of the compiled plant step (native/_plant_kernel.c through sim/plant_native.py): bit-for-bit the Python RK4 reference.
 
 Every environment kind the kernel implements is stepped from the same states with the same
 torques by a fast plant and a ``fast=False`` plant; the states must be identical (==, not
@@ -11,13 +11,16 @@ import pytest
 
 from eaob_teleop.models import make_model
 from eaob_teleop.models.phantom_omni_3dof import FRICTION_CONVERGED, THETA_CONVERGED
-from eaob_teleop.sim import plant as plant_mod
+from eaob_teleop import native
+from eaob_teleop.sim import plant_native
 from eaob_teleop.sim.environment import (HuntCrossleyWall, NoEnvironment, PulseTrain, SpringWall,
                                          SumEnvironment, TaskSpaceWall)
 from eaob_teleop.sim.operator import ImpedanceHand, SineForce
 from eaob_teleop.sim.plant import Plant
 
-needs_kernel = pytest.mark.skipif(plant_mod._LIB is None, reason="_plant_kernel.so not built")
+# the reason says which: "not built: ..." or "built and refused: ..." (native.status())
+needs_kernel = pytest.mark.skipif(plant_native.LIB is None,
+                                  reason="plant kernel " + native.status()["plant"])
 
 MODEL = make_model("phantom_omni_3dof")
 HAND_TERMS = [
@@ -117,7 +120,7 @@ def test_bilateral_run_identical_on_both_paths(monkeypatch):
 
     cfg = load_scenario("phantom_3dof_delayed", ["duration_s=0.6"])
     fast = run_bilateral(cfg, progress=False)
-    monkeypatch.setattr(plant_mod, "_LIB", None)
+    monkeypatch.setattr(plant_native, "LIB", None)
     ref = run_bilateral(cfg, progress=False)
     for side in ("master", "slave"):
         a, b = fast.loops[side].arrays, ref.loops[side].arrays

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from eaob_teleop.sim import plant as plant_mod
+from eaob_teleop.sim import plant_native
 from eaob_teleop.sim.sensors import Encoder
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -51,7 +51,7 @@ def test_env_series_empty_and_python_fallback(monkeypatch):
     fast, _ = _pair(env)
     te, c = fast.env_series(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)))
     assert te.shape == (0, 3) and c.shape == (0, 3)
-    monkeypatch.setattr(plant_mod, "_LIB", None)
+    monkeypatch.setattr(plant_native, "LIB", None)
     slow, _ = _pair(env)
     assert not slow.fast
     t, q, qd = np.array([0.0, 0.1]), np.array([[0.0, 0.0, 0.0], [0.3, 0.1, 0.2]]), np.zeros((2, 3))
@@ -87,12 +87,12 @@ def test_fk_series_equals_model_fk_bit_for_bit(monkeypatch):
     rng = np.random.default_rng(11)
     q = np.vstack([rng.uniform(-3.2, 3.2, (2000, 3)), rng.uniform(-0.5, 0.5, (2000, 3)), np.zeros((1, 3))])
     x = fk_series(MODEL, q)
-    if plant_mod._LIB is not None:
+    if plant_native.LIB is not None:
         assert x is not None
         assert x.tolist() == [MODEL.fk(row).tolist() for row in q]
         assert fk_series(MODEL, np.zeros((0, 3))).shape == (0, 3)
     from eaob_teleop.models import make_model
 
     assert fk_series(make_model("planar_2dof"), q[:, :2]) is None      # other models: row by row
-    monkeypatch.setattr(plant_mod, "_LIB", None)
+    monkeypatch.setattr(plant_native, "LIB", None)
     assert fk_series(MODEL, q) is None
