@@ -1,5 +1,5 @@
 /*
- * Compiled hot path of the IEAOB-N (ieaob.py) and the UD-IEAOB (ud.py).
+ * Compiled hot path of the IEAOB-N (estimation/ieaob.py) and the UD-IEAOB (estimation/ud.py).
  *
  * - ieaob_std_step: one step of the discrete IEAOB (3.27) in the standard form: F of (3.17b)
  *   from the model's linearization, the Euler prediction (3.27a), P~ = Phi P Phi^T +
@@ -12,9 +12,10 @@
  *   updates ((5.8)-(5.11), Theorem 5.2), in place on U (unit upper triangular) and D.
  * - ud_step: the UD covariance step alone, given dense Phi and G (used by ud.UDStep).
  *
- * Built by scripts/setup.sh into _ieaob_kernel.so and called through ctypes. ieaob.py and ud.py
- * hold numpy implementations of the same algorithms: the reference the tests compare this
- * kernel against (to 1e-12), and the fallback when the library is missing.
+ * Built by the package build (setup.py's build_ext) into _ieaob_kernel.so, loaded by
+ * eaob_teleop.native and called through ctypes by estimation/ieaob_native.py and ud.py.
+ * ieaob.py and ud.py hold numpy implementations of the same algorithms: the reference the tests
+ * compare this kernel against (to 1e-12), and the fallback when the library is missing.
  * All matrices are row-major doubles.
  */
 #include <math.h>

@@ -1,4 +1,5 @@
-/* Compiled plant step of eaob_teleop/sim/plant.py for the closed-form phantom_omni_3dof model.
+/* Compiled plant step of eaob_teleop/sim/plant.py for the closed-form phantom_omni_3dof model
+ * (built by the package build into _plant_kernel.so; called by sim/plant_native.py).
  *
  * One control period of Plant.step: `substeps` classical RK4 steps of
  *     M(q) qdd + C(q, qd) qd + g(q) + vc sign(qd) + vv qd = T_c - T_e(t, q, qd)      (3.9)
@@ -10,9 +11,9 @@
  * (phantom_omni_3dof.py forward_dynamics/_trig/_terms/_inverse, environment.py, operator.py,
  * trajectory.py); contraction into FMA is switched off below so a*b+c stays two roundings.
  * The reference's numpy 3-vector products (J @ v, nu @ v, J.T @ v, run by numpy/OpenBLAS) round
- * as explicit fma chains: those are written with fma() here, and plant.py checks these patterns
- * against numpy at import (blas_patterns) and the whole step against Python per plant, falling
- * back to Python on any mismatch.
+ * as explicit fma chains: those are written with fma() here; eaob_teleop.native checks these
+ * patterns against numpy at load (blas_patterns) and sim/plant_native.py the whole step against
+ * Python per plant, falling back to Python on any mismatch.
  */
 #pragma GCC optimize("fp-contract=off")
 #include <math.h>
