@@ -47,10 +47,10 @@ def array_digest(path: Path) -> dict[str, str]:
 
 def paths_in_use() -> dict[str, bool]:
     """Which compiled paths this process runs (the results depend on them)."""
-    from eaob_teleop.estimation import _kernel
-    from eaob_teleop.sim import plant
+    from eaob_teleop import native
 
-    return {"ieaob_kernel": _kernel.LIB is not None, "plant_kernel": plant._LIB is not None}
+    status = native.status()
+    return {"ieaob_kernel": status["ieaob"] == "loaded", "plant_kernel": status["plant"] == "loaded"}
 
 
 def run_one(name: str, out_root: Path) -> dict:
