@@ -15,9 +15,7 @@ import time
 import numpy as np
 
 from ..estimation import ud
-from ..estimation.ieaob import IEAOB
 from ..models import make_model
-from ..models.phantom_omni_3dof import FRICTION_TABLE_5_1, THETA_TABLE_5_1
 
 __all__ = ["bench_observer", "observer_data"]
 
@@ -60,13 +58,18 @@ def observer_data(steps: int, seed: int = 0, noise_std: float = 1e-2) -> tuple[n
 
 
 def _thesis_5_3_ieaob(form: str, kernel: str | None = None):
-    """IEAOB-1 of thesis_5_3: Table 5.1 x0, Q, R; P0 relative to the parameter magnitudes."""
-    model = make_model("phantom_omni_3dof")
-    theta0 = np.asarray(THETA_TABLE_5_1, dtype=float)
-    Q = [1e-7] * 3 + [1e-4] * 3 + [1e-7] * 10 + [1e-8] * 6 + [5e-7] * 3   # Table 5.1
-    P0 = np.r_[[1e-4] * 6, (0.25 * theta0) ** 2, [4e-6] * 6, [1e-4] * 3]
-    return IEAOB(model, form=form, R=[1e-4] * 3, Q=Q, P0=P0, theta=theta0,
-                 vv=FRICTION_TABLE_5_1["vv"], vc=FRICTION_TABLE_5_1["vc"], kernel=kernel)
+    """IEAOB-1 of thesis_5_3 (its ``ieaob1`` entry: Table 5.1 x0, Q, R; P0 relative to the
+    parameter magnitudes), built by the scenario builder, in the given form and without the
+    contact-aware Q (the plain step of (3.25)-(3.27) is what is timed)."""
+    from dataclasses import replace
+
+    from ..scenario import assemble, load_scenario
+
+    cfg = load_scenario("thesis_5_3")
+    entry = next(e for e in cfg.spec.estimators if e.name == "ieaob1")
+    params = {k: v for k, v in entry.params.items() if k != "contact"}
+    return assemble.build_estimator(replace(entry, params={**params, "form": form}), cfg.build_model(),
+                                    kernel)
 
 
 class _FilterpyIEAOB:

@@ -579,10 +579,10 @@ def truth_contact(cfg: Scenario | None, truth: dict, t: np.ndarray) -> tuple[np.
     """
     q, qd = truth["position"], truth["velocity"]
     if cfg is not None and "environment" in cfg.data:
-        from ..sim.environment import build_environment
+        from ..scenario import assemble
 
         model = cfg.build_model()
-        env = build_environment(cfg.data["environment"], model.n, model)
+        env = assemble.build_external(cfg, "slave", model)
         out = np.array([env.in_contact(float(tk), qk, qdk)
                         for tk, qk, qdk in zip(t, q, qd)], dtype=bool).reshape(q.shape)
         return out, "scenario environment on the recorded truth (as the offline runner)"

@@ -29,7 +29,7 @@ from .schema import EstimatorSpec, Scenario
 from .validate import SIDES
 
 __all__ = ["Device", "Side", "estimator_flags", "build_estimator", "build_side_estimator",
-           "build_device", "build_devices", "build_link", "build_law", "build_arm_controller",
+           "build_device", "build_devices", "build_external", "build_link", "build_law", "build_arm_controller",
            "build_side", "encoder_rng"]
 
 
@@ -113,7 +113,7 @@ def encoder_rng(cfg: Scenario, side: str, seed: int | None = None) -> np.random.
     return np.random.default_rng(seed)
 
 
-def _external(cfg: Scenario, side: str, model):
+def build_external(cfg: Scenario, side: str, model):
     """The external torque source of a side's plant: the operator (bilateral master), the
     environment (bilateral slave, the single arm), none (a single arm's free master copy)."""
     from ..sim.environment import NoEnvironment, build_environment
@@ -148,7 +148,7 @@ def build_device(cfg: Scenario, side: str, model=None, *, seed: int | None = Non
     else:
         p, s = spec.plant, spec.sensor
         side_env = "slave" if side == "arm" else side
-    external = _external(cfg, side if kind == "bilateral" else side_env, model)
+    external = build_external(cfg, side if kind == "bilateral" else side_env, model)
     plant = Plant(model, p.theta, p.vv, p.vc, p.q0, p.qd0, substeps=p.substeps, environment=external,
                   fast=fast)
     encoder = Encoder(s.resolution, s.noise_var, rng=encoder_rng(cfg, side, seed), n=model.n)
