@@ -4,14 +4,15 @@ Thin: the physics is :class:`eaob_teleop.sim.plant.Plant` (RK4 substeps, ZOH tor
 torque per stage), the measurement :class:`eaob_teleop.sim.sensors.Encoder`, the master's human
 torque :func:`eaob_teleop.sim.operator.build_operator` and the slave's environment
 :func:`eaob_teleop.sim.environment.build_environment`, all built from a scenario file
-(:func:`eaob_teleop.scenario.load_scenario`) exactly as the offline runners build them
-(:func:`build_devices`). This module only schedules steps and translates messages.
+(:func:`eaob_teleop.scenario.load_scenario`) by the offline runners' own builder
+(:func:`eaob_teleop.scenario.assemble.build_devices`). This module only schedules steps and
+translates messages.
 
 Scenario -> devices (:func:`build_devices`):
 - ``type: bilateral``: master = ``plant.master`` + ``sensor.master`` with the ``operator`` as its
   external torque (T_ext = -T_h); slave = ``plant.slave`` + ``sensor.slave`` + ``environment``.
-  Encoder noise from ``numpy.random.default_rng([seed, 2])`` (master) and ``[seed, 3]`` (slave),
-  as :func:`eaob_teleop.run.bilateral.run_bilateral` seeds them.
+  Encoder noise from ``numpy.random.default_rng([seed, 2])`` (master) and ``[seed, 3]`` (slave)
+  (:func:`eaob_teleop.scenario.assemble.encoder_rng`, the runner's streams).
 - ``type: single_arm``: each simulated side is the scenario's arm (``plant``, ``sensor``), the
   slave with the ``environment``, the master in free motion (no operator in that schema); the
   encoder noise of each from ``default_rng(seed)``, as :func:`eaob_teleop.run.run_scenario`.

@@ -12,7 +12,7 @@ first after a restart) after ``reset()`` with dt = 0 (it only initializes, (5.3)
 period (the offline runner's dt, bit for bit), else the stamp interval (counted in ``gaps``).
 A step that raises (a diverged state) is counted and restarts the filter on the next sample, as
 the node does. So on a lockstep session with the same parameters the replay reproduces the
-recorded estimates exactly (the graph equals the offline runner bit for bit; measured: 0).
+recorded estimates exactly (the graph equals the offline runner bit for bit; docs/findings/replay.md#estimate).
 
 Metrics (DESIGN "metrics.json", key ``estimators.<side>_<name>``), through
 :func:`eaob_teleop.run.metrics.estimator_metrics` on the samples that have both an estimate and a

@@ -11,7 +11,7 @@ earlier one; the slave's truth contact from the scenario's environment). Then
 :func:`eaob_teleop.run.bilateral.bilateral_metrics` gives ``tracking`` (5.15),
 ``intervals.contact`` and ``estimators.<side>_<name>`` exactly as for an offline run, and
 :func:`eaob_teleop.run.plots.plot_bilateral` the figures. So a lockstep session equals the offline
-runner's metrics for the same scenario (measured: 0 difference on every tracking and force entry).
+runner's metrics for the same scenario (docs/findings/replay.md#report).
 
 Differences from an offline run's metrics.json, by construction:
 - ``channel``: from the recorded packets, not the channel model: ``sent`` = outbound messages,
