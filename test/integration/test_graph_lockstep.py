@@ -40,6 +40,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from eaob_teleop.bag import BagReader
+from eaob_teleop.bag.schema import ESTIMATE_FIELDS
 from eaob_teleop.scenario import load_scenario
 from eaob_teleop.scenario import assemble as A
 from eaob_teleop.run import bilateral as B
@@ -49,11 +50,8 @@ DURATION = 0.5
 OVERRIDES = [f"duration_s={DURATION}"]
 SIDES = ("master", "slave")
 TOL = 1e-9
-#: the Estimate message fields and the core Estimate attributes they carry
-FIELDS = {"position": "q", "velocity": "qd", "acceleration": "qdd", "external_torque": "te",
-          "external_torque_derivatives": "te_derivs", "friction_torque": "tf", "theta": "theta",
-          "viscous": "vv", "coulomb": "vc", "covariance_diagonal": "p_diag",
-          "innovation": "innovation", "nis": "nis", "contact": "contact", "healthy": "healthy"}
+#: the Estimate message fields and the core Estimate attributes they carry (the one mapping)
+FIELDS = ESTIMATE_FIELDS
 #: topics with one message per sample and side
 PER_STEP = ("hw/encoder", "truth", "joint_states", "estimate", "torque_cmd", "hw/torque", "outbound")
 
