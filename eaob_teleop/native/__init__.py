@@ -3,18 +3,17 @@
 Contract: ``load(name)`` returns ``(lib, "loaded")``, the library with the ctypes signature of
 every function it exports declared, or ``(None, reason)``, and never raises; ``status()`` maps
 every kernel name to "loaded" or that reason. A reason starts with ``"not built"`` (no library
-beside its source), ``"unloadable"``, ``"incomplete"`` (a function missing: a stale build) or
-``"built and refused"`` (the library loaded but its acceptance check at load failed). Callers
-without a library run their numpy reference paths.
+beside its source), ``"unloadable"`` or ``"incomplete"`` (a function missing: a stale build). Callers without a
+library run their numpy reference paths. A built kernel is used on every CPU, whatever its BLAS
+rounds like: the tests hold it to the reference within a tolerance and to physical identities,
+and the graph and the offline runner are bit-identical because they run the same code.
 
 Kernels (``KERNELS``), each ``_<name>_kernel.c`` compiled to ``_<name>_kernel.so`` beside it by
 the package build (setup.py's build_ext, run by ``pip install -e .``):
 
 - ``"ieaob"``: the IEAOB / UD-IEAOB steps (3.25)-(3.27), (5.2)-(5.11) of
   :mod:`eaob_teleop.estimation.ieaob_native` and :mod:`eaob_teleop.estimation.ud`;
-- ``"plant"``: the phantom_omni_3dof RK4 step of (3.9) of :mod:`eaob_teleop.sim.plant_native`;
-  accepted only if its fma chains round as this process' numpy does ``J @ v``, ``J.T @ v`` and
-  ``v @ w`` on 3-vectors (the reference path's products; see blas_patterns in the .c).
+- ``"plant"``: the phantom_omni_3dof RK4 step of (3.9) of :mod:`eaob_teleop.sim.plant_native`.
 
 Why one loader: one place knows where the libraries are, what they export and when they may be
 used, so why a kernel is not in use is one query away.
@@ -24,8 +23,6 @@ from __future__ import annotations
 
 import ctypes
 from pathlib import Path
-
-import numpy as np
 
 __all__ = ["KERNELS", "library_path", "load", "status"]
 
@@ -56,24 +53,6 @@ _SIGNATURES = {
 }
 
 
-def _plant_rounds_as_numpy(lib) -> str | None:
-    """None if the kernel's fma chains equal numpy's 3-vector products at 200 random inputs."""
-    rng = np.random.default_rng(12345)
-    out = np.empty(7)
-    for _ in range(200):
-        J = rng.normal(size=(3, 3)) * rng.uniform(1e-3, 1e3)
-        v = rng.normal(size=3)
-        lib.blas_patterns(J.ctypes.data, v.ctypes.data, out.ctypes.data)
-        ref = [*(J @ v).tolist(), *(J.T @ v).tolist(), float(J[0] @ v)]
-        if out.tolist() != ref:
-            return ("its fma chains round differently from this numpy's 3-vector products "
-                    "(J @ v, J.T @ v, v @ w: the BLAS-rounding self-check)")
-    return None
-
-
-#: name -> acceptance check of a loaded library: None to accept, else why it is refused
-_CHECKS = {"plant": _plant_rounds_as_numpy}
-
 _CACHE: dict[str, tuple[object | None, str]] = {}
 
 
@@ -98,10 +77,6 @@ def _load(name: str) -> tuple[object | None, str]:
         f = getattr(lib, fn)
         f.restype = restype
         f.argtypes = argtypes
-    check = _CHECKS.get(name)
-    why = check(lib) if check is not None else None
-    if why is not None:
-        return None, f"built and refused: {why}"
     return lib, "loaded"
 
 

@@ -3,12 +3,14 @@
 Contract: ``attach(plant)`` returns a :class:`PlantKernel` when the C kernel
 (``native/_plant_kernel.c``, loaded as ``native.load("plant")``) implements the plant's model
 (the closed-form phantom_omni_3dof) and environment (none, impedance hand in joint or task
-space, task-space wall, joint spring / Hunt-Crossley wall; :func:`env_spec`) and one step from
-a few states equals ``plant.reference_step`` bit for bit; otherwise None, and the plant runs
-its Python reference. The kernel then integrates one control period of (3.9) with RK4 (T_c
-held, T_e per stage), evaluates T_e and the contact flags, all repeating the Python arithmetic
-operation by operation. :func:`fk_series` is the kernel's forward kinematics, used when it
-equals ``PhantomOmni3Dof.fk`` bit for bit at a few hundred joint vectors (checked at import).
+space, task-space wall, joint spring / Hunt-Crossley wall; :func:`env_spec`), and one step from
+a few states agrees with ``plant.reference_step`` to :data:`RTOL` (a sanity check against a
+wrong build, not a rounding test); otherwise None, and the plant runs its Python reference. The
+kernel integrates one control period of (3.9) with RK4 (T_c held, T_e per stage) and evaluates
+T_e and the contact flags, repeating the Python arithmetic operation by operation; where the C
+compiler fuses a multiply-add that numpy's BLAS rounds separately (the task-space J^T f) the last
+bit can differ, which is why the reference holds it to a tolerance (tests: test_plant_kernel.py).
+:func:`fk_series` is the kernel's forward kinematics, checked the same way at import.
 
 ``LIB`` is the library or None; ``REASON`` says why not (:func:`eaob_teleop.native.status`).
 Why a backend: plant.py stays the readable RK4 reference; the speed lives here.
@@ -24,7 +26,16 @@ from .environment import Environment, HuntCrossleyWall, NoEnvironment, SpringWal
 from .operator import ImpedanceHand
 from .trajectory import SumOfSines
 
-__all__ = ["LIB", "REASON", "PlantKernel", "attach", "env_spec", "fk_series"]
+__all__ = ["LIB", "REASON", "RTOL", "PlantKernel", "attach", "env_spec", "fk_series"]
+
+#: how close the kernel's step must be to the reference's for the sanity checks (relative, with
+#: an absolute floor of RTOL * 1e-3 for entries near zero); a rounding difference is ~1e-16
+RTOL = 1e-9
+
+
+def _close(a, b) -> bool:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return bool(np.allclose(a, b, rtol=RTOL, atol=RTOL * 1e-3))
 
 LIB, REASON = native.load("plant")
 
@@ -102,7 +113,7 @@ class PlantKernel:
         return buf[0:3].copy(), buf[3:6].copy()
 
     def env_te(self, t: float, q: list, qd: list) -> list:
-        """``environment._te`` in C (bit-identical, checked in :func:`attach`)."""
+        """``environment._te`` in C (held to it in :func:`attach` and the tests)."""
         buf = self._te_buf
         buf[0:3] = q
         buf[3:6] = qd
@@ -135,21 +146,21 @@ def attach(plant) -> PlantKernel | None:
         got_q, got_qd = k.step_unbuffered(q, qd, tau, 0.37, 1e-3)
         ref_q, ref_qd = plant.reference_step(np.array(q, dtype=float), np.array(qd, dtype=float),
                                              tau, 1e-3, 0.37)
-        if got_q.tolist() != ref_q.tolist() or got_qd.tolist() != ref_qd.tolist():
+        if not (_close(got_q, ref_q) and _close(got_qd, ref_qd)):
             return None
         ql, qdl = np.asarray(q, dtype=float).tolist(), np.asarray(qd, dtype=float).tolist()
         ref_te = env._te(0.37, ql, qdl)
-        if k.env_te(0.37, ql, qdl) != ref_te:
+        if not _close(k.env_te(0.37, ql, qdl), ref_te):
             return None
         te, c = np.zeros((1, 3)), np.zeros((1, 3), dtype=bool)
         k.env_series(np.array([0.37]), np.array([ql]), np.array([qdl]), te, c)
-        if te[0].tolist() != ref_te or c[0].tolist() != list(env._contact(0.37, ql, qdl)):
+        if not _close(te[0], ref_te) or c[0].tolist() != list(env._contact(0.37, ql, qdl)):
             return None
     return k
 
 
 def _fk_ok() -> bool:
-    """The kernel's fk equals PhantomOmni3Dof.fk bit for bit at a few hundred joint vectors."""
+    """The kernel's fk agrees with PhantomOmni3Dof.fk at a few hundred joint vectors."""
     if LIB is None:
         return False
     rng = np.random.default_rng(99)
@@ -157,7 +168,7 @@ def _fk_ok() -> bool:
     x = np.empty_like(q)
     LIB.phantom3_fk_series(q.shape[0], q.ctypes.data, x.ctypes.data)
     m = PhantomOmni3Dof()
-    return x.tolist() == [m.fk(row).tolist() for row in q]
+    return _close(x, [m.fk(row) for row in q])
 
 
 FK_OK = _fk_ok()

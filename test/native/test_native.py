@@ -12,7 +12,7 @@ import pytest
 from eaob_teleop import native
 
 ROOT = Path(__file__).resolve().parents[2]
-PREFIXES = ("loaded", "not built: ", "unloadable: ", "incomplete: ", "built and refused: ")
+PREFIXES = ("loaded", "not built: ", "unloadable: ", "incomplete: ")
 
 
 def test_status_names_every_kernel_with_a_known_reason():

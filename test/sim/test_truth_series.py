@@ -1,6 +1,8 @@
 """The truth a runner records after the run (``Plant.env_series``) equals the environment's own
-``_te`` / ``_contact`` evaluated per sample, on the compiled and the Python path (==, not close);
-the encoder's reading is unchanged by its in-place form (bytes, signed zeros included)."""
+``_te`` / ``_contact`` evaluated per sample: on the Python path exactly (==), on the compiled path
+to 1e-12 (the task-space J^T f can differ in the last bit where numpy's BLAS rounds a product
+differently from the kernel's fused multiply-adds) with the contact flags equal; the encoder's
+reading is unchanged by its in-place form (bytes, signed zeros included)."""
 
 import sys
 from pathlib import Path
@@ -40,7 +42,10 @@ def test_env_series_equals_per_sample_environment(name):
     want_c = np.array([env._contact(tk, qk, None) for tk, qk in zip(t.tolist(), q.tolist())], dtype=bool)
     for plant in (fast, ref):
         te, contact = plant.env_series(t, q, qd)
-        assert te.tolist() == want_te.tolist(), (name, plant.fast)
+        if plant.fast:
+            np.testing.assert_allclose(te, want_te, rtol=1e-12, atol=1e-15, err_msg=name)
+        else:
+            assert te.tolist() == want_te.tolist(), name
         np.testing.assert_array_equal(contact, want_c)
     if name.startswith(("task_wall", "spring", "hunt")):
         assert want_c.any() and not want_c.all(), "the trajectory should cross the wall"
