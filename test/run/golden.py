@@ -4,8 +4,10 @@ Each scenario file runs in-process through ``eaob-scenario run NAME --set durati
 metrics.json (without the wall-clock keys) and a SHA-256 of every array of its timeseries.npz.
 ``python test/run/golden.py --record`` rewrites ``golden_metrics.json`` (only when the results
 are meant to change, with the reason in the commit). The compiled paths that ran are recorded
-too: the results are bit-identical only on the same paths (the IEAOB kernel's step equals the
-numpy reference to ~1e-9, not bit for bit).
+too, and a fingerprint of this machine's arithmetic (the arrays of 0.05 s runs of one scenario
+per model): the results are bit-identical only on the same paths and the same arithmetic (the
+IEAOB kernel's step equals the numpy reference to ~1e-9, not bit for bit; another BLAS build or
+-march rounds numpy's products or the kernels' contractions differently).
 """
 
 from __future__ import annotations
@@ -21,11 +23,13 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 GOLDEN = HERE / "golden_metrics.json"
 DURATION_S = 0.5
-WALL_KEYS = ("wall_time_s", "wall_s_per_sim_s", "us_per_step")
+#: entries that describe the run's machine, not its result: wall-clock figures and which
+#: compiled paths ran (recorded separately, as ``paths``)
+WALL_KEYS = ("wall_time_s", "wall_s_per_sim_s", "us_per_step", "native")
 
 
 def strip_wall(o):
-    """``o`` without the wall-clock entries (they differ from run to run)."""
+    """``o`` without the wall-clock and machine entries (they differ from run to run)."""
     if isinstance(o, dict):
         return {k: strip_wall(v) for k, v in o.items() if k not in WALL_KEYS}
     if isinstance(o, list):
@@ -53,12 +57,27 @@ def paths_in_use() -> dict[str, bool]:
     return {"ieaob_kernel": status["ieaob"] == "loaded", "plant_kernel": status["plant"] == "loaded"}
 
 
-def run_one(name: str, out_root: Path) -> dict:
+#: one scenario per model (and the UD form), run for CANARY_S to fingerprint the arithmetic
+CANARIES = ("thesis_4_4_3", "thesis_4_3_4", "thesis_5_4_3", "phantom_3dof_delayed", "thesis_5_3")
+CANARY_S = 0.05
+
+
+def fingerprint() -> str:
+    """A SHA-256 over the timeseries of short runs of :data:`CANARIES` on this machine."""
+    h = hashlib.sha256()
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in CANARIES:
+            got = run_one(name, Path(tmp), duration_s=CANARY_S)
+            h.update(json.dumps(got["arrays"], sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def run_one(name: str, out_root: Path, duration_s: float = DURATION_S) -> dict:
     """One scenario's stripped metrics and array digests."""
     from eaob_teleop.cli.scenario import main
 
     out = out_root / name
-    rc = main(["run", name, "--set", f"duration_s={DURATION_S}", "--out", str(out), "--no-plots",
+    rc = main(["run", name, "--set", f"duration_s={duration_s}", "--out", str(out), "--no-plots",
                "--no-bag", "--progress", "never", "--quiet"])
     metrics = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
     return {"rc": rc, "metrics": strip_wall(metrics), "arrays": array_digest(out / "timeseries.npz")}
@@ -75,7 +94,8 @@ def scenario_names() -> list[str]:
 def record() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         results = {name: run_one(name, Path(tmp)) for name in scenario_names()}
-    doc = {"duration_s": DURATION_S, "paths": paths_in_use(), "scenarios": results}
+    doc = {"duration_s": DURATION_S, "paths": paths_in_use(), "fingerprint": fingerprint(),
+           "scenarios": results}
     GOLDEN.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n", encoding="utf-8")
     print(f"recorded {len(results)} scenarios to {GOLDEN}")
 

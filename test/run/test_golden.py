@@ -2,9 +2,11 @@
 
 ``golden_metrics.json`` (written by ``python test/run/golden.py --record`` at the commit before
 the first move) holds each scenario's metrics.json and a digest of every timeseries array of a
-0.5 s run. On the compiled paths of the recording the run must be bit-identical; on other paths
-(no C compiler, a plant kernel refused) the IEAOB numpy step differs by ~1e-9, so the metrics are
-compared to a relative 1e-6 there and the digests are not compared.
+0.5 s run. Where this machine has the recording's compiled paths and arithmetic (the fingerprint
+of short canary runs matches), every run must be bit-identical. Elsewhere (no C compiler,
+another BLAS build or -march: the IEAOB numpy step alone differs by ~1e-9) the metrics of every
+stable run are compared to a relative 1e-6, and a run that diverged must diverge again (its exit
+code and ``stable``): the sample at which a blow-up crosses its bound may move with rounding.
 """
 
 from __future__ import annotations
@@ -14,10 +16,15 @@ import math
 
 import pytest
 
-from golden import GOLDEN, paths_in_use, run_one
+from golden import GOLDEN, fingerprint, paths_in_use, run_one
 
 DOC = json.loads(GOLDEN.read_text(encoding="utf-8"))
-SAME_PATHS = paths_in_use() == DOC["paths"]
+
+
+@pytest.fixture(scope="module")
+def exact() -> bool:
+    """This machine runs the recording's paths with the recording's arithmetic."""
+    return paths_in_use() == DOC["paths"] and fingerprint() == DOC["fingerprint"]
 
 
 def _close(a, b, where=""):
@@ -37,16 +44,18 @@ def _close(a, b, where=""):
 
 
 @pytest.mark.parametrize("name", sorted(DOC["scenarios"]))
-def test_scenario_results_unchanged(name, tmp_path):
+def test_scenario_results_unchanged(name, tmp_path, exact):
     want = DOC["scenarios"][name]
     got = run_one(name, tmp_path)
     assert got["rc"] == want["rc"]
-    if SAME_PATHS:
+    if exact:
         assert got["metrics"] == want["metrics"]
         assert got["arrays"] == want["arrays"]
-    else:
+    elif want["metrics"]["stable"]:
         _close(got["metrics"], want["metrics"], name)
         assert sorted(got["arrays"]) == sorted(want["arrays"])
+    else:
+        assert got["metrics"]["stable"] is False
 
 
 def test_the_recording_covers_every_scenario_file():
