@@ -12,6 +12,7 @@ import os
 import tempfile
 import time
 
+from .. import native
 from ..scenario import load_scenario
 from ..launch import graph_processes
 
@@ -72,6 +73,7 @@ def bench_graph_budget(seconds: float = 5.0, scenario: str = "thesis_5_4_3", *, 
     comps, pubs = _components(timer.acc, timed_run["periods"], timed_run["cpu_us"] / timed_run["periods"])
     return {
         "scenario": scenario, "seconds": seconds, "period_us": cfg.dt * 1e6, "cpus": os.cpu_count(),
+        "native": native.status(),
         "cpu_us_per_period": plain["cpu_us"] / max(plain["periods"], 1),
         "cpu_us_per_period_timed": timed_run["cpu_us"] / timed_run["periods"],
         "periods": plain["periods"], "wall_s": plain["wall_s"], "overruns": plain["overruns"],

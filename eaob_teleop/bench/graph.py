@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import native
 from ..bag.reader import BagReader
 from ..scenario import load_scenario
 from ..launch import COMPOSITIONS, Supervisor, child_env, graph_processes
@@ -136,7 +137,7 @@ def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *,
         finally:
             sup.stop_all()
             probe.close()
-    return {"config": config, "scenario": scenario, "seconds": seconds,
+    return {"config": config, "scenario": scenario, "seconds": seconds, "native": native.status(),
             **_figures(probe, samples, {n: p.pid for n, p in sup.started}, work / session, cfg.dt, max_steps),
             "exit_codes": {name: p.returncode for name, p in sup.started},
             "bag": str(work / session), "log": str(work / "graph.log"), "cpus": os.cpu_count()}

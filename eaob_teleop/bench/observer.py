@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 
+from .. import native
 from ..estimation import ud
 from ..models import make_model
 
@@ -138,5 +139,6 @@ def bench_observer(steps: int = 4000, rounds: int = 3, seed: int = 0) -> dict:
         "speedup_vs_filterpy": med["filterpy_us"] / med["ieaob1_us"],
         "ud_over_standard": med["ud_ieaob1_us"] / med["ieaob1_us"],
         "kernel": ud.KERNEL,
+        "native": native.status(),
         "steps": steps * rounds,
     }

@@ -18,6 +18,7 @@ import pstats
 import statistics
 import time
 
+from .. import native
 from ..scenario import load_scenario
 from ..run.bilateral import run_bilateral
 
@@ -81,7 +82,7 @@ def bench_scenario(name: str = "phantom_3dof_delayed", duration_s: float | None 
     ``profile``: the top of a cProfile (tottime) as text."""
     overrides = [] if duration_s is None else [f"duration_s={duration_s}"]
     cfg = load_scenario(name, overrides)
-    out: dict = {"name": name}
+    out: dict = {"name": name, "native": native.status()}
     if profile:
         pr = cProfile.Profile()
         pr.enable()

@@ -99,6 +99,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--config: {exc}")
 
     result: dict = {}
+    from .. import native
+
+    print("compiled paths: " + ", ".join(f"{k} {v}" for k, v in native.status().items()))
     wanted = ["observer", "scenario", "graph"] if args.which == "all" else [args.which]
     for name in wanted:
         if name == "graph":

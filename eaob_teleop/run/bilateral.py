@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .. import native
 from . import metrics as _metrics
 from ..scenario import Scenario
 from ..errors import NUMERIC_ERRORS
@@ -324,6 +325,7 @@ def _result(cfg, model, sides, runs, link, t, samples, failure, wall0) -> Bilate
     result.laws = {s: sides[s].law for s in SIDES}
     result.wall_time_s = time.perf_counter() - wall0
     result.metrics = bilateral_metrics(result)
+    result.metrics["native"] = native.status()        # which compiled paths ran
     return result
 
 

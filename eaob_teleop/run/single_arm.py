@@ -25,6 +25,7 @@ import time
 
 import numpy as np
 
+from .. import native
 from ..errors import NUMERIC_ERRORS
 from ..scenario import Scenario, assemble
 from ..sim.recording import Recorder
@@ -81,6 +82,7 @@ def run_scenario(cfg: Scenario, progress=True, seed: int | None = None) -> Resul
     result.loops = {k: result.loops[k] for k in ests}
     result.wall_time_s = time.perf_counter() - wall0
     result.metrics = scenario_metrics(result)
+    result.metrics["native"] = native.status()        # which compiled paths ran
     return result
 
 
