@@ -234,3 +234,31 @@ def graph_health(node, topics: dict[str, int] | None = None) -> tuple[list[str],
         if k > expected:
             msgs.append(f"{k} publishers on {topic} (expected {expected})")
     return msgs, values
+
+
+#: a control-chain input's queue depth with ``use_sim_time`` (lockstep: every sample, in order)
+LOCKSTEP_DEPTH = 10
+
+
+def declare_input_depth(node) -> int:
+    """Declare the read-only ``input_depth`` parameter and return the depth of the node's
+    control-chain subscriptions: 0 (the default) means 1 in realtime, where the newest sample
+    wins and a consumer that fell behind skips the rest instead of working off stale ones, and
+    :data:`LOCKSTEP_DEPTH` with ``use_sim_time`` (lockstep), where every sample is stepped."""
+    from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+
+    node.declare_parameter("input_depth", 0, ParameterDescriptor(
+        description="queue depth of the control-chain input: 0 = 1 (latest wins) in realtime, "
+                    f"{LOCKSTEP_DEPTH} with use_sim_time (lockstep: every sample)", read_only=True,
+        integer_range=[IntegerRange(from_value=0, to_value=1000, step=1)]))
+    depth = int(node.get_parameter("input_depth").value)
+    if depth > 0:
+        return depth
+    return LOCKSTEP_DEPTH if node.get_parameter("use_sim_time").value else 1
+
+
+def skipped_between(dt_s: float, period_s: float) -> int:
+    """Samples missing between two accepted ones ``dt_s`` apart at the nominal period."""
+    if not period_s > 0:
+        return 0
+    return max(0, int(round(dt_s / period_s)) - 1)

@@ -9,6 +9,7 @@ runs on sim time; the harness sets its clock to each sample's stamp before publi
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 import pytest
@@ -349,3 +350,63 @@ def test_reconverge_samples_estimates_after_a_reset_say_unhealthy(harness):
     flags = [harness.send(k).healthy for k in range(4, 4 + n + 1)]
     assert flags.count(False) == n and flags[-1]      # exactly reconverge_samples, then healthy
     assert flags == [False] * n + [True]
+
+
+class RealtimeHarness(NodeHarness):
+    """The observer on the wall clock (realtime: no use_sim_time)."""
+
+    spin_period = 0.05
+
+    def __init__(self):
+        params = dict(PARAMS)
+        super().__init__(lambda c: ObserverNode(
+            context=c, namespace="/slave",
+            parameter_overrides=[Parameter(k, value=v) for k, v in params.items()]))
+        self.pub = self.h.create_publisher(JointState, "/slave/joint_states", 10)
+        self.got: list[EstimateMsg] = []
+        self.diag: list[DiagnosticArray] = []
+        self.h.create_subscription(EstimateMsg, "/slave/estimate", self.got.append, 10)
+        self.h.create_subscription(DiagnosticArray, "/diagnostics", self.diag.append, 10)
+        self.spin_until(lambda: self.pub.get_subscription_count() > 0)
+
+    def publish(self, k, stamp_ns):
+        msg = JointState()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        msg.position, msg.effort = list(Y[k]), list(TAU[k])
+        self.pub.publish(msg)
+
+
+def test_realtime_latest_wins_skipped_samples_counted_and_stepped_with_their_true_length():
+    """In realtime the joint_states input keeps only the newest sample (depth 1): a burst of
+    samples that arrived while the observer was busy is one step over the whole interval, and
+    the samples it skipped are counted on /diagnostics."""
+    h = RealtimeHarness()
+    try:
+        sub = next(s for s in h.node.subscriptions if s.topic_name == "/slave/joint_states")
+        assert sub.qos_profile.depth == 1 and h.node.input_depth == 1
+        t0 = h.now_ns() - 200_000_000                 # in the past, well within the sample age
+        h.publish(0, t0)
+        h.spin_until(lambda: len(h.got) == 1)
+        for k in range(1, 6):                         # five samples while the node does not spin
+            h.publish(k, t0 + k * 1_000_000)
+        time.sleep(0.3)                               # all delivered into the depth-1 history
+        h.spin_until(lambda: len(h.got) >= 2)
+        h.settle(20)
+        assert len(h.got) == 2                        # one step for the burst: the newest sample
+        last = h.got[-1]
+        assert last.header.stamp.nanosec == (t0 + 5_000_000) % 1_000_000_000
+        ref = reference()
+        ref.step(Y[0], TAU[0], 0.0)
+        e = ref.step(Y[5], TAU[5], 5e-3)              # the skipped interval with its true length
+        _same(last, ref, e)
+        h.spin_until(lambda: any(s.name == "/slave/observer" for d in h.diag for s in d.status), 5.0)
+        status = next(s for d in h.diag for s in d.status if s.name == "/slave/observer")
+        values = {kv.key: kv.value for kv in status.values}
+        assert values["skipped_samples"] == "4" and values["input_depth"] == "1"
+    finally:
+        h.close()
+
+
+def test_lockstep_keeps_every_sample(harness):
+    sub = next(s for s in harness.node.subscriptions if s.topic_name == "/slave/joint_states")
+    assert sub.qos_profile.depth == 10 and harness.node.input_depth == 10
