@@ -94,7 +94,7 @@ from ..scenario import Scenario, assemble, load_scenario
 from ..safety import stamp_problem
 from .runtime import callback_error_values, guarded, publish_diagnostics, run_node
 
-__all__ = ["PhantomSimNode", "SimDevice", "build_devices", "latency_summary", "main", "SIDES"]
+__all__ = ["PhantomSimNode", "SimDevice", "build_devices", "latency_summary", "wall_lag", "main", "SIDES"]
 
 SIDES = ("master", "slave")
 
@@ -144,6 +144,16 @@ def latency_summary(hist: np.ndarray) -> dict:
     edge = lambda i: (int(i) + 1) * _LAT_BIN_NS / 1e3  # noqa: E731
     return {"n": n, "p50_us": edge(np.searchsorted(cum, 0.5 * n)),
             "p99_us": edge(np.searchsorted(cum, 0.99 * n)), "max_us": edge(np.flatnonzero(hist)[-1])}
+
+
+def wall_lag(first_ns: int | None, now_ns: int, k: int, dt: float) -> tuple[float, float]:
+    """Realtime: how far the simulation (sample k, period dt) is behind the wall clock since the
+    first sample (s; >= 0 when it falls behind), and the realtime factor (simulated s per wall s)."""
+    if first_ns is None or k <= 0:
+        return 0.0, 1.0
+    wall = (now_ns - first_ns) * 1e-9
+    sim = k * dt
+    return wall - sim, (sim / wall if wall > 0 else 1.0)
 
 
 def build_devices(cfg: Scenario, sides=SIDES, seed: int | None = None) -> dict[str, SimDevice]:
@@ -290,6 +300,7 @@ class PhantomSimNode(Node):
         else:
             self.create_timer(self.dt, self._realtime_tick, clock=self._wall)
             self._last_tick_ns = None
+            self._first_tick_ns = None
             self._rt_wait = bool(self.get_parameter("realtime_wait_graph").value)
         self._lat_hist = {s: np.zeros(_LAT_BINS, dtype=np.int64) for s in self.sides}
         self.create_timer(1.0, self._publish_diagnostics, clock=self._wall)
@@ -515,6 +526,8 @@ class PhantomSimNode(Node):
         if self._last_tick_ns is not None and now - self._last_tick_ns > 1.5 * self.dt_ns:
             self.counts["realtime_overruns"] += 1
         self._last_tick_ns = now
+        if self._first_tick_ns is None:
+            self._first_tick_ns = now                # the wall time of sample 0
         if self.k + 1 >= self.max_steps:
             self.finished = True
             return
@@ -538,6 +551,12 @@ class PhantomSimNode(Node):
         values = {"t_s": round(self._t(max(self.k, 0)), 9), "finished": self.finished, **self.counts,
                   **callback_error_values(self)}
         if self.mode == "realtime":
+            lag, factor = wall_lag(self._first_tick_ns, self._wall.now().nanoseconds, self.k, self.dt)
+            values.update({"behind_wall_s": round(lag, 6), "realtime_factor": round(factor, 4)})
+            if lag > 0.1 and not self.finished and status.level == DiagnosticStatus.OK:
+                status.level = DiagnosticStatus.WARN
+                status.message = (f"{lag:.3f} s behind the wall clock (realtime factor {factor:.2f}): "
+                                  "the graph cannot keep up with 1/dt")
             for s in self.sides:
                 values.update({f"torque_latency_{k}_{s}": v for k, v in latency_summary(self._lat_hist[s]).items()})
         publish_diagnostics(self, self.diag_pub, status, values)

@@ -20,7 +20,7 @@ from sensor_msgs.msg import JointState
 
 from eaob_teleop.scenario import load_scenario
 from eaob_teleop.models import make_model
-from eaob_teleop.nodes.phantom_sim import PhantomSimNode
+from eaob_teleop.nodes.phantom_sim import PhantomSimNode, wall_lag
 from eaob_teleop.sim.environment import NoEnvironment, build_environment
 from eaob_teleop.sim.operator import build_operator
 from eaob_teleop.sim.plant import Plant
@@ -217,8 +217,20 @@ def test_realtime_single_side_runs_at_dt_and_applies_the_latest_torque(scenario_
         period = np.median(np.diff(stamps)) * 1e-9
         assert 0.5e-3 < period < 20e-3                           # paced by the wall clock at ~1/dt
         assert h.sim.clock_pub is None
+        # how far behind the wall clock it ran: what the wall clock says against N - 1 periods
+        lag, factor = wall_lag(h.sim._first_tick_ns, h.sim._last_tick_ns, h.sim.k, h.sim.dt)
+        elapsed = (h.sim._last_tick_ns - h.sim._first_tick_ns) * 1e-9
+        assert lag == pytest.approx(elapsed - h.sim.k * h.sim.dt, abs=1e-9)
+        assert factor == pytest.approx(h.sim.k * h.sim.dt / elapsed, rel=1e-9)
     finally:
         h.close()
+
+
+def test_wall_lag():
+    assert wall_lag(None, 5, 3, 1e-3) == (0.0, 1.0)                      # nothing simulated yet
+    assert wall_lag(0, 4_000_000, 4, 1e-3) == pytest.approx((0.0, 1.0))   # on time
+    lag, factor = wall_lag(0, 10_000_000, 4, 1e-3)                         # 4 periods in 10 ms
+    assert lag == pytest.approx(6e-3) and factor == pytest.approx(0.4)
 
 
 def test_params_file_loads_and_bad_role_is_refused():
@@ -325,7 +337,7 @@ def test_lockstep_through_device_nodes_and_a_dead_controller_trips_the_watchdog(
 def test_a_diverging_plant_stops_the_simulation_cleanly():
     """Huge torques drive the plant beyond the scenario's divergence bound: the node reports it,
     stops simulating and publishes nothing more, without raising."""
-    from eaob_teleop.nodes.phantom_sim import PhantomSimNode
+    from eaob_teleop.nodes.phantom_sim import PhantomSimNode, wall_lag
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=DOMAIN_ID)
