@@ -78,7 +78,7 @@ from ..control import ENGAGE_RAMP_S, RemoteSample
 from ..estimation.base import Estimate
 from ..safety import BOUND_DEFAULTS, InputGate, PacketGate, PhysicalBounds, make_seq, session_epoch
 from .runtime import (callback_error_values, declare_input_depth, graph_health, guarded,
-                      lock_use_sim_time, now_ns, publish_diagnostics, run_node, skipped_between)
+                      lock_use_sim_time, now_ns, publish_diagnostics, run_node, SkipCounter)
 
 __all__ = ["ControllerNode", "main", "estimate_from_msg", "READY_QOS"]
 
@@ -219,9 +219,9 @@ class ControllerNode(Node):
         self.torque_pub = self.create_publisher(JointState, "torque_cmd", 10)
         self.out_pub = self.create_publisher(TeleopPacket, "outbound", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.skipped = 0                          # estimates missing between accepted ones
         self.input_depth = declare_input_depth(self)
-        self.create_subscription(EstimateMsg, "estimate", self._on_estimate, self.input_depth)
+        self.skips = SkipCounter()                # estimates the latest-wins input never took
+        self.skips.subscribe(self, EstimateMsg, "estimate", self._on_estimate, self.input_depth)
         self._inbound_sub = self.create_subscription(TeleopPacket, "inbound", self._on_inbound, 10)
         self.create_subscription(Bool, "ready", self._on_ready, READY_QOS)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -305,8 +305,6 @@ class ControllerNode(Node):
         if not ok:
             return                                    # no command: the device's watchdog acts
         self.counts["estimates"] += 1
-        if self._last_est_ns is not None:
-            self.skipped += skipped_between((ns - self._last_est_ns) * 1e-9, self.cfg.dt)
         self._drain_inbound()                         # the whole delivered burst, then answer
         self._last_est_ns = ns
         est = estimate_from_msg(msg)
@@ -388,7 +386,7 @@ class ControllerNode(Node):
             status.level = DiagnosticStatus.ERROR
             status.message = "; ".join([status.message] + problems)
         values = {"engaged": self.engaged, "blend": round(self.law.blend, 4),
-                  "skipped_samples": self.skipped, "input_depth": self.input_depth,
+                  "skipped_samples": self.skips.skipped, "input_depth": self.input_depth,
                   "device_ready": self._ready, **self.counts, **self.pkt_gate.counts(),
                   **{"estimates_" + k: v for k, v in self.est_gate.rejected.as_dict().items()},
                   "session_epoch": -1 if self._epoch is None else self._epoch,

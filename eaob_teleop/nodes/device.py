@@ -68,7 +68,7 @@ from std_srvs.srv import Trigger
 from ..safety import DeviceSafety, HardwareLimits
 from .runtime import (callback_error_values, declare_input_depth, graph_health, guarded,
                       guarded_service, lock_use_sim_time, publish_diagnostics, run_node,
-                      skipped_between)
+                      SkipCounter)
 
 __all__ = ["DeviceNode", "main", "READY_QOS", "stamp_s"]
 
@@ -155,15 +155,12 @@ class DeviceNode(Node):
         self.torque_pub = self.create_publisher(JointState, "hw/torque", 10)
         self.ready_pub = self.create_publisher(Bool, "ready", READY_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.declare_parameter("period_s", 0.001, ParameterDescriptor(
-            description="nominal encoder period (s), for counting skipped samples", read_only=True,
-            floating_point_range=[FloatingPointRange(from_value=1e-5, to_value=10.0)]))
-        self.period_s = float(self.get_parameter("period_s").value)
-        self.skipped = 0                         # encoder samples missing between accepted ones
-        self._last_enc_s: float | None = None
         self.input_depth = declare_input_depth(self)
-        self.create_subscription(JointState, "hw/encoder", self._on_encoder, self.input_depth)
-        self.create_subscription(JointState, "torque_cmd", self._on_torque_cmd, self.input_depth)
+        # what the latest-wins inputs never took: encoder samples, commands
+        self.skips = {"hw/encoder": SkipCounter(), "torque_cmd": SkipCounter()}
+        self.skips["hw/encoder"].subscribe(self, JointState, "hw/encoder", self._on_encoder, self.input_depth)
+        self.skips["torque_cmd"].subscribe(self, JointState, "torque_cmd", self._on_torque_cmd,
+                                           self.input_depth)
         self.create_service(Trigger, "~/estop", self._on_estop)
         self.create_service(Trigger, "~/clear_estop", self._on_clear_estop)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -234,10 +231,6 @@ class DeviceNode(Node):
             if tau is not None:                  # e-stop: zero torque for every sample, always
                 self._publish_torque(now, tau)
             return
-        stamp = stamp_s(msg.header.stamp)
-        if self._last_enc_s is not None:
-            self.skipped += skipped_between(stamp - self._last_enc_s, self.period_s)
-        self._last_enc_s = stamp
         js = self._js_msg
         js.header = msg.header
         js.position = msg.position
@@ -304,7 +297,8 @@ class DeviceNode(Node):
             status.level = max(status.level, DiagnosticStatus.ERROR)
             status.message = "; ".join([status.message] + problems)
         values = {"ready": s.ready, "estopped": s.estopped, "watchdog_tripped": s.watchdog.is_tripped,
-                  "skipped_samples": self.skipped, "input_depth": self.input_depth,
+                  "skipped_samples": self.skips["hw/encoder"].skipped,
+                  "skipped_commands": self.skips["torque_cmd"].skipped, "input_depth": self.input_depth,
                   "resuming": s.resuming, "outputs_last_period": new_outputs,
                   "encoder_messages_last_period": new_samples, **s.counts.as_dict(),
                   "last_rejection": s.last_reason, **graph, **callback_error_values(self)}

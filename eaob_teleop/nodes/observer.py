@@ -64,7 +64,7 @@ from ..models import make_model
 from ..safety import BOUND_DEFAULTS, InputGate, PhysicalBounds
 from .runtime import (callback_error_values, declare_input_depth, graph_health, guarded,
                       guarded_service, lock_use_sim_time, now_ns, publish_diagnostics, run_node,
-                      skipped_between)
+                      SkipCounter)
 
 __all__ = ["ObserverNode", "main"]
 
@@ -76,14 +76,11 @@ _READ_ONLY = {
     "estimate_friction": ("bool", "friction in the state (False: the EAOB of 3.3)", True),
     "form": ("string", "standard (3.27) | ud (5.2)", "standard"),
     "max_gap_s": ("double", "largest accepted interval between samples (s)", 0.1),
-    "period_s": ("double", "nominal sample period (s), for counting skipped samples; with a "
-                           "scenario its dt", 0.001),
 }
 #: numeric ranges of the scalar parameters (ParameterDescriptor ranges, as `ros2 param describe` shows)
 _RANGES = {
     "order": {"integer_range": [IntegerRange(from_value=1, to_value=10, step=1)]},
     "max_gap_s": {"floating_point_range": [FloatingPointRange(from_value=1e-4, to_value=3600.0)]},
-    "period_s": {"floating_point_range": [FloatingPointRange(from_value=1e-5, to_value=10.0)]},
 }
 
 
@@ -157,10 +154,9 @@ class ObserverNode(Node):
         self._out.estimator = getattr(self.est, "name", "") or ""
         self._out.role = self.role
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.period_s = self.cfg.dt if self.cfg is not None else float(p["period_s"])
-        self.skipped = 0                       # samples missing between accepted ones
         self.input_depth = declare_input_depth(self)
-        self.create_subscription(JointState, "joint_states", self._on_joint_states, self.input_depth)
+        self.skips = SkipCounter()             # samples the latest-wins input never took
+        self.skips.subscribe(self, JointState, "joint_states", self._on_joint_states, self.input_depth)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_timer(1.0, self._publish_diagnostics)
 
@@ -342,8 +338,7 @@ class ObserverNode(Node):
         if dt is None:                       # first sample (or after a gap): re-initialize
             self.est.reset()
             dt = 0.0
-        else:                                # a skipped interval is stepped with its true length
-            self.skipped += skipped_between(dt, self.period_s)
+        # else: dt is the true interval since the last sample taken, skipped ones included
         try:
             e = self.est.step(np.asarray(msg.position, dtype=float), np.asarray(msg.effort, dtype=float), dt)
         except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
@@ -400,7 +395,7 @@ class ObserverNode(Node):
             status.message = "; ".join([status.message] + problems)
         values = {"steps": getattr(self.est, "k", self.gate.accepted), "accepted": self.gate.accepted,
                   "kernel": getattr(self.est, "kernel", None),
-                  "skipped_samples": self.skipped, "input_depth": self.input_depth,
+                  "skipped_samples": self.skips.skipped, "input_depth": self.input_depth,
                   "scenario": self.cfg.name if self.cfg is not None else "",
                   "estimator_errors": self.estimator_errors,
                   "estimates_valid": self.estimates_valid,

@@ -40,7 +40,7 @@ Per topic, received = ``counts`` + ``dropped``, and published = received + ``los
 - ``lost_before_receive`` / ``lost_before_receive_total``: messages a publisher sent that never
   reached the recorder (a DDS queue overflowing in a flood: the subscriptions are keep_last 1000),
   from the gaps of each message's ``publication_sequence_number`` (rclpy's message info, see
-  :func:`_with_message_info`). The info has no publisher GID in these wheels, so the gaps are
+  :func:`eaob_teleop.nodes.runtime.with_message_info`). The info has no publisher GID in these wheels, so the gaps are
   counted only on a topic with one publisher; topics that have several are listed in
   ``lost_before_receive_uncounted`` and not counted until they are down to one again. Messages
   lost before the first one received from a publisher cannot be told from those sent before the
@@ -73,7 +73,7 @@ from ..bag import BagWriter
 from ..bag import metadata as md
 from ..bag.errors import BagError
 from ..bag.writer import BagIOError
-from .runtime import lock_use_sim_time, publish_diagnostics, run_node
+from .runtime import lock_use_sim_time, publish_diagnostics, run_node, with_message_info
 
 __all__ = ["RecorderNode", "main"]
 
@@ -84,20 +84,6 @@ def _message_class(type_name: str):
     pkg, _, name = type_name.split("/")
     module = __import__(f"{pkg}.msg", fromlist=[name])
     return getattr(module, name)
-
-
-def _with_message_info(sub) -> None:
-    """Have ``sub``'s callback also get the message info. Its signature is ``(msg, info=None)``,
-    so rclpy types it MessageOnly; this sets WithMessageInfo by hand: the SingleThreadedExecutor
-    then calls ``callback(msg, info)``, the EventsExecutor of these wheels
-    ``callback((msg, info))`` (one tuple, which is why a two-argument callback fails there with
-    "SystemError: null argument to internal routine"); the callback takes both forms."""
-    try:
-        from rclpy.subscription import Subscription
-
-        sub._callback_type = Subscription.CallbackType.WithMessageInfo
-    except (ImportError, AttributeError):  # pragma: no cover - another rclpy: no loss counting
-        pass
 
 
 class RecorderNode(Node):
@@ -206,7 +192,7 @@ class RecorderNode(Node):
             # after a stop the topic is still subscribed: its messages are counted as dropped
             sub = self.create_subscription(
                 cls, topic, functools.partial(self._on_message, topic), qos, raw=True)
-            _with_message_info(sub)
+            with_message_info(sub)
             self._subs[topic] = sub
 
     # -- messages -------------------------------------------------------------------------------

@@ -257,8 +257,49 @@ def declare_input_depth(node) -> int:
     return LOCKSTEP_DEPTH if node.get_parameter("use_sim_time").value else 1
 
 
-def skipped_between(dt_s: float, period_s: float) -> int:
-    """Samples missing between two accepted ones ``dt_s`` apart at the nominal period."""
-    if not period_s > 0:
-        return 0
-    return max(0, int(round(dt_s / period_s)) - 1)
+def with_message_info(sub) -> None:
+    """Have ``sub``'s callback also get the message info. Its signature is ``(msg, info=None)``,
+    so rclpy types it MessageOnly; this sets WithMessageInfo by hand: the SingleThreadedExecutor
+    then calls ``callback(msg, info)``, the EventsExecutor of these wheels
+    ``callback((msg, info))`` (one tuple, which is why a two-argument callback fails there with
+    "SystemError: null argument to internal routine"); the callback takes both forms."""
+    try:
+        from rclpy.subscription import Subscription
+
+        sub._callback_type = Subscription.CallbackType.WithMessageInfo
+    except (ImportError, AttributeError):  # pragma: no cover - another rclpy: no counting
+        pass
+
+
+class SkipCounter:
+    """The samples a latest-wins subscription never took: the gaps of the publisher's
+    ``publication_sequence_number`` (rclpy's message info) between the samples it did take.
+    One publisher per topic is assumed (a second one is reported by :func:`graph_health`); a
+    number that goes back (a restarted publisher) starts the count afresh."""
+
+    def __init__(self) -> None:
+        self.skipped = 0
+        self._last: int | None = None
+
+    def subscribe(self, node, msg_type, topic: str, callback, depth: int):
+        """``node.create_subscription`` whose callback gets the message only, counting skips."""
+        def on_message(msg, info=None):
+            if info is None and type(msg) is tuple:   # the EventsExecutor's one (msg, info) argument
+                msg, info = msg
+            self.note(info)
+            return callback(msg)
+
+        sub = node.create_subscription(msg_type, topic, on_message, depth)
+        with_message_info(sub)
+        return sub
+
+    def note(self, info) -> None:
+        try:
+            seq = int(info.get("publication_sequence_number") or 0)
+        except (AttributeError, TypeError, ValueError):
+            return
+        if seq <= 0:
+            return
+        if self._last is not None and seq > self._last + 1:
+            self.skipped += seq - self._last - 1
+        self._last = seq
