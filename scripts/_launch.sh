@@ -8,7 +8,8 @@
 #   stop_when_steps_done PID LOG SETTLE_S
 #                               (for a caller that started run_all.sh --lockstep in the
 #                               background, PID, output in LOG) wait until phantom_sim logs that
-#                               every step is done, let the graph drain SETTLE_S seconds (the
+#                               every step is done (showing its progress lines on stderr), let
+#                               the graph drain SETTLE_S seconds (the
 #                               relay's last deliveries reach the recorder), then TERM the graph
 #                               (a background job of a non-interactive shell ignores SIGINT).
 
@@ -26,12 +27,18 @@ launch() {
 }
 
 stop_when_steps_done() {   # stop_when_steps_done PID LOG SETTLE_S
-    local pid="$1" log="$2" settle="$3"
+    local pid="$1" log="$2" settle="$3" shown="" line
     while kill -0 "$pid" 2> /dev/null; do
         if grep -q "lockstep: .* steps done" "$log"; then
             sleep "$settle"
             kill -TERM "$pid" 2> /dev/null || true
             return 0
+        fi
+        # phantom_sim's progress lines ("lockstep: K of N steps (R steps/s, ~S s left)"), each once
+        line="$(grep -o "lockstep: [0-9]* of [0-9]* steps.*" "$log" | tail -n 1 || true)"
+        if [[ -n "$line" && "$line" != "$shown" ]]; then
+            echo "[$(basename "$0" .sh)] graph: ${line#lockstep: }" >&2
+            shown="$line"
         fi
         sleep 0.5
     done

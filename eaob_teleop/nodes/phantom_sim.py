@@ -94,7 +94,7 @@ from ..scenario import Scenario, assemble, load_scenario
 from ..safety import stamp_problem
 from .runtime import callback_error_values, guarded, publish_diagnostics, run_node
 
-__all__ = ["PhantomSimNode", "SimDevice", "build_devices", "latency_summary", "wall_lag", "main", "SIDES"]
+__all__ = ["PhantomSimNode", "SimDevice", "build_devices", "latency_summary", "wall_lag", "progress_line", "main", "SIDES"]
 
 SIDES = ("master", "slave")
 
@@ -144,6 +144,17 @@ def latency_summary(hist: np.ndarray) -> dict:
     edge = lambda i: (int(i) + 1) * _LAT_BIN_NS / 1e3  # noqa: E731
     return {"n": n, "p50_us": edge(np.searchsorted(cum, 0.5 * n)),
             "p99_us": edge(np.searchsorted(cum, 0.99 * n)), "max_us": edge(np.flatnonzero(hist)[-1])}
+
+
+#: lockstep: a progress line ("lockstep: K of N steps ...") at most this often (wall s)
+PROGRESS_PERIOD_S = 5.0
+
+
+def progress_line(done: int, total: int, wall_s: float) -> str:
+    """``lockstep: DONE of TOTAL steps (R steps/s, ~S s left)`` after ``wall_s`` of stepping."""
+    rate = done / wall_s if wall_s > 0 else 0.0
+    left = (total - done) / rate if rate > 0 else float("inf")
+    return f"lockstep: {done} of {total} steps ({rate:.0f} steps/s, ~{left:.0f} s left)"
 
 
 def wall_lag(first_ns: int | None, now_ns: int, k: int, dt: float) -> tuple[float, float]:
@@ -270,6 +281,8 @@ class PhantomSimNode(Node):
                        "relay_tick_timeouts": 0,
                        **{f"lockstep_timeouts_{s}": 0 for s in self.sides}}
         self._await_tick: int | None = None          # lockstep: sample k waiting for /relay/tick k
+        self._progress_t0_ns: int | None = None      # lockstep: wall time of the first step
+        self._progress_last_ns = 0
         self._max_torque = float(self.get_parameter("max_torque").value)
         if not math.isfinite(self._max_torque) or self._max_torque <= 0:
             raise ValueError(f"max_torque: expected a finite value > 0, got {self._max_torque!r}")
@@ -420,7 +433,18 @@ class PhantomSimNode(Node):
         tk = self._t(k)
         if not self._step_devices({s: self._got.get(s, np.zeros(self.n)) for s in self.sides}, tk):
             return
+        self._report_progress(k + 1)
         self._lockstep_publish(k + 1)
+
+    def _report_progress(self, done: int) -> None:
+        """Lockstep: a progress line every PROGRESS_PERIOD_S of wall time (demo.sh shows it)."""
+        now = self._wall.now().nanoseconds
+        if self._progress_t0_ns is None:
+            self._progress_t0_ns = self._progress_last_ns = now
+            return
+        if now - self._progress_last_ns >= PROGRESS_PERIOD_S * 1e9:
+            self._progress_last_ns = now
+            self.get_logger().info(progress_line(done, self.max_steps, (now - self._progress_t0_ns) * 1e-9))
 
     def _step_devices(self, taus: dict, tk: float) -> bool:
         """Integrate every device over [t_k, t_k+1]; a diverged plant (non-finite state or |q|
