@@ -101,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     result: dict = {}
     from .. import native
 
-    print("compiled paths: " + ", ".join(f"{k} {v}" for k, v in native.status().items()))
+    print(native.summary())
     wanted = ["observer", "scenario", "graph"] if args.which == "all" else [args.which]
     for name in wanted:
         if name == "graph":

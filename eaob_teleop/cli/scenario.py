@@ -116,7 +116,9 @@ def _cmd_run(args) -> int:
     paths = write_outputs(result, out, plots=not args.no_plots, bag=not args.no_bag)
     if not args.quiet:
         print(format_summary(result.metrics))
-        print("compiled paths: " + ", ".join(f"{k} {v}" for k, v in result.metrics["native"].items()))
+        from .. import native
+
+        print(native.summary(result.metrics["native"]))
         bag = f"{paths['bag'].name}, " if paths.get("bag") else ""
         print(f"wrote {paths['metrics']}, {paths['timeseries'].name}, {bag}{len(paths['plots'])} plots "
               f"({result.wall_time_s:.1f} s)")

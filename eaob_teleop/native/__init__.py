@@ -24,7 +24,7 @@ from __future__ import annotations
 import ctypes
 from pathlib import Path
 
-__all__ = ["KERNELS", "library_path", "load", "status"]
+__all__ = ["KERNELS", "library_path", "load", "status", "summary"]
 
 KERNELS = ("ieaob", "plant")
 
@@ -95,3 +95,8 @@ def load(name: str):
 def status() -> dict[str, str]:
     """Every kernel's name -> ``"loaded"`` or the reason it is not used (see :func:`load`)."""
     return {name: load(name)[1] for name in KERNELS}
+
+
+def summary(st: dict[str, str] | None = None) -> str:
+    """One line for a run's or a benchmark's output: ``compiled paths: ieaob loaded, ...``."""
+    return "compiled paths: " + ", ".join(f"{k} {v}" for k, v in (status() if st is None else st).items())

@@ -143,12 +143,8 @@ def build_device(cfg: Scenario, side: str, model=None, *, seed: int | None = Non
         raise ValueError(f"scenario type {kind!r}: devices exist for single_arm and bilateral")
     model = cfg.build_model() if model is None else model
     spec = cfg.spec
-    if kind == "bilateral":
-        p, s = spec.side(side).plant, spec.side(side).sensor
-    else:
-        p, s = spec.plant, spec.sensor
-        side_env = "slave" if side == "arm" else side
-    external = build_external(cfg, side if kind == "bilateral" else side_env, model)
+    p, s = (spec.side(side).plant, spec.side(side).sensor) if kind == "bilateral" else (spec.plant, spec.sensor)
+    external = build_external(cfg, side, model)
     plant = Plant(model, p.theta, p.vv, p.vc, p.q0, p.qd0, substeps=p.substeps, environment=external,
                   fast=fast)
     encoder = Encoder(s.resolution, s.noise_var, rng=encoder_rng(cfg, side, seed), n=model.n)

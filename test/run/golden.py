@@ -84,7 +84,6 @@ def run_one(name: str, out_root: Path, duration_s: float = DURATION_S) -> dict:
 
 
 def scenario_names() -> list[str]:
-    from eaob_teleop.cli.scenario import main  # noqa: F401 - the same import path as run_one
     import eaob_teleop
 
     folder = Path(eaob_teleop.__file__).resolve().parents[1] / "config" / "scenarios"
