@@ -58,6 +58,7 @@ from std_srvs.srv import Trigger
 from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 
 from ..scenario import assemble, load_scenario
+from ..errors import NUMERIC_ERRORS
 from ..estimation.covariance import as_covariance, as_vector
 from ..estimation.ieaob import IEAOB
 from ..models import make_model
@@ -341,7 +342,7 @@ class ObserverNode(Node):
         # else: dt is the true interval since the last sample taken, skipped ones included
         try:
             e = self.est.step(np.asarray(msg.position, dtype=float), np.asarray(msg.effort, dtype=float), dt)
-        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+        except NUMERIC_ERRORS as exc:
             # a diverged estimate (e.g. a non-finite state reaching the model) must not take the
             # node down: count it, publish nothing for this sample (the device watchdog covers the
             # gap) and restart the filter from x0/P0 on the next sample
