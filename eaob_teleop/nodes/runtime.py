@@ -64,29 +64,27 @@ def run_nodes(build, args=None, executor: str = "single") -> None:
     The spin is a loop of ``spin_once(timeout_sec=0.1)``: in these wheels
     ``EventsExecutor.spin()`` busy-waits at 100 % of a core, a spin_once loop does not.
 
-    Stop signals (SIGINT / SIGTERM): with the ``"events"`` executor, called from the main thread,
-    they only set a flag that ends the loop after the current ``spin_once`` (rclpy's own handlers
-    are not installed: they shut the context down from another thread while callbacks still
-    publish, and the EventsExecutor logs each such failure as FATAL). Otherwise rclpy's handlers
-    shut the context down, and any exception raised once ``rclpy.ok()`` is false is a clean stop
-    (exit 0); one raised while the context is still up is a real failure and propagates.
+    Stop signals (SIGINT / SIGTERM), called from the main thread: the first one only sets a flag
+    that ends the loop after the current ``spin_once`` (within 0.1 s), so a stop never lands in
+    the middle of a callback or of rclpy's own bookkeeping. rclpy's handlers are not installed:
+    they shut the context down from another thread while callbacks still publish (the
+    EventsExecutor logs each such failure as FATAL), and a KeyboardInterrupt raised at an
+    arbitrary bytecode can leave an rclpy ``Task`` half-built, whose ``__del__`` then prints a
+    traceback at exit. A second signal (a tired user's second Ctrl-C, a stuck callback) raises
+    KeyboardInterrupt at once; the nodes are still destroyed. Off the main thread (tests) no
+    handler is touched; any exception raised once ``rclpy.ok()`` is false is a clean stop.
     """
     die_with_parent()
     stop: list = []
-    own = executor == "events" and threading.current_thread() is threading.main_thread()
-    interrupted: list = []
-    if not own and threading.current_thread() is threading.main_thread():
-        # rclpy's SIGINT handler chains to this one: a KeyboardInterrupt that lands inside a
-        # pybind11 call (take_message) comes out as a RuntimeError while the context is still
-        # up; the flag says it was the stop signal, not a failure
-        def _interrupted(signum, frame):
-            interrupted.append(signum)
+    own = threading.current_thread() is threading.main_thread()
+
+    def _stop(signum, frame):
+        stop.append(signum)
+        if len(stop) > 1:
             raise KeyboardInterrupt
 
-        previous_sigint = signal.signal(signal.SIGINT, _interrupted)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO if own else None)
-    old = {s: signal.signal(s, lambda signum, frame: stop.append(signum))
-           for s in (signal.SIGINT, signal.SIGTERM)} if own else {}
+    old = {s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)} if own else {}
     nodes: list = []
     try:
         build(nodes)
@@ -98,17 +96,15 @@ def run_nodes(build, args=None, executor: str = "single") -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
-        if rclpy.ok() and not interrupted:
+        if rclpy.ok() and not stop:
             raise
-        # the context was shut down under spin_once, or Ctrl-C interrupted it: a stop
+        # the context was shut down under spin_once, or a second signal interrupted it: a stop
     finally:
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown()
         for s, handler in old.items():
             signal.signal(s, handler)
-        if not own and threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGINT, previous_sigint)
 
 
 def publish_diagnostics(node, publisher, status, values: dict) -> None:
