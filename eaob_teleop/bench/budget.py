@@ -159,11 +159,14 @@ def _run_in_one_process(scenario: str, steps: int, work: str, timer: _Timer | No
     import rclpy
 
     from ..nodes import controller, phantom_sim
-    from ..nodes.runtime import make_executor
+    from ..nodes.runtime import LOCKSTEP_DEPTH, make_executor
     from ..nodes.site import build_site, parse_site_args
 
     proc, = graph_processes("all", scenario, bag_dir=work, session="budget", max_steps=steps)
     _, specs = parse_site_args(list(proc.argv[1:]))
+    # every sample stepped (the lockstep depth, no latest-wins skips): the budget is the cost of
+    # one period's whole work, not of what an overloaded graph got round to
+    specs = [(kind, [*args, "-p", f"input_depth:={LOCKSTEP_DEPTH}"]) for kind, args in specs]
     if timer is not None:
         _instrument_classes(timer)
     ctx = rclpy.Context()
@@ -226,7 +229,7 @@ def _hop_cost(n: int) -> dict:
     import rclpy
     from sensor_msgs.msg import JointState
 
-    from ..nodes.runtime import make_executor
+    from ..nodes.runtime import LOCKSTEP_DEPTH, make_executor
 
     ctx = rclpy.Context()
     rclpy.init(args=[], context=ctx)
