@@ -72,8 +72,10 @@ def session(tmp_path_factory):
     if not HAVE_NODES:
         pytest.skip("node console scripts not installed (bash scripts/setup.sh)")
     bag_dir = tmp_path_factory.mktemp("prov")
+    # 6 s of wall time from "all nodes up": the lockstep handshake (every subscription matched)
+    # took up to 2.9 s of the former 3 s on a loaded 2-vCPU host, leaving 0 steps recorded
     proc = subprocess.run(["bash", str(ROOT / "scripts" / "run_all.sh"), "sample_session", "--lockstep",
-                           "--duration", "3", "--bag-dir", str(bag_dir), "--session", "s"],
+                           "--duration", "6", "--bag-dir", str(bag_dir), "--session", "s"],
                           env=_env(), capture_output=True, text=True, timeout=180)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out[-4000:]
@@ -92,7 +94,7 @@ def test_recorded_session_holds_the_resolved_scenario(session):
     with BagReader(session) as r:
         assert r.complete and r.metadata is not None
         n_clock = r.counts["/clock"]
-        # the graph is stopped mid-run (--duration 3): the step in flight at the stop may have
+        # the graph is stopped mid-run (--duration 6): the step in flight at the stop may have
         # its /clock recorded but not yet its encoder sample
         assert n_clock > 10 and n_clock - 1 <= r.counts["/master/hw/encoder"] <= n_clock
 
