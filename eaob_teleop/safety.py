@@ -457,6 +457,13 @@ class Watchdog:
         if self.last is None:
             self.last = float(t)
 
+    def trip(self) -> None:
+        """Trip now, whatever the age of the last command (the controller's answer arrived too
+        late to be applied); the next valid command clears it."""
+        if not self._tripped:
+            self.trips += 1
+        self._tripped = True
+
     def command(self, t: float) -> None:
         """A (valid) command at time ``t``; clears a trip."""
         self.last = float(t) if self.last is None else max(self.last, float(t))
@@ -527,6 +534,8 @@ class SafetyCounts:
     commands_rejected_future: int = 0
     commands_rejected_stale: int = 0
     commands_blocked_estop: int = 0
+    #: stale commands newer than the last accepted one: each tripped the watchdog at once
+    commands_absent: int = 0
     encoder_rejected: int = 0
     encoder_rejected_future: int = 0
     encoder_rejected_stale: int = 0
@@ -551,7 +560,20 @@ class DeviceSafety:
     - Commands of the wrong size, with NaN/inf entries, beyond the hardware maximum torque, with
       a stamp ahead of ``now`` by more than ``future_tolerance_s`` or older than
       ``max_command_age_s``, or not newer than the last accepted one are rejected and counted;
-      accepted ones are limited per joint (:class:`TorqueLimiter`) and passed on.
+      accepted ones are limited per joint (:class:`TorqueLimiter`) and passed on. A stale command
+      newer than the last accepted one is the controller's next answer, arriving too late to be
+      applied: it counts as absent (``commands_absent``) and the watchdog trips at once
+      (:meth:`Watchdog.trip`), so the safe torque is applied from the next encoder sample on
+      instead of the last command being held for the watchdog's timeout, and the next valid
+      command is handed back slew-limited. A controller that falls behind (a loaded host: a
+      command older than a few control periods is a delayed feedback that destabilises the
+      damping loop) thus degrades to the safe torque and back, sample by sample. While the
+      controller keeps up, its last accepted stamp is within a period of the clock, so no
+      stale stamp is newer than it: a stranger's old-stamped message cannot trip the device.
+      Every other rejection (size, NaN/inf, beyond the maximum, future, repeated stamp) is only
+      ignored, since anyone can send it (a stranger, a clock fault, a replay): it cannot
+      interrupt the genuine commands; a controller that sends nothing usable meets the
+      watchdog's timeout.
     - Encoder samples of the wrong size, non-finite, outside the hardware position range, ahead
       of ``now`` or older than ``max_sample_age_s``, or not newer than the last are rejected.
     - Watchdog (:class:`Watchdog`, time = ``now`` at arrival, never a stamp): if no valid
@@ -837,6 +859,8 @@ class DeviceSafety:
         p = stamp_problem(_ns(t), _ns(now), self._tol_ns, self._cmd_age_ns)
         if p is not None:
             self._fail(f"commands_rejected_{p[0]}", f"command {p[1]}")
+            if p[0] == "stale" and (self._last_cmd_t is None or t > self._last_cmd_t):
+                self._absent()                       # the controller's next answer, too late
             return None
         if self._last_cmd_t is not None and t <= self._last_cmd_t:
             self._fail("commands_rejected_out_of_order",
@@ -856,6 +880,13 @@ class DeviceSafety:
         if self._resuming:
             tau = self._slew(float(t), tau)
         return self._emit(float(t), tau)
+
+    def _absent(self) -> None:
+        """This sample's command is absent: the safe torque from the next encoder sample on."""
+        self.watchdog.trip()
+        self.counts.watchdog_trips = self.watchdog.trips
+        self.counts.commands_absent += 1
+        self._was_blocked = True
 
     def _slew(self, t: float, tau: np.ndarray) -> np.ndarray:
         """The hand-back: move from the last output towards ``tau`` by at most the slew rate."""

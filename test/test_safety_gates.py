@@ -194,6 +194,47 @@ def test_stale_commands_are_rejected_so_the_watchdog_takes_over():
     assert d.counts.commands_rejected_stale == 1
 
 
+def test_a_late_answer_is_absent_the_safe_torque_at_once_then_handed_back():
+    """The controller's next command, too old to apply, is not held for the watchdog's timeout
+    (5 ms here): the very next sample gets the safe torque -B qd, every sample after it too
+    until a valid command arrives, which is then slewed in from the safe torque; counted."""
+    d = _device()
+    d.encoder(0.0, [0.0, 0.0], 0.0)
+    np.testing.assert_array_equal(d.command(0.0, [0.4, 0.4], 0.0), [0.4, 0.4])
+    d.encoder(0.001, [0.001, 0.0], 0.001)                               # qd = [1, 0] rad/s
+    assert d.command(0.001, [0.4, 0.4], 0.0125) is None                 # 11.5 ms old
+    assert d.counts.commands_absent == 1 and d.watchdog.is_tripped
+    ok, tau = d.encoder(0.002, [0.002, 0.0], 0.0021)                   # 1.1 ms after the last command
+    assert ok
+    np.testing.assert_allclose(tau, [-0.5, 0.0])                        # -B qd, not the held 0.4
+    ok, tau = d.encoder(0.003, [0.003, 0.0], 0.0031)
+    np.testing.assert_allclose(tau, [-0.5, 0.0])
+    # fresh again: its sample was served by the safe torque (one output per stamp), but it
+    # clears the trip; the next sample's command is slewed in from the safe torque
+    assert d.command(0.003, [0.4, 0.4], 0.0032) is None and not d.watchdog.is_tripped
+    assert d.encoder(0.004, [0.004, 0.0], 0.0041) == (True, None)
+    np.testing.assert_allclose(d.command(0.004, [0.4, 0.4], 0.0042), [-0.5 + 0.002, 0.001])
+    assert d.resuming and d.counts.watchdog_trips == 1 and d.counts.slewed == 1
+
+
+def test_what_anyone_can_send_is_ignored_not_absent():
+    """A stranger's messages (NaN, wrong size, beyond the maximum, a future stamp, an old stamp
+    while the controller keeps up) are rejected but cannot interrupt the genuine commands."""
+    d = _device()
+    d.encoder(0.0, [0.0, 0.0], 0.0)
+    np.testing.assert_array_equal(d.command(0.0, [0.2, 0.1], 0.0), [0.2, 0.1])
+    for k in range(1, 12):
+        t = k * 1e-3
+        d.encoder(t, [0.0, 0.0], t)
+        for stamp, effort in ((t, [math.nan, 0.0]), (t, [0.1]), (t, [3.0, 0.0]), (t + 1.0, [0.1, 0.1]),
+                              (t - 0.011, [0.1, 0.1])):
+            assert d.command(stamp, effort, t) is None
+        np.testing.assert_array_equal(d.command(t, [0.2, 0.1], t), [0.2, 0.1])
+    c = d.counts
+    assert c.commands_rejected_stale == 11 and c.commands_rejected_bound == 11
+    assert c.commands_absent == 0 and c.watchdog_trips == 0 and c.safe_outputs == 0
+
+
 def test_estop_always_emits_zero_at_once_and_for_every_sample():
     d = _device()
     d.encoder(0.0, [0.0, 0.0], 0.0)

@@ -15,8 +15,13 @@ Topics (relative, so ``-r __ns:=/master`` places them):
   this node sent before the sample; zero before the first), ``header.stamp`` = the sample stamp.
 - sub ``torque_cmd`` (sensor_msgs/JointState: ``effort``), from the controller, stamped with the
   sample it answers. Rejected (counted): wrong size, NaN/inf, |effort| beyond
-  ``max_torque_limits``, stamp ahead of the clock or older than ``max_command_age_s`` (stale: the
-  watchdog's safe torque takes over), not newer than the last accepted.
+  ``max_torque_limits``, stamp ahead of the clock or older than ``max_command_age_s`` (default
+  3 ms, 3 control periods), not newer than the last accepted. A stale command newer than the
+  last accepted one is the controller's next answer, too late: it counts as absent
+  (``commands_absent``) and trips the watchdog at once, so every following sample gets the safe
+  torque until a valid command arrives (then the hand-back slew below); a controller that falls
+  behind on a loaded host degrades to the safe torque and back, sample by sample. Every other
+  rejection is only ignored (anyone on the domain can send it).
 - pub ``hw/torque`` (sensor_msgs/JointState: ``effort``) after the safety layer: a command within
   ``torque_limits`` passes unchanged (stamp kept), above them it is saturated per joint. While
   blocked, every encoder sample gets a torque stamped as the sample instead: zero under e-stop,
@@ -93,8 +98,8 @@ _HARDWARE = {
                                        "joint); a sample outside the range is rejected"),
     "position_upper": ([2 * math.pi], "encoder range upper end per joint (rad; one value = every joint)"),
     "future_tolerance_s": (0.005, "a stamp later than the node clock plus this (s) is rejected"),
-    "max_command_age_s": (0.01, "a torque_cmd older than this on the node clock (s) is stale: "
-                                "rejected, so the watchdog's safe torque takes over"),
+    "max_command_age_s": (0.003, "a torque_cmd older than this on the node clock (s) is stale: "
+                                 "rejected and absent, the safe torque from the next sample on"),
     "max_sample_age_s": (0.1, "an hw/encoder sample older than this on the node clock (s) is rejected"),
     "resume_ramp_s": (0.5, "after the device's own safe torque (watchdog, cleared e-stop) the "
                            "command is handed back slew-limited: a full torque limit per this time (s)"),

@@ -190,11 +190,12 @@ def test_command_within_limits_passes_above_is_clipped_and_effort_is_the_applied
     assert list(out.effort) == [1.0, -0.5] and _ns(out) == DT_NS
     assert list(harness.encoder(2, [0.1, 0.2]).effort) == [1.0, -0.5]
     assert harness.node.safety.counts.clipped == 1
-    # beyond the hardware maximum: rejected (counted), not clipped; the held torque stays
+    # beyond the hardware maximum: rejected (counted), not clipped; the held torque stays (anyone
+    # can send it, so it is ignored, not absent)
     harness.command(2, [5.0, -0.7], expect=False)
     harness.command(2, [1e300, 0.0], expect=False)
     c = harness.node.safety.counts
-    assert c.commands_rejected_bound == 2 and c.clipped == 1
+    assert c.commands_rejected_bound == 2 and c.clipped == 1 and c.commands_absent == 0
     assert "beyond the hardware maximum" in harness.node.safety.last_reason
     assert list(harness.command(2, [0.1, 0.1]).effort) == [0.1, 0.1]   # the next genuine one
     assert list(harness.encoder(3, [0.1, 0.2]).effort) == [0.1, 0.1]
@@ -374,21 +375,44 @@ def test_future_and_stale_stamps_are_rejected_counted_and_the_next_genuine_ones_
     js = harness.encoder(1, [0.01, 0.0])                         # the next genuine one
     assert _ns(js) == DT_NS and list(js.effort) == [0.2, 0.2]
     assert list(harness.command(1, [0.3, 0.3]).effort) == [0.3, 0.3]
-    # stale: a command older than max_command_age_s (0.01 s), a sample older than
+    # stale: a command older than max_command_age_s (0.003 s), a sample older than
     # max_sample_age_s (0.1 s), on the node clock (genuine samples and commands keep the
     # watchdog fed meanwhile)
     for k in range(2, 112):
         harness.encoder(k, [0.0, 0.0])
         harness.command(k, [0.3, 0.3])
-    harness.command(111, [0.4, 0.4], stamp_ns=111 * DT_NS - 10 * DT_NS - 1, expect=False)
+    harness.command(111, [0.4, 0.4], stamp_ns=111 * DT_NS - 3 * DT_NS - 1, expect=False)
     assert c.commands_rejected_stale == 1
-    assert "old (max age 0.01 s)" in harness.node.safety.last_reason
+    assert "old (max age 0.003 s)" in harness.node.safety.last_reason
     harness.clock(112 * DT_NS)
     harness.encoder(None, [0.0, 0.0], stamp_ns=112 * DT_NS - 100 * DT_NS - 1, expect=False)
     assert c.encoder_rejected_stale == 1 and c.encoder_rejected == 2
     harness.encoder(112, [0.0, 0.0])                             # the next genuine ones
     assert list(harness.command(112, [0.4, 0.4]).effort) == [0.4, 0.4]
-    assert c.watchdog_trips == 0 and c.commands_rejected_future == 2
+    # an old stamp while the controller keeps up (older than its last command) is ignored
+    assert c.watchdog_trips == 0 and c.commands_absent == 0 and c.commands_rejected_future == 2
+
+
+def test_a_late_answer_gets_the_safe_torque_at_once_and_fresh_ones_are_handed_back(harness):
+    """The controller fell behind: its command for sample 10 arrives 4 periods later (older than
+    max_command_age_s, 3 ms). It is absent: the next samples get the safe torque -B qd (not the
+    held command, not only after the watchdog's 5 ms), then fresh commands are slewed back in."""
+    for k in range(10):
+        harness.encoder(k, [0.0, 0.0])
+        harness.command(k, [0.3, 0.3])
+    harness.encoder(10, [0.0, 0.0])
+    harness.clock(14 * DT_NS)
+    harness.command(10, [0.3, 0.3], expect=False)
+    c = harness.node.safety.counts
+    assert c.commands_rejected_stale == 1 and c.commands_absent == 1 and c.watchdog_trips == 1
+    before = len(harness.torque)
+    harness.encoder(14, [0.004, 0.0])                            # qd = [1, 0] rad/s over [10, 14]
+    harness.spin_until(lambda: len(harness.torque) > before)
+    safe = harness.torque[-1]
+    assert _ns(safe) == 14 * DT_NS and list(safe.effort) == [-1.0, 0.0]   # -B qd = -2, limited
+    harness.command(14, [0.3, 0.3], expect=False)     # in time again: clears the trip (14 served)
+    _hand_back(harness, 15, lambda k: [0.004, 0.0], [0.3, 0.3], [-1.0, 0.0])
+    assert c.watchdog_trips == 1 and c.safe_outputs == 1
 
 
 def test_ready_is_latched_for_late_subscribers_and_drops_on_estop(harness):
