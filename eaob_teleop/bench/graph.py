@@ -22,8 +22,9 @@ from ..bag.reader import BagReader
 from ..scenario import load_scenario
 from ..launch import COMPOSITIONS, Supervisor, child_env, graph_processes
 
-__all__ = ["GRAPH_CONFIGS", "GRAPH_CONFIG_SETS", "LATE_PERIOD_S", "SELF_GATED", "bench_graph",
-           "bench_graph_config", "graph_configs"]
+__all__ = ["GRAPH_CONFIGS", "GRAPH_CONFIG_SETS", "LATE_PERIOD_S", "RATE_TARGETS", "SELF_GATED",
+           "bench_graph", "bench_graph_config", "bench_graph_rates", "graph_configs", "holds_targets",
+           "parse_rates", "scenario_at_rate"]
 
 #: the realtime control period counted late (s); DESIGN "late_periods_fraction"
 LATE_PERIOD_S = 1.5e-3
@@ -78,6 +79,89 @@ def bench_graph(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *, config
                                      keep_dir=None if keep_dir is None else os.path.join(keep_dir, c),
                                      startup_timeout_s=startup_timeout_s, log=log)
     return {**runs[configs[-1]], **runs}
+
+
+#: what a configuration must hold at a rate (the realtime issue's composed targets, per period):
+#: realtime factor, sensor-to-torque p99 per side (in control periods), late periods (> 1.5
+#: periods) as a fraction, recorded messages lost, and the plants bounded
+RATE_TARGETS = {"realtime_factor_min": 0.99, "latency_p99_periods_max": 1.0,
+                "late_periods_fraction_max": 0.01, "recorded_lost_max": 0}
+
+
+def parse_rates(text: str) -> tuple[float, ...]:
+    """``"250,500,1000"`` -> (250.0, 500.0, 1000.0), ascending. Raises ValueError on anything
+    that is not a comma-separated list of finite rates > 0 (Hz)."""
+    out = []
+    for word in str(text).split(","):
+        try:
+            r = float(word)
+        except ValueError:
+            raise ValueError(f"rate {word.strip()!r}: expected a number (Hz)") from None
+        if not np.isfinite(r) or r <= 0:
+            raise ValueError(f"rate {word.strip()!r}: expected a finite rate > 0 (Hz)")
+        out.append(r)
+    return tuple(sorted(set(out)))
+
+
+def scenario_at_rate(scenario: str, rate_hz: float, out_dir: Path) -> str:
+    """``scenario`` resolved with ``dt = 1 / rate_hz``, written to ``out_dir`` (every node loads
+    this file, so the whole graph runs at that rate); its path."""
+    cfg = load_scenario(scenario, overrides=[f"dt={1.0 / rate_hz!r}"])
+    path = Path(out_dir) / f"{cfg.name}_at_{rate_hz:g}hz.yaml"
+    path.write_text(cfg.to_yaml(), encoding="utf-8")
+    return str(path)
+
+
+def holds_targets(run: dict, rate_hz: float) -> tuple[bool, list[str]]:
+    """Whether one graph run at ``rate_hz`` holds :data:`RATE_TARGETS`, and the misses in words."""
+    t = RATE_TARGETS
+    period_us = 1e6 / rate_hz
+    miss = []
+    rtf = run.get("realtime_factor", float("nan"))
+    if not rtf >= t["realtime_factor_min"]:
+        miss.append(f"realtime factor {rtf:.3f} < {t['realtime_factor_min']}")
+    for side in SIDES:
+        p99 = run["latency_us"][side]["p99"]
+        if not p99 <= t["latency_p99_periods_max"] * period_us:
+            miss.append(f"{side} latency p99 {p99:.0f} us > {t['latency_p99_periods_max'] * period_us:.0f} us")
+    late = run.get("late_periods_fraction", float("nan"))
+    if not late < t["late_periods_fraction_max"]:
+        miss.append(f"late periods {100 * late:.1f} % >= {100 * t['late_periods_fraction_max']:g} %")
+    if run["recorded_lost"] > t["recorded_lost_max"]:
+        miss.append(f"{run['recorded_lost']} recorded messages lost")
+    if not run["stable"]:
+        miss.append("not stable")
+    return not miss, miss
+
+
+def bench_graph_rates(seconds: float, scenario: str, rates, *, config: str = "composed",
+                      domain_id: int | None = None, keep_dir: str | None = None, log=None) -> dict:
+    """:func:`bench_graph_config` of every configuration ``config`` names at every rate of
+    ``rates`` (Hz; the scenario with ``dt = 1/rate``), ascending; per configuration the highest
+    rate that holds :data:`RATE_TARGETS` (None: not even the lowest), so a user knows what this
+    machine sustains. ``{"rates", "targets", "by_config": {CONFIG: {"highest_rate_held", "runs":
+    {RATE: {"holds", "misses", **figures}}}}}``."""
+    rates = parse_rates(",".join(str(r) for r in rates))
+    out: dict = {"scenario": scenario, "seconds": seconds, "rates": list(rates),
+                 "targets": dict(RATE_TARGETS), "native": native.status(), "by_config": {}}
+    with tempfile.TemporaryDirectory(prefix="eaob_rates_") as tmp:
+        first = True
+        for c in graph_configs(config):
+            runs: dict[str, dict] = {}
+            for rate in rates:
+                if not first:
+                    time.sleep(2.0)     # the previous graph's participants leave discovery
+                first = False
+                if log:
+                    log(f"configuration {c} at {rate:g} Hz")
+                path = scenario_at_rate(scenario, rate, Path(tmp))
+                keep = None if keep_dir is None else os.path.join(keep_dir, f"{c}_{rate:g}hz")
+                r = bench_graph_config(seconds, path, config=c, domain_id=domain_id, keep_dir=keep, log=log)
+                ok, misses = holds_targets(r, rate)
+                runs[f"{rate:g}"] = {"rate_hz": rate, "holds": ok, "misses": misses, **r}
+            held = [v["rate_hz"] for v in runs.values() if v["holds"]]
+            out["by_config"][c] = {"highest_rate_held": max(held) if held else None, "runs": runs}
+    return out
 
 
 def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *, config: str = "separate",

@@ -7,9 +7,28 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 from .. import bench
+
+
+def _print_rates(r: dict) -> None:
+    print(f"graph rates ({r['scenario']}, {r['seconds']:g} s per run; targets per period: realtime "
+          f"factor >= {r['targets']['realtime_factor_min']}, p99 <= "
+          f"{r['targets']['latency_p99_periods_max']:g} period, late < "
+          f"{100 * r['targets']['late_periods_fraction_max']:g} %, 0 lost, stable); load "
+          f"{os.getloadavg()[0]:.2f}")
+    for c, by in r["by_config"].items():
+        held = by["highest_rate_held"]
+        print(f"  {c}: highest rate held {'none' if held is None else f'{held:g} Hz'}")
+        for key, v in by["runs"].items():
+            lat = v["latency_us"]
+            print(f"    {key:>6s} Hz: {'holds' if v['holds'] else 'misses'}; realtime factor "
+                  f"{v['realtime_factor']:.3f}, p99 master/slave {lat['master']['p99']:.0f} / "
+                  f"{lat['slave']['p99']:.0f} us, late {100 * v['late_periods_fraction']:.1f} %, lost "
+                  f"{v['recorded_lost']}, stable {v['stable']}"
+                  + (f" ({'; '.join(v['misses'])})" if v["misses"] else ""))
 
 
 def _print_graph(r: dict) -> None:
@@ -92,11 +111,27 @@ def main(argv: list[str] | None = None) -> int:
                              "relay in one pinned to CPU 1; run_all.sh --composed split), both "
                              "(separate then composed; the default), every (all four), or a "
                              "comma-separated list, run one after the other")
+    parser.add_argument("--rates", metavar="HZ,...",
+                        help="graph: run every --config at each of these control rates (the "
+                             "scenario with dt = 1/rate; default config with --rates: composed) "
+                             "and report per configuration the highest rate at which it holds "
+                             "the realtime targets (realtime factor >= 0.99, p99 sensor-to-torque "
+                             "<= one period per side, < 1 %% late periods, 0 recorded lost, stable)")
     args = parser.parse_args(argv)
     try:
         bench.graph_configs(args.config)
     except ValueError as exc:
         parser.error(f"--config: {exc}")
+    rates = None
+    if args.rates is not None:
+        if args.which != "graph":
+            parser.error("--rates: only with `eaob-bench graph`")
+        try:
+            rates = bench.parse_rates(args.rates)
+        except ValueError as exc:
+            parser.error(f"--rates: {exc}")
+        if "--config" not in (argv if argv is not None else sys.argv[1:]):
+            args.config = "composed"
 
     result: dict = {}
     from .. import native
@@ -104,6 +139,13 @@ def main(argv: list[str] | None = None) -> int:
     print(native.summary())
     wanted = ["observer", "scenario", "graph"] if args.which == "all" else [args.which]
     for name in wanted:
+        if name == "graph" and rates is not None:
+            r = bench.bench_graph_rates(args.seconds, args.graph_scenario, rates, config=args.config,
+                                        domain_id=args.domain_id, keep_dir=args.keep,
+                                        log=lambda m: print(f"[graph] {m}", file=sys.stderr))
+            result["graph_rates"] = r
+            _print_rates(r)
+            continue
         if name == "graph":
             r = bench.bench_graph(args.seconds, args.graph_scenario, config=args.config,
                                   domain_id=args.domain_id, keep_dir=args.keep,

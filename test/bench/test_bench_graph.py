@@ -91,3 +91,38 @@ def test_graph_budget_reports_cpu_per_period_by_component(tmp_path):
     assert c["plant (RK4 substeps, both devices)"]["calls_per_period"] == pytest.approx(1.0, abs=0.01)
     assert c["observer step (IEAOB)"]["calls_per_period"] == pytest.approx(2.0, abs=0.05)
     assert set(b["publish_by_topic"]) >= {"publish encoder", "publish truth", "publish estimate", "publish torque"}
+
+
+def test_parse_rates_and_the_targets_per_period():
+    from eaob_teleop.bench import holds_targets, parse_rates
+
+    assert parse_rates("1000, 250,500,250") == (250.0, 500.0, 1000.0)
+    for bad in ("0", "-5", "x", "nan", ""):
+        with pytest.raises(ValueError, match="rate"):
+            parse_rates(bad)
+    run = {"realtime_factor": 0.995, "late_periods_fraction": 0.005, "recorded_lost": 0, "stable": True,
+           "latency_us": {"master": {"p99": 3900.0}, "slave": {"p99": 3999.0}}}
+    assert holds_targets(run, 250.0) == (True, [])              # p99 within the 4 ms period
+    ok, misses = holds_targets(run, 500.0)                       # not within 2 ms
+    assert not ok and len(misses) == 2 and all("latency p99" in m for m in misses)
+    ok, misses = holds_targets({**run, "realtime_factor": 0.5, "recorded_lost": 3, "stable": False}, 250.0)
+    assert not ok and len(misses) == 3
+
+
+def test_graph_rates_runs_each_rate_and_reports_the_highest_held(tmp_path):
+    """--rates: the graph runs at each rate (the scenario with dt = 1/rate: the simulator's period
+    count is seconds * rate), each run is judged against the targets, and the highest rate held
+    is the largest holding one (None if none holds). No timing assertions."""
+    out = tmp_path / "bench.json"
+    # rates at which thesis_5_4_3 is stable offline (at 100 Hz its damping loop Km dt / M22 is > 1)
+    assert bench_main(["graph", "--seconds", "2", "--rates", "250,500", "--json", str(out)]) == 0
+    r = json.loads(out.read_text())["graph_rates"]
+    assert r["rates"] == [250.0, 500.0] and list(r["by_config"]) == ["composed"]
+    by = r["by_config"]["composed"]
+    assert sorted(by["runs"]) == ["250", "500"]
+    for key, run in by["runs"].items():
+        assert run["periods"] == pytest.approx(2 * float(key), abs=1)
+        assert run["holds"] == (run["misses"] == [])
+        _check_design_keys(run, COMPOSED)
+    held = [v["rate_hz"] for v in by["runs"].values() if v["holds"]]
+    assert by["highest_rate_held"] == (max(held) if held else None)
