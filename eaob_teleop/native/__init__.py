@@ -13,7 +13,8 @@ the package build (setup.py's build_ext, run by ``pip install -e .``):
 
 - ``"ieaob"``: the IEAOB / UD-IEAOB steps (3.25)-(3.27), (5.2)-(5.11) of
   :mod:`eaob_teleop.estimation.ieaob_native` and :mod:`eaob_teleop.estimation.ud`;
-- ``"plant"``: the phantom_omni_3dof RK4 step of (3.9) of :mod:`eaob_teleop.sim.plant_native`.
+- ``"plant"``: the RK4 step of (3.9) for phantom_omni_3dof and phantom_omni_2dof, of
+  :mod:`eaob_teleop.sim.plant_native`.
 
 Why one loader: one place knows where the libraries are, what they export and when they may be
 used, so why a kernel is not in use is one query away.
@@ -42,13 +43,12 @@ _SIGNATURES = {
         "ieaob_model_lin": (_I, [_I] + [_P] * 6),
     },
     "plant": {
-        "phantom3_step": (None, [_P, _P, _D, _D, _I, _I, _P]),
-        "phantom3_acc": (None, [_P, _P, _D, _I, _P, _P]),
-        "phantom3_env_te": (None, [_P, _D, _I, _P, _P]),
-        "phantom3_env_series": (None, [_I, _P, _P, _P, _I, _P, _P, _P]),
-        "phantom3_fk_series": (None, [_I, _P, _P]),
-        "phantom3_step_tbl": (None, [_P]),
-        "blas_patterns": (None, [_P, _P, _P]),
+        "plant_step_model": (None, [_I, _P, _P, _D, _D, _I, _I, _P]),
+        "plant_acc": (None, [_I, _P, _P, _D, _I, _P, _P]),
+        "plant_env_te": (None, [_I, _P, _D, _I, _P, _P]),
+        "plant_env_series": (None, [_I, _I, _P, _P, _P, _I, _P, _P, _P]),
+        "plant_fk_series": (None, [_I, _I, _P, _P]),
+        "plant_step_tbl": (None, [_P]),
     },
 }
 
