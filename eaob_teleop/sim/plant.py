@@ -12,9 +12,10 @@ stage: a stiff wall is integrated with the state it actually sees, as the thesis
 ("a fixed step 4th order Runge-Kutta algorithm with a sample period of Ts = 0.001 s", 3.7.2.5).
 
 :meth:`Plant.reference_step` is the Python reference; with ``fast=True`` a plant the compiled
-backend (:mod:`eaob_teleop.sim.plant_native`) accepts steps through it, bit-for-bit the
-reference (which it checks per plant). The environment's parameters are read when the plant is
-built.
+backend (:mod:`eaob_teleop.sim.plant_native`) accepts (the closed-form Phantom models, 3-DOF and
+2-DOF) steps through it, held to the reference by a tolerance (it checks a few steps per plant;
+bit-for-bit where numpy's BLAS rounds its small products as the kernel does). The environment's
+parameters are read when the plant is built.
 """
 
 from __future__ import annotations
@@ -198,7 +199,7 @@ class Plant:
 
 def fk_series(model, q) -> np.ndarray | None:
     """``model.fk`` of every row of ``q`` (N, n) as (N, 3), from the kernel for the closed-form
-    phantom_omni_3dof (bit-identical, checked at import); None where the kernel does not apply
+    Phantom models (checked at import); None where the kernel does not apply
     (the caller then evaluates ``model.fk`` row by row)."""
     return plant_native.fk_series(model, q)
 
