@@ -24,7 +24,7 @@ def make_executor(kind: str = "single", context=None):
     return SingleThreadedExecutor(context=context)
 
 
-def run_node(node_cls, args=None, executor: str = "single") -> None:
+def run_node(node_cls, args=None, executor: str = "events") -> None:
     """Init, spin ``node_cls()`` until Ctrl-C or shutdown, then destroy and shut down cleanly
     (:func:`run_nodes` with one node)."""
     run_nodes(lambda nodes: nodes.append(node_cls()), args, executor)
@@ -56,7 +56,7 @@ def die_with_parent(sig: int = signal.SIGTERM) -> bool:
     return True
 
 
-def run_nodes(build, args=None, executor: str = "single") -> None:
+def run_nodes(build, args=None, executor: str = "events") -> None:
     """Init, ``build(nodes)`` (appends the nodes to the list it is given, so the ones made before
     a failing one are still destroyed), spin them all on one executor until Ctrl-C or shutdown,
     then destroy every node and shut down cleanly.
