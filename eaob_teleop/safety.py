@@ -610,6 +610,11 @@ class DeviceSafety:
         hardware: the hardware maxima; None (offline use): no torque maximum, the given damping
             and timeout are the maxima, the position range is +/- 2 pi.
         future_tolerance_s, max_command_age_s, max_sample_age_s: the stamp checks (None: off).
+        command_age_periods: with ``max_command_age_s`` None, a command older than this many
+            control periods is stale, the period being the smallest stamp interval of two
+            consecutive accepted encoder samples seen so far (a faster sample than the period
+            cannot come; a slow or skipping stream only has longer intervals), so "a few control
+            periods" holds at any rate; no check before the second sample. None: off.
         resume_ramp_s: time for the hand-back slew to cross a full torque limit (s, > 0).
     """
 
@@ -617,6 +622,7 @@ class DeviceSafety:
                  hardware: HardwareLimits | None = None,
                  future_tolerance_s: float | None = STAMP_DEFAULTS["future_tolerance_s"],
                  max_command_age_s: float | None = None, max_sample_age_s: float | None = None,
+                 command_age_periods: float | None = None,
                  resume_ramp_s: float = 0.5) -> None:
         self.n = int(n)
         if self.n < 1:
@@ -644,6 +650,13 @@ class DeviceSafety:
         self.max_sample_age_s = max_sample_age_s
         self._tol_ns = _ns_or_none(future_tolerance_s)
         self._cmd_age_ns = _ns_or_none(max_command_age_s)
+        if command_age_periods is not None:
+            command_age_periods = float(command_age_periods)
+            if not math.isfinite(command_age_periods) or command_age_periods <= 0.0:
+                raise ValueError(f"command_age_periods: expected a finite value > 0, got "
+                                 f"{command_age_periods!r}")
+        self.command_age_periods = command_age_periods if max_command_age_s is None else None
+        self.period_s: float | None = None      # the smallest sample interval seen
         self._sample_age_ns = _ns_or_none(max_sample_age_s)
         self._pos_lo = hardware.position_lo.tolist()
         self._pos_hi = hardware.position_hi.tolist()
@@ -797,7 +810,11 @@ class DeviceSafety:
             return False, None
         y = np.array(position, dtype=float)
         if self._y is not None:
-            self.qd = (y - self._y) / (t - self._t_y)          # backward difference
+            dt = t - self._t_y
+            self.qd = (y - self._y) / dt                        # backward difference
+            if self.command_age_periods is not None and (self.period_s is None or dt < self.period_s):
+                self.period_s = dt
+                self._cmd_age_ns = _ns(self.command_age_periods * dt)
         self._y, self._t_y = y, float(t)
         self.watchdog.arm(now)
         blocked = self.blocked(now)

@@ -217,6 +217,28 @@ def test_a_late_answer_is_absent_the_safe_torque_at_once_then_handed_back():
     assert d.resuming and d.counts.watchdog_trips == 1 and d.counts.slewed == 1
 
 
+def test_the_stale_age_in_control_periods_follows_the_sample_rate():
+    """max_command_age_s None, command_age_periods 3: the age limit is 3 x the smallest encoder
+    interval (4 ms samples: 12 ms), so the same rule holds at 250 Hz and at 1 kHz."""
+    d = _device(max_command_age_s=None, command_age_periods=3.0)
+    d.encoder(0.0, [0.0, 0.0], 0.0)
+    assert d.command(0.0, [0.1, 0.1], 1.0) is not None      # no period known yet: no age check
+    for k in range(1, 4):
+        d.encoder(k * 0.004, [0.0, 0.0], k * 0.004)
+    assert d.period_s == pytest.approx(0.004)
+    assert d.command(0.012, [0.1, 0.1], 0.0235) is not None      # 11.5 ms < 12 ms
+    d.encoder(0.016, [0.0, 0.0], 0.016)
+    assert d.command(0.016, [0.1, 0.1], 0.0285) is None          # 12.5 ms: stale, absent
+    assert d.counts.commands_rejected_stale == 1 and d.counts.commands_absent == 1
+    d.encoder(0.017, [0.0, 0.0], 0.017)                          # a 1 ms interval: 3 ms from now on
+    assert d.period_s == pytest.approx(0.001)
+    d.encoder(0.018, [0.0, 0.0], 0.018)
+    assert d.command(0.018, [0.1, 0.1], 0.0215) is None          # 3.5 ms > 3 ms
+    assert d.counts.commands_rejected_stale == 2
+    with pytest.raises(ValueError, match="command_age_periods"):
+        _device(max_command_age_s=None, command_age_periods=0.0)
+
+
 def test_what_anyone_can_send_is_ignored_not_absent():
     """A stranger's messages (NaN, wrong size, beyond the maximum, a future stamp, an old stamp
     while the controller keeps up) are rejected but cannot interrupt the genuine commands."""

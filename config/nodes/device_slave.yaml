@@ -21,9 +21,11 @@
     position_lower: [-6.283185307179586] # rad: the encoder's range; a sample outside is rejected
     position_upper: [6.283185307179586]
     future_tolerance_s: 0.005            # s: a stamp ahead of the node clock by more is rejected
-    # s: an older torque_cmd is stale and absent: the safe torque from the next sample on. 3 control
-    # periods: a command older than that is a delayed feedback the damping loop does not tolerate
-    # (thesis_5_4_3: the loop Km/M22 = 381 1/s has a delay margin of (pi/2)/381 = 4.1 ms)
-    max_command_age_s: 0.003
+    # an older torque_cmd is stale and (if newer than the last accepted one) absent: the safe
+    # torque from the next sample on. 0 s = max_command_age_periods control periods, the period
+    # being the encoder's smallest sample interval (3 ms at 1 kHz): a command that late is a delayed
+    # feedback the damping loop is not designed for
+    max_command_age_s: 0.0               # s; 0 = in control periods (below)
+    max_command_age_periods: 3.0
     max_sample_age_s: 0.1                # s: an older hw/encoder sample is rejected
     resume_ramp_s: 0.5                   # s: hand-back after the device's safe torque, slew-limited

@@ -16,7 +16,8 @@ Topics (relative, so ``-r __ns:=/master`` places them):
 - sub ``torque_cmd`` (sensor_msgs/JointState: ``effort``), from the controller, stamped with the
   sample it answers. Rejected (counted): wrong size, NaN/inf, |effort| beyond
   ``max_torque_limits``, stamp ahead of the clock or older than ``max_command_age_s`` (default
-  3 ms, 3 control periods), not newer than the last accepted. A stale command newer than the
+  0: ``max_command_age_periods`` = 3 control periods, the period being the encoder's smallest
+  sample interval: 3 ms at 1 kHz, 12 ms at 250 Hz), not newer than the last accepted. A stale command newer than the
   last accepted one is the controller's next answer, too late: it counts as absent
   (``commands_absent``) and trips the watchdog at once, so every following sample gets the safe
   torque until a valid command arrives (then the hand-back slew below); a controller that falls
@@ -49,8 +50,8 @@ the simulator's /clock), never on message stamps; stamps are checked against tha
 Parameters (ParameterDescriptor each): read-only ``role``, ``joint_names`` (the number of joints
 is ``len(joint_names)``) and the hardware maxima and stamp checks (``max_torque_limits``,
 ``max_damping``, ``max_watchdog_timeout_s``, ``position_lower``, ``position_upper``: n values or
-one for every joint; ``future_tolerance_s``, ``max_command_age_s``, ``max_sample_age_s``,
-``resume_ramp_s``); settable at run time within them: ``torque_limits`` (N m, > 0 per joint),
+one for every joint; ``future_tolerance_s``, ``max_command_age_s``, ``max_command_age_periods``,
+``max_sample_age_s``, ``resume_ramp_s``); settable at run time within them: ``torque_limits`` (N m, > 0 per joint),
 ``damping`` (N m s/rad, >= 0 per joint), ``watchdog_timeout_s``. A wrong length, non-finite or
 out-of-range value (beyond the hardware maximum included) is refused with the reason and
 nothing changes.
@@ -98,8 +99,11 @@ _HARDWARE = {
                                        "joint); a sample outside the range is rejected"),
     "position_upper": ([2 * math.pi], "encoder range upper end per joint (rad; one value = every joint)"),
     "future_tolerance_s": (0.005, "a stamp later than the node clock plus this (s) is rejected"),
-    "max_command_age_s": (0.003, "a torque_cmd older than this on the node clock (s) is stale: "
-                                 "rejected and absent, the safe torque from the next sample on"),
+    "max_command_age_s": (0.0, "a torque_cmd older than this on the node clock (s) is stale: "
+                               "rejected and, if newer than the last accepted one, absent: the "
+                               "safe torque from the next sample on; 0 = max_command_age_periods "
+                               "control periods (the encoder's smallest sample interval)"),
+    "max_command_age_periods": (3.0, "with max_command_age_s 0: the stale age in control periods"),
     "max_sample_age_s": (0.1, "an hw/encoder sample older than this on the node clock (s) is rejected"),
     "resume_ramp_s": (0.5, "after the device's own safe torque (watchdog, cleared e-stop) the "
                            "command is handed back slew-limited: a full torque limit per this time (s)"),
@@ -150,7 +154,8 @@ class DeviceNode(Node):
             n, [float(x) for x in p["torque_limits"]], float(p["watchdog_timeout_s"]),
             [float(x) for x in p["damping"]], hardware=hardware,
             future_tolerance_s=float(hw["future_tolerance_s"]),
-            max_command_age_s=float(hw["max_command_age_s"]),
+            max_command_age_s=float(hw["max_command_age_s"]) or None,
+            command_age_periods=float(hw["max_command_age_periods"]),
             max_sample_age_s=float(hw["max_sample_age_s"]), resume_ramp_s=float(hw["resume_ramp_s"]))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
