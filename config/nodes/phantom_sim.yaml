@@ -12,5 +12,8 @@
     mode: realtime                      # realtime (1/dt wall clock) | lockstep (owns /clock)
     seed: -1                            # -1: the scenario's seed
     lockstep_timeout_s: 1.0             # wall time per step before zero torque is applied (counted)
-    lockstep_start_delay_s: 0.2
+    # once the graph is seen up: time for the pairwise discovery of the chain (device, observer,
+    # controller, relay) the simulator cannot see; 0.2 s left the master chain unanswered for the
+    # first 2 steps in one demo (2 lockstep timeouts, docs/NOTES.md)
+    lockstep_start_delay_s: 1.0
     max_steps: 0                        # 0: the scenario's duration (round(duration_s / dt) + 1)
