@@ -9,3 +9,6 @@
     scenario: phantom_3dof_delayed      # name in config/scenarios/ or a path to a scenario file
     # scenario_overrides: ["key=value", ...]   # as eaob-scenario --set (none by default)
     max_packet_age_s: 0.0               # s; 0 = the scenario's controller.max_age_s (none if unset)
+    # |T_c| per joint is saturated to this before it is sent (read-only; at most the device's
+    # max_torque_limits, which rejects anything beyond it as a bad message)
+    output_torque_limit: 1.0

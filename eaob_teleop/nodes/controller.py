@@ -22,7 +22,7 @@ Topics (relative, so ``-r __ns:=/master`` places them):
   valid session epoch or whose counter jumped further than the stamps allow. A packet of a new
   session (the other controller restarted) is accepted at once (``packet_sessions``).
 - sub ``ready`` (std_msgs/Bool, reliable + transient_local): this side's device.
-- pub ``torque_cmd`` (sensor_msgs/JointState: ``effort`` = T_c, ``header.stamp`` = the estimate's
+- pub ``torque_cmd`` (sensor_msgs/JointState: ``effort`` = T_c saturated to ``output_torque_limit``, ``header.stamp`` = the estimate's
   stamp, which is what the device and the lockstep simulator match on).
 - pub ``outbound`` (eaob_teleop_msgs/TeleopPacket): ``seq`` = ``make_seq(epoch, k)``: the
   counter k = 0, 1, 2, ... per estimate under a per-start session epoch (the first estimate's
@@ -50,7 +50,11 @@ no ``controller.max_age_s``), and /diagnostics says why.
 
 Parameters (ParameterDescriptor each): read-only ``role``, ``scenario``, ``scenario_overrides``
 and the safety settings (``future_tolerance_s``, ``max_estimate_age_s``, ``position_margin``,
-``max_velocity``, ``max_acceleration``, ``max_torque``, ``engage_ramp_s``, ``engage_max_step``);
+``max_velocity``, ``max_acceleration``, ``max_torque``, ``engage_ramp_s``, ``engage_max_step``,
+``output_torque_limit``: the law's torque is saturated to it per joint before it is sent,
+counted ``torques_saturated``; 0, the default, = none; config/nodes sets the device's 1 N m
+maximum, so a lagging law's transient reaches the device as its maximum instead of a command it
+must reject);
 settable at run time, within [0, 5] s: ``max_packet_age_s`` (0 = the scenario's
 ``controller.max_age_s``) and ``link_timeout_s`` (0 = twice the channel's upper delay bound,
 at least 0.25 s). ``use_sim_time`` cannot be changed on a running node.
@@ -172,6 +176,14 @@ class ControllerNode(Node):
         for name, v in sp.items():
             if not math.isfinite(v) or v <= 0.0:
                 raise ValueError(f"{name}: expected a finite value > 0, got {v!r}")
+        self.declare_parameter("output_torque_limit", 0.0, ParameterDescriptor(
+            description="|T_c,i| is saturated to this (N m, every joint) before it is sent; at "
+                        "most the device's max_torque_limits, which rejects a command beyond it "
+                        "as a bad message (config/nodes: 1.0); 0 = no saturation", **ro))
+        lim = float(self.get_parameter("output_torque_limit").value)
+        if not math.isfinite(lim) or lim < 0.0:
+            raise ValueError(f"output_torque_limit: expected a finite value >= 0, got {lim!r}")
+        self._out_limit = lim if lim > 0.0 else math.inf
         self.law.engage_ramp_s = sp["engage_ramp_s"]
         self.law.engage_max_step = sp["engage_max_step"]
         self.add_on_set_parameters_callback(self._validate)
@@ -205,7 +217,7 @@ class ControllerNode(Node):
         self.counts = {"estimates": 0, "torques": 0, "engaged_steps": 0, "safe_steps": 0,
                        "stale_steps": 0, "link_lost_steps": 0, "unhealthy_estimates": 0,
                        "packets_sent": 0, "packets_withheld": 0, "late_deliveries": 0,
-                       "non_finite_torque": 0}
+                       "non_finite_torque": 0, "torques_saturated": 0}
         self._last_est_ns: int | None = None
         self._epoch: int | None = None   # this start's session: from its first estimate's time
         self._seq = 0
@@ -346,6 +358,10 @@ class ControllerNode(Node):
         if not np.all(np.isfinite(tau)):
             self.counts["non_finite_torque"] += 1
             return                                    # never to the device; its watchdog acts
+        lim = self._out_limit
+        if np.any(np.abs(tau) > lim):                 # actuator saturation, counted
+            tau = np.clip(tau, -lim, lim)
+            self.counts["torques_saturated"] += 1
         cmd = self._cmd
         cmd.header = msg.header
         cmd.effort = np.asarray(tau, dtype=float).tolist()

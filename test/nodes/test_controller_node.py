@@ -210,6 +210,30 @@ def test_torque_equals_the_core_law_on_the_same_estimate_and_packet(role, varian
         h.close()
 
 
+def test_output_torque_limit_saturates_the_law_and_counts():
+    """output_torque_limit: the law's torque (above 1 N m on this estimate and packet) reaches
+    the device saturated per joint, counted; the law's own value is unchanged below the limit."""
+    h = Harness(role="slave", output_torque_limit=0.5)
+    try:
+        law = reference_law("slave")
+        h.ready(True)
+        saturated = 0
+        for k in range(20):
+            h.clock(k * MS)
+            if k == 0:
+                h.packet(100, -40_000_000, remote_data(100))
+            e = core_estimate(k)
+            cmd = h.estimate(k, e, stamp_ns=k * MS)
+            d = remote_data(100)
+            ref = law.torque(e, RemoteSample(d["q"], d["qd"], d["qdd"], d["torque"],
+                                             k * 1e-3 + 0.04), k * 1e-3)
+            np.testing.assert_allclose(cmd.effort, np.clip(ref, -0.5, 0.5), rtol=0, atol=1e-12)
+            saturated += bool(np.any(np.abs(ref) > 0.5))
+        assert saturated > 0 and h.node.counts["torques_saturated"] == saturated
+    finally:
+        h.close()
+
+
 def test_safe_torque_until_both_sides_are_ready(harness):
     law = reference_law("slave")
     K0 = 997                                   # stamps 998 ms, 999 ms: the diagnostics at 1 s
