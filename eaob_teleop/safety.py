@@ -26,6 +26,7 @@ with the last reason (field, index, value).
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,7 +34,7 @@ import numpy as np
 __all__ = ["InputGate", "Rejections", "PhysicalBounds", "BOUND_DEFAULTS", "PacketGate", "make_seq", "split_seq",
            "session_epoch", "SEQ_COUNTER_BITS", "MAX_EPOCH", "check_fields", "prepare_bounds", "stamp_problem",
            "HardwareLimits",
-           "TorqueLimiter", "Watchdog", "DeviceSafety", "SafetyCounts", "STAMP_DEFAULTS"]
+           "TorqueLimiter", "Watchdog", "DeviceSafety", "SafetyCounts", "STAMP_DEFAULTS", "PERIOD_WINDOW"]
 
 #: defaults of the stamp checks against the node clock (s): a few control periods at 1 kHz
 STAMP_DEFAULTS = {"future_tolerance_s": 0.005}
@@ -551,6 +552,10 @@ class SafetyCounts:
         return dict(self.__dict__)
 
 
+#: encoder intervals the device's control-period estimate is the minimum of (samples)
+PERIOD_WINDOW = 64
+
+
 class DeviceSafety:
     """The safety layer between a controller's torque command and the device (no rclpy).
 
@@ -612,9 +617,10 @@ class DeviceSafety:
         future_tolerance_s, max_command_age_s, max_sample_age_s: the stamp checks (None: off).
         command_age_periods: with ``max_command_age_s`` None, a command older than this many
             control periods is stale, the period being the smallest stamp interval of two
-            consecutive accepted encoder samples seen so far (a faster sample than the period
-            cannot come; a slow or skipping stream only has longer intervals), so "a few control
-            periods" holds at any rate; no check before the second sample. None: off.
+            consecutive accepted encoder samples among the last :data:`PERIOD_WINDOW` (a faster
+            sample than the period cannot come; a slow or skipping stream only has longer
+            intervals; one odd stamp is forgotten after the window), so "a few control periods"
+            holds at any rate; no check before the second sample. None: off.
         resume_ramp_s: time for the hand-back slew to cross a full torque limit (s, > 0).
     """
 
@@ -656,7 +662,8 @@ class DeviceSafety:
                 raise ValueError(f"command_age_periods: expected a finite value > 0, got "
                                  f"{command_age_periods!r}")
         self.command_age_periods = command_age_periods if max_command_age_s is None else None
-        self.period_s: float | None = None      # the smallest sample interval seen
+        self.period_s: float | None = None      # the smallest of the last PERIOD_WINDOW intervals
+        self._intervals: deque[float] = deque(maxlen=PERIOD_WINDOW)
         self._sample_age_ns = _ns_or_none(max_sample_age_s)
         self._pos_lo = hardware.position_lo.tolist()
         self._pos_hi = hardware.position_hi.tolist()
@@ -812,9 +819,12 @@ class DeviceSafety:
         if self._y is not None:
             dt = t - self._t_y
             self.qd = (y - self._y) / dt                        # backward difference
-            if self.command_age_periods is not None and (self.period_s is None or dt < self.period_s):
-                self.period_s = dt
-                self._cmd_age_ns = _ns(self.command_age_periods * dt)
+            if self.command_age_periods is not None:
+                self._intervals.append(dt)
+                period = min(self._intervals)
+                if period != self.period_s:
+                    self.period_s = period
+                    self._cmd_age_ns = _ns(self.command_age_periods * period)
         self._y, self._t_y = y, float(t)
         self.watchdog.arm(now)
         blocked = self.blocked(now)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from eaob_teleop.models import make_model
-from eaob_teleop.safety import (MAX_EPOCH, DeviceSafety, HardwareLimits, InputGate, PacketGate,
+from eaob_teleop.safety import (MAX_EPOCH, PERIOD_WINDOW, DeviceSafety, HardwareLimits, InputGate, PacketGate,
                                 PhysicalBounds, make_seq, session_epoch, split_seq)
 
 MS = 1_000_000
@@ -235,6 +235,12 @@ def test_the_stale_age_in_control_periods_follows_the_sample_rate():
     d.encoder(0.018, [0.0, 0.0], 0.018)
     assert d.command(0.018, [0.1, 0.1], 0.0215) is None          # 3.5 ms > 3 ms
     assert d.counts.commands_rejected_stale == 2
+    # one odd interval (a stamp 0.1 ms after the last) is forgotten after PERIOD_WINDOW samples
+    d.encoder(0.0181, [0.0, 0.0], 0.0181)
+    assert d.period_s == pytest.approx(1e-4)
+    for k in range(1, PERIOD_WINDOW + 1):
+        d.encoder(0.0181 + k * 0.001, [0.0, 0.0], 0.0181 + k * 0.001)
+    assert d.period_s == pytest.approx(0.001)
     with pytest.raises(ValueError, match="command_age_periods"):
         _device(max_command_age_s=None, command_age_periods=0.0)
 
