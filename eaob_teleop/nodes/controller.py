@@ -387,7 +387,7 @@ class ControllerNode(Node):
     @guarded
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus()
-        status.name = f"{self.get_namespace().rstrip('/')}/controller"
+        status.name = self.get_fully_qualified_name()
         status.hardware_id = f"{self.law.name} ({self.role}, {self.cfg.name})"
         if self.engaged:
             status.level = DiagnosticStatus.OK

@@ -251,7 +251,7 @@ class DelayRelayNode(Node):
     @guarded
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus()
-        status.name = "/delay_relay"
+        status.name = self.get_fully_qualified_name()
         status.hardware_id = self.source
         status.level, status.message = DiagnosticStatus.OK, "ok"
         problems, graph = graph_health(self, {"/master/outbound": 1, "/slave/outbound": 1})

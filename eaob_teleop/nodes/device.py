@@ -285,7 +285,7 @@ class DeviceNode(Node):
     def _publish_diagnostics(self) -> None:
         s = self.safety
         status = DiagnosticStatus()
-        status.name = f"{self.get_namespace().rstrip('/')}/device"
+        status.name = self.get_fully_qualified_name()
         status.hardware_id = self.role
         samples = self._samples
         new_samples = samples - self._seen["samples"]

@@ -378,7 +378,7 @@ class ObserverNode(Node):
     @guarded
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus()
-        status.name = f"{self.get_namespace().rstrip('/')}/observer"
+        status.name = self.get_fully_qualified_name()
         status.hardware_id = self.model.name
         healthy = self._last is None or self._last.healthy
         if not self.estimates_valid:

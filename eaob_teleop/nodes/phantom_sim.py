@@ -564,7 +564,7 @@ class PhantomSimNode(Node):
     @guarded
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus()
-        status.name = f"{self.get_namespace().rstrip('/')}/phantom_sim"
+        status.name = self.get_fully_qualified_name()
         status.hardware_id = f"{self.cfg.name} ({self.role}, {self.mode})"
         timeouts = sum(v for k, v in self.counts.items() if k.startswith("lockstep_timeouts_"))
         if timeouts or self.counts["torque_rejected"]:

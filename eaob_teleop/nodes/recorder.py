@@ -316,10 +316,10 @@ class RecorderNode(Node):
     def _publish_diagnostics(self) -> None:
         try:
             if self._stopped is None:
-                status = DiagnosticStatus(name="recorder", message=str(self.path),
+                status = DiagnosticStatus(name=self.get_fully_qualified_name(), message=str(self.path),
                                           level=DiagnosticStatus.OK)
             else:
-                status = DiagnosticStatus(name="recorder", level=DiagnosticStatus.ERROR,
+                status = DiagnosticStatus(name=self.get_fully_qualified_name(), level=DiagnosticStatus.ERROR,
                                           message=f"recording stopped: {self._stopped}")
             values: dict = dict(sorted(self.counts.items()))
             values.update({"state": "stopped" if self._stopped else "recording",

@@ -80,7 +80,7 @@ def test_full_disk_stops_recording_cleanly_and_counts_every_message(small_disk, 
                                       lambda m: heard.append(int(m.name[0])), RELIABLE)
 
         def on_diag(msg):
-            diags.extend(s for s in msg.status if s.name == "recorder")
+            diags.extend(s for s in msg.status if s.name == "/recorder")
         bystander.create_subscription(DiagnosticArray, "/diagnostics", on_diag, RELIABLE)
         ex = make_executor(executor, context=ctx)
         for n in (rec, pub_node, bystander):
@@ -257,7 +257,7 @@ def test_a_bag_that_cannot_be_created_leaves_the_node_running(tmp_path):
         pub = node.create_publisher(JointState, "/x", RELIABLE)
         diags: list[DiagnosticStatus] = []
         node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: diags.extend(
-            s for s in m.status if s.name == "recorder"), RELIABLE)
+            s for s in m.status if s.name == "/recorder"), RELIABLE)
         ex = make_executor("events", context=ctx)
         ex.add_node(rec)
         ex.add_node(node)

@@ -145,6 +145,49 @@ def test_all_nodes_in_one_process_record_every_message(tmp_path):
     assert len(ns) == steps and ns == sorted(ns)      # from the first sample, in order
 
 
+def test_every_node_names_its_diagnostics_by_its_full_name(tmp_path):
+    """Each node's /diagnostics status is named by its fully qualified name, the one
+    `ros2 node list` shows, also under a remapped node name (the recorder was "recorder")."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    cfg = ROOT / "config" / "nodes"
+    (_, _, argv), = graph_processes("all", SCENARIO, bag_dir=str(tmp_path), session="s", max_steps=100,
+                                    config_dir=cfg)
+    _, specs = parse_site_args(argv[1:])
+    renamed = {"recorder": "rec_b", "observer": "observer_b"}      # the first of each kind
+    done: set = set()
+    out = []
+    for kind, args in specs:
+        if kind in renamed and kind not in done:
+            args = [*args, "-r", f"__node:={renamed[kind]}"]
+            done.add(kind)
+        out.append((kind, args))
+    ctx = rclpy.Context()
+    rclpy.init(args=[], context=ctx)
+    nodes: list = []
+    try:
+        build_site(out, nodes, context=ctx)
+        names = {n.get_fully_qualified_name() for n in nodes}
+        assert "/rec_b" in names and "/master/observer_b" in names and len(names) == len(nodes)
+        listener = rclpy.create_node("_diag_listener", context=ctx)
+        seen: set = set()
+        listener.create_subscription(DiagnosticArray, "/diagnostics",
+                                     lambda m: seen.update(st.name for st in m.status), 100)
+        ex = make_executor("events", context=ctx)
+        for n in [*nodes, listener]:
+            ex.add_node(n)
+        t_end = time.monotonic() + 15.0
+        while not names <= seen and time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.05)
+        assert names <= seen, sorted(names - seen)
+        assert seen <= names, sorted(seen - names)
+        listener.destroy_node()
+    finally:
+        for n in reversed(nodes):
+            n.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
 @pytest.mark.skipif(not shutil.which("site", path=str(ROOT / ".venv" / "bin")),
                     reason="site console script not installed (bash scripts/setup.sh)")
 @pytest.mark.parametrize("how,processes", [("all", ["all"]), ("split", ["recorder+relay", "sim+sites"])])
