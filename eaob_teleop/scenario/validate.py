@@ -13,6 +13,7 @@ from __future__ import annotations
 import copy
 import importlib
 import inspect
+import logging
 import re
 from collections.abc import Callable
 
@@ -508,8 +509,16 @@ def _bilateral_world(data: dict, model) -> None:
     data["environment"] = env
     link = Link.from_spec(data.get("channel"), data["seed"], key="channel", base_dir=None)
     data.setdefault("channel", None)
-    for side in SIDES:
-        build_law(data["controller"], model, side, delay_bounds=link.delay_bounds)
+    # built to check the keys only: their stability warnings are logged once, by the law that
+    # runs (the runner's, a controller node's), not here as well
+    control_log = logging.getLogger("eaob_teleop.control")
+    level = control_log.level
+    control_log.setLevel(logging.ERROR)
+    try:
+        for side in SIDES:
+            build_law(data["controller"], model, side, delay_bounds=link.delay_bounds)
+    finally:
+        control_log.setLevel(level)
 
 
 #: scenario ``type`` -> validator (fills defaults in place, raises ConfigError)

@@ -94,3 +94,16 @@ def test_help(capsys):
         main(["run", "--help"])
     assert info.value.code == 0
     assert "--set" in capsys.readouterr().out
+
+
+def test_stability_warnings_are_printed_once_per_side(tmp_path, caplog):
+    """phantom_3dof_delayed violates the sampled-data damping bound on both sides: each side's
+    warning is logged once, by the law that runs, not again by the scenario's validation."""
+    import logging
+
+    with caplog.at_level(logging.WARNING, logger="eaob_teleop.control"):
+        assert main(["run", "phantom_3dof_delayed", "--set", "duration_s=0.02", "--out", str(tmp_path / "o"),
+                     "--no-plots"]) in (0, 1)
+    msgs = [r.getMessage() for r in caplog.records if "sampled-data damping bound" in r.getMessage()]
+    assert sorted(m.split(":")[0] for m in msgs) == ["delayed_force_position (master)",
+                                                     "delayed_force_position (slave)"], msgs
