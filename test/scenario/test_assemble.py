@@ -23,11 +23,11 @@ SCENARIOS = ["thesis_5_4_3", "thesis_4_3_4_both", "thesis_5_4_2", "thesis_4_5_4_
 
 def state(obj, depth: int = 0) -> dict:
     """The plain-data state of an object: numbers, strings, public arrays, and (two levels deep)
-    the state of the objects it holds; callables and private arrays (scratch buffers allocated
-    uninitialised) are not state."""
+    the state of the objects it holds; callables, private arrays (scratch buffers allocated
+    uninitialised) and private buffer addresses (``*_addr``, a compiled kernel's) are not state."""
     out = {"class": type(obj).__qualname__}
     for k, v in sorted(vars(obj).items()):
-        if callable(v) or k.startswith("__"):
+        if callable(v) or k.startswith("__") or (k.startswith("_") and k.endswith("_addr")):
             continue
         if isinstance(v, np.random.Generator):
             out[k] = repr(v.bit_generator.state)

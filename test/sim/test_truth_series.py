@@ -14,7 +14,7 @@ from eaob_teleop.sim import plant_native
 from eaob_teleop.sim.sensors import Encoder
 
 sys.path.insert(0, str(Path(__file__).parent))
-from test_plant_kernel import MODEL, _environments, _pair  # noqa: E402
+from test_plant_kernel import MODEL, _environments3 as _environments, _pair  # noqa: E402
 
 
 def _trajectory(ref, steps=600, seed=0):
@@ -36,7 +36,7 @@ def _trajectory(ref, steps=600, seed=0):
 @pytest.mark.parametrize("name", list(_environments()))
 def test_env_series_equals_per_sample_environment(name):
     env = _environments()[name]
-    fast, ref = _pair(env)
+    fast, ref = _pair("phantom_omni_3dof", env)
     t, q, qd = _trajectory(ref)
     want_te = np.array([env._te(tk, qk, qdk) for tk, qk, qdk in zip(t.tolist(), q.tolist(), qd.tolist())])
     want_c = np.array([env._contact(tk, qk, None) for tk, qk in zip(t.tolist(), q.tolist())], dtype=bool)
@@ -53,11 +53,11 @@ def test_env_series_equals_per_sample_environment(name):
 
 def test_env_series_empty_and_python_fallback(monkeypatch):
     env = _environments()["task_wall_linear"]
-    fast, _ = _pair(env)
+    fast, _ = _pair("phantom_omni_3dof", env)
     te, c = fast.env_series(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)))
     assert te.shape == (0, 3) and c.shape == (0, 3)
     monkeypatch.setattr(plant_native, "LIB", None)
-    slow, _ = _pair(env)
+    slow, _ = _pair("phantom_omni_3dof", env)
     assert not slow.fast
     t, q, qd = np.array([0.0, 0.1]), np.array([[0.0, 0.0, 0.0], [0.3, 0.1, 0.2]]), np.zeros((2, 3))
     te, c = slow.env_series(t, q, qd)
