@@ -306,12 +306,13 @@ class ObserverNode(Node):
 
     def _divergence(self, e) -> str | None:
         """Why the estimate ``e`` is unusable (a cause for :meth:`_auto_reset`), or None."""
-        for name in ("q", "qd", "qdd", "te", "tf"):
-            v = np.asarray(getattr(e, name), dtype=float)
-            if not np.all(np.isfinite(v)):
-                return f"non_finite: {name} = {v.tolist()}"
-        if not np.all(np.isfinite(np.asarray(e.p_diag, dtype=float))):
-            return "non_finite: covariance"
+        for name in ("q", "qd", "qdd", "te", "tf", "p_diag"):
+            v = np.asarray(getattr(e, name), dtype=float).ravel()
+            bad = ~np.isfinite(v)
+            if bad.any():
+                i = int(np.flatnonzero(bad)[0])
+                what = "covariance diagonal" if name == "p_diag" else name
+                return f"non_finite: {what}[{i}] = {float(v[i])!r}"
         if not e.healthy:
             return "unhealthy: the estimator flagged its estimate (indefinite or non-finite)"
         lo, hi = self.bounds.interval("position")

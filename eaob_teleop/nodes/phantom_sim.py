@@ -275,6 +275,7 @@ class PhantomSimNode(Node):
         self._got: dict[str, np.ndarray] = {}
         self._deadline_ns = 0
         self._start_ns = None
+        self.last_torque_rejection = ""
         self.counts = {"steps": 0, "torque_rejected": 0, "torque_future": 0, "torque_late": 0,
                        "torque_early": 0,
                        "torque_duplicate": 0, "realtime_overruns": 0, "diverged": 0,
@@ -325,13 +326,26 @@ class PhantomSimNode(Node):
         return msg
 
     def _check(self, msg: JointState) -> np.ndarray | None:
+        """The torque of ``msg``, or None (counted, the reason in ``last_torque_rejection``):
+        the wrong size, NaN/inf, beyond ``max_torque``; the reason names the index and value."""
         try:
             tau = np.asarray(msg.effort, dtype=float)
         except (TypeError, ValueError):
             tau = np.zeros(0)
-        if (tau.shape != (self.n,) or not np.all(np.isfinite(tau))
-                or np.any(np.abs(tau) > self._max_torque)):
+        why = None
+        if tau.shape != (self.n,):
+            why = f"effort: expected {self.n} values, got {tau.size}"
+        else:
+            for i, x in enumerate(tau.tolist()):
+                if not math.isfinite(x):
+                    why = f"effort[{i}] = {x!r} is not finite"
+                elif abs(x) > self._max_torque:
+                    why = f"effort[{i}] = {x!r} beyond max_torque {self._max_torque:g} N m"
+                if why:
+                    break
+        if why is not None:
             self.counts["torque_rejected"] += 1
+            self.last_torque_rejection = why
             return None
         return tau
 
@@ -573,7 +587,7 @@ class PhantomSimNode(Node):
         else:
             status.level, status.message = DiagnosticStatus.OK, "ok"
         values = {"t_s": round(self._t(max(self.k, 0)), 9), "finished": self.finished, **self.counts,
-                  **callback_error_values(self)}
+                  "last_torque_rejection": self.last_torque_rejection, **callback_error_values(self)}
         if self.mode == "realtime":
             lag, factor = wall_lag(self._first_tick_ns, self._wall.now().nanoseconds, self.k, self.dt)
             values.update({"behind_wall_s": round(lag, 6), "realtime_factor": round(factor, 4)})

@@ -115,6 +115,10 @@ def test_a_bad_estimate_resets_the_filter_and_marks_estimates_invalid_until_reco
     assert all(healthy[i + RECONVERGE:])                 # valid again
     cause = {"nan": "non_finite", "diverged": "diverged", "raises": "step_failed"}[fault]
     assert rig.node.resets == {cause: 1} and rig.node.last_reset_cause.startswith(cause)
+    if fault == "nan":                                   # the index and the value, not the array
+        assert rig.node.last_reset_cause == "non_finite: q[0] = nan"
+    elif fault == "diverged":
+        assert rig.node.last_reset_cause.startswith("diverged: q[0] = 50 rad outside")
     assert rig.node.estimates_valid
     # the filter was reset at the start (first sample) and right after the bad step
     assert resets[0] == 0 and bad_k + 1 in resets

@@ -374,6 +374,13 @@ def test_realtime_rejects_a_torque_stamped_ahead_of_the_clock(scenario_file):
         assert sim.counts["torque_future"] == 1 and np.all(sim.tau["slave"] == 0.0)
         torque(_time.time_ns(), [0.25] * n)                   # a current one is
         assert np.all(sim.tau["slave"] == 0.25) and sim.counts["torque_future"] == 1
+        # rejected torques say why, with the index and the value
+        for effort, why in (([0.1] * (n + 1), f"effort: expected {n} values, got {n + 1}"),
+                            ([0.1, math.nan, *[0.0] * (n - 2)], "effort[1] = nan is not finite"),
+                            ([0.0] * (n - 1) + [1e3], f"effort[{n - 1}] = 1000.0 beyond max_torque")):
+            torque(_time.time_ns(), effort)
+            assert sim.last_torque_rejection.startswith(why), sim.last_torque_rejection
+        assert sim.counts["torque_rejected"] == 3 and np.all(sim.tau["slave"] == 0.25)
     finally:
         sim.destroy_node()
         ctx.try_shutdown()
