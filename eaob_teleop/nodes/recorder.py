@@ -75,7 +75,7 @@ from ..bag.errors import BagError
 from ..bag.writer import BagIOError
 from .runtime import lock_use_sim_time, publish_diagnostics, run_node, with_message_info
 
-__all__ = ["RecorderNode", "main"]
+__all__ = ["RecorderNode", "main", "offered_profile"]
 
 _KEY = "eaob_teleop.recorder."
 
@@ -84,6 +84,18 @@ def _message_class(type_name: str):
     pkg, _, name = type_name.split("/")
     module = __import__(f"{pkg}.msg", fromlist=[name])
     return getattr(module, name)
+
+
+def offered_profile(qos) -> dict:
+    """One publisher's offered QoS (rclpy ``QoSProfile`` of its endpoint info) in the bag's
+    profile notation (:func:`eaob_teleop.bag.metadata.qos_profiles`): the policies by name
+    (history and depth as discovery reports them: DDS does not announce them, so "unknown" / 0,
+    as rosbag2 records them too), the durations in ns."""
+    return {"history": qos.history, "depth": int(qos.depth), "reliability": qos.reliability,
+            "durability": qos.durability, "deadline": int(qos.deadline.nanoseconds),
+            "lifespan": int(qos.lifespan.nanoseconds), "liveliness": qos.liveliness,
+            "liveliness_lease_duration": int(qos.liveliness_lease_duration.nanoseconds),
+            "avoid_ros_namespace_conventions": bool(qos.avoid_ros_namespace_conventions)}
 
 
 class RecorderNode(Node):
@@ -179,9 +191,9 @@ class RecorderNode(Node):
                 history=HistoryPolicy.KEEP_LAST, depth=1000,
                 reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                 durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
-            offered = [{"reliability": "reliable" if reliable else "best_effort",
-                        "durability": "transient_local" if latched else "volatile",
-                        "history": "keep_last", "depth": 1000}]
+            # the bag says what the publishers offer (as rosbag2 records it), not this
+            # subscription's own depth
+            offered = [offered_profile(i.qos_profile) for i in infos]
             if self._stopped is None:
                 try:
                     self.writer.add_topic(topic, types[0], qos=offered)

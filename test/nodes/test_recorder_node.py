@@ -60,3 +60,49 @@ def test_recorder_records_every_message(tmp_path):
     from rosbags.rosbag2 import Reader
     with Reader(path) as r:
         assert {c.topic: c.msgcount for c in r.connections}["/slave/estimate"] == n
+
+
+def test_the_bag_records_the_publishers_offered_qos(tmp_path):
+    """Each topic's offered QoS in the bag is its publishers', one profile per publisher (the
+    recorder recorded its own subscription's keep_last 1000 before): a best-effort volatile
+    publisher and a reliable latched one."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from eaob_teleop.bag.metadata import load_metadata
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        rec = RecorderNode(context=ctx, parameter_overrides=[
+            rclpy.parameter.Parameter("bag_dir", value=str(tmp_path)),
+            rclpy.parameter.Parameter("session", value="q")])
+        pub_node = rclpy.create_node("talker", context=ctx)
+        fast = pub_node.create_publisher(JointState, "/fast", QoSProfile(
+            depth=3, reliability=ReliabilityPolicy.BEST_EFFORT))
+        latched = pub_node.create_publisher(JointState, "/latched", QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(rec)
+        ex.add_node(pub_node)
+        for _ in range(200):
+            ex.spin_once(timeout_sec=0.02)
+            if fast.get_subscription_count() and latched.get_subscription_count():
+                break
+        fast.publish(JointState())
+        latched.publish(JointState())
+        for _ in range(100):
+            ex.spin_once(timeout_sec=0.01)
+        path = rec.path
+        rec.destroy_node()
+        pub_node.destroy_node()
+    finally:
+        ctx.try_shutdown()
+    topics = {t["topic_metadata"]["name"]: t["topic_metadata"]
+              for t in load_metadata(path)["topics_with_message_count"]}
+    (f,) = topics["/fast"]["offered_qos_profiles"]
+    (lt,) = topics["/latched"]["offered_qos_profiles"]
+    assert (f["reliability"], f["durability"]) == ("best_effort", "volatile")
+    assert (lt["reliability"], lt["durability"]) == ("reliable", "transient_local")
+    assert f["depth"] != 1000 and lt["depth"] != 1000, (f, lt)
+    with BagReader(path) as r:                       # the MCAP channel says the same
+        assert r.topics["/fast"].qos[0]["reliability"] == "best_effort"
