@@ -240,14 +240,21 @@ static void env_contact(const Kin *kin, int type, const double *p, const double 
 
 static inline double sgn(double v) { return v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0); }
 
+/* the right-hand side of (3.9) before C qd + g: T_c - T_e - (vc sign(qd) + vv qd), per joint
+ * (Plant._acc's list comprehension, in its order) */
+static void net_torque(const Kin *kin, const double *vv, const double *vc, int et, const double *ep,
+                       double t, const double *q, const double *qd, const double *tc, double *r) {
+    double te[NMAX];
+    env_te(kin, et, ep, t, q, qd, te);
+    for (int i = 0; i < kin->n; i++) r[i] = tc[i] - te[i] - (vc[i] * sgn(qd[i]) + vv[i] * qd[i]);
+}
+
 /* Plant._acc for phantom_omni_3dof: qdd of (3.9) at (t, q, qd) with T_c held */
 static void acc3(const double *th, const double *vv, const double *vc, int et, const double *ep,
                  double t, const double *q, const double *qd, const double *tc, double *out) {
-    double te[3];
-    env_te(&KIN3, et, ep, t, q, qd, te);
-    double r1 = tc[0] - te[0] - (vc[0] * sgn(qd[0]) + vv[0] * qd[0]);
-    double r2 = tc[1] - te[1] - (vc[1] * sgn(qd[1]) + vv[1] * qd[1]);
-    double r3 = tc[2] - te[2] - (vc[2] * sgn(qd[2]) + vv[2] * qd[2]);
+    double r[3];
+    net_torque(&KIN3, vv, vc, et, ep, t, q, qd, tc, r);
+    double r1 = r[0], r2 = r[1], r3 = r[2];
     double q2 = q[1], q3 = q[2], w1 = qd[0], w2 = qd[1], w3 = qd[2];
     /* _trig */
     double s2 = sin(q2), c2 = cos(q2), s3 = sin(q3), c3 = cos(q3);
@@ -284,10 +291,9 @@ static void acc3(const double *th, const double *vv, const double *vc, int et, c
  * (PhantomOmni2Dof.forward_dynamics and _terms, operation by operation) */
 static void acc2(const double *th, const double *vv, const double *vc, int et, const double *ep,
                  double t, const double *q, const double *qd, const double *tc, double *out) {
-    double te[2];
-    env_te(&KIN2, et, ep, t, q, qd, te);
-    double r1 = tc[0] - te[0] - (vc[0] * sgn(qd[0]) + vv[0] * qd[0]);
-    double r3 = tc[1] - te[1] - (vc[1] * sgn(qd[1]) + vv[1] * qd[1]);
+    double r[2];
+    net_torque(&KIN2, vv, vc, et, ep, t, q, qd, tc, r);
+    double r1 = r[0], r3 = r[1];
     double w1 = qd[0], w3 = qd[1];
     double t1 = th[0], t2 = th[1], t3 = th[2], t4 = th[3], t5 = th[4];
     double s = sin(q[1]), c = cos(q[1]);

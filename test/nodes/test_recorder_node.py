@@ -11,19 +11,25 @@ from eaob_teleop.nodes.recorder import RecorderNode
 from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 
 
+def _recorder_and_talker(ctx, bag_dir, session):
+    """A recorder writing ``bag_dir/session``, a publishing node, one executor spinning both."""
+    rec = RecorderNode(context=ctx, parameter_overrides=[
+        rclpy.parameter.Parameter("bag_dir", value=str(bag_dir)),
+        rclpy.parameter.Parameter("session", value=session)])
+    pub_node = rclpy.create_node("talker", context=ctx)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(rec)
+    ex.add_node(pub_node)
+    return rec, pub_node, ex
+
+
 def test_recorder_records_every_message(tmp_path):
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     try:
-        rec = RecorderNode(context=ctx, parameter_overrides=[
-            rclpy.parameter.Parameter("bag_dir", value=str(tmp_path)),
-            rclpy.parameter.Parameter("session", value="s1")])
-        pub_node = rclpy.create_node("talker", context=ctx)
+        rec, pub_node, ex = _recorder_and_talker(ctx, tmp_path, "s1")
         js = pub_node.create_publisher(JointState, "/master/joint_states", 100)
         est = pub_node.create_publisher(EstimateMsg, "/slave/estimate", 100)
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(rec)
-        ex.add_node(pub_node)
         for _ in range(100):                       # discovery of both topics
             ex.spin_once(timeout_sec=0.02)
             if {"/master/joint_states", "/slave/estimate"} <= set(rec._subs) and \
@@ -73,17 +79,11 @@ def test_the_bag_records_the_publishers_offered_qos(tmp_path):
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     try:
-        rec = RecorderNode(context=ctx, parameter_overrides=[
-            rclpy.parameter.Parameter("bag_dir", value=str(tmp_path)),
-            rclpy.parameter.Parameter("session", value="q")])
-        pub_node = rclpy.create_node("talker", context=ctx)
+        rec, pub_node, ex = _recorder_and_talker(ctx, tmp_path, "q")
         fast = pub_node.create_publisher(JointState, "/fast", QoSProfile(
             depth=3, reliability=ReliabilityPolicy.BEST_EFFORT))
         latched = pub_node.create_publisher(JointState, "/latched", QoSProfile(
             depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(rec)
-        ex.add_node(pub_node)
         for _ in range(200):
             ex.spin_once(timeout_sec=0.02)
             if fast.get_subscription_count() and latched.get_subscription_count():
