@@ -221,7 +221,7 @@ def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *,
         finally:
             sup.stop_all()
             probe.close()
-    return {"config": config, "scenario": scenario, "seconds": seconds, "native": native.status(),
+    return {"config": config, "scenario": scenario, "seconds": seconds, "dt": cfg.dt, "native": native.status(),
             **_figures(probe, samples, {n: p.pid for n, p in sup.started}, work / session, cfg.dt, max_steps),
             "exit_codes": {name: p.returncode for name, p in sup.started},
             "bag": str(work / session), "log": str(work / "graph.log"), "cpus": os.cpu_count()}

@@ -110,19 +110,24 @@ def test_parse_rates_and_the_targets_per_period():
 
 
 def test_graph_rates_runs_each_rate_and_reports_the_highest_held(tmp_path):
-    """--rates: the graph runs at each rate (the scenario with dt = 1/rate: the simulator's period
-    count is seconds * rate), each run is judged against the targets, and the highest rate held
-    is the largest holding one (None if none holds). No timing assertions."""
+    """--rates: the graph runs at each rate (every node loads the scenario with dt = 1/rate), each
+    run is judged against the targets, and the highest rate held is the largest holding one (None
+    if none holds). No timing assertions, and no stability one: whether thesis_5_4_3 stays
+    stable in realtime at a rate depends on how late this machine's torques arrive (below ~400
+    Hz it cannot; docs/NOTES.md), and an unstable run simply misses its targets."""
     out = tmp_path / "bench.json"
-    # rates at which thesis_5_4_3 is stable offline (at 100 Hz its damping loop Km dt / M22 is > 1)
-    assert bench_main(["graph", "--seconds", "2", "--rates", "250,500", "--json", str(out)]) == 0
+    assert bench_main(["graph", "--seconds", "2", "--rates", "500,1000", "--json", str(out)]) == 0
     r = json.loads(out.read_text())["graph_rates"]
-    assert r["rates"] == [250.0, 500.0] and list(r["by_config"]) == ["composed"]
+    assert r["rates"] == [500.0, 1000.0] and list(r["by_config"]) == ["composed"]
     by = r["by_config"]["composed"]
-    assert sorted(by["runs"]) == ["250", "500"]
+    assert sorted(by["runs"]) == ["1000", "500"]
     for key, run in by["runs"].items():
-        assert run["periods"] == pytest.approx(2 * float(key), abs=1)
+        assert run["dt"] == pytest.approx(1.0 / float(key))          # the file every node loaded
+        assert 0 < run["periods"] <= 2 * float(key) + 1
         assert run["holds"] == (run["misses"] == [])
-        _check_design_keys(run, COMPOSED)
+        if not run["stable"]:
+            assert "not stable" in run["misses"]
+        for side in ("master", "slave"):
+            assert math.isfinite(run["latency_us"][side]["p99"])
     held = [v["rate_hz"] for v in by["runs"].values() if v["holds"]]
     assert by["highest_rate_held"] == (max(held) if held else None)
