@@ -12,7 +12,7 @@
  * phantom_omni_2dof.py forward_dynamics, fk, jacobian; environment.py, operator.py,
  * trajectory.py); contraction into FMA is switched off below so a*b+c stays two roundings. The
  * reference's numpy small products (J @ v, nu @ v, J.T @ v) are written as the fma chains
- * OpenBLAS rounds them with on the machines this was built on (MODEL3 / MODEL2 below); another
+ * OpenBLAS rounds them with on the machines this was built on (KIN3 / KIN2 below); another
  * BLAS build may round them otherwise, which is why the tests hold the kernel to the reference
  * by a tolerance, and why the graph and the offline runner, which run this same code, stay
  * bit-identical to each other whatever the BLAS.
