@@ -11,7 +11,9 @@
 #                 this interpreter's include dir and numpy's include dir
 #   4 msg         cmake-build msg/ (eaob_teleop_msgs) into build/msg, install into the venv prefix
 #   5 package     pip install -e . --no-deps (console_scripts into .venv/bin, share/eaob_teleop/...);
-#                 its build_ext compiles the C kernels eaob_teleop/native/_*_kernel.c (optional)
+#                 its build_ext compiles the C kernels eaob_teleop/native/_*_kernel.c (optional);
+#                 the venv as an ament prefix for `ros2 run eaob_teleop <node>`: the index marker,
+#                 lib/eaob_teleop/<console script>, AMENT_PREFIX_PATH in .venv/bin/activate
 #   6 verify      import rclpy and the generated messages in a fresh interpreter; the kernels' status
 #
 # Environment: PYTHON (interpreter for a new venv, default python3.11), CC (the kernels' compiler,
@@ -210,6 +212,69 @@ PKG_HASH="$(printf '%s\n' "$LOCK_HASH" "$VENV" "$(hash_of setup.py setup.cfg pac
     "${KERNEL_SRCS[@]}")" "$CC_ID" "${EAOB_NO_C_KERNEL:-0}" | sha256sum | cut -c1-64)"
 SHARE="$VENV/share/eaob_teleop"
 AMENT_PTH="$SITE/eaob_ament_prefix.pth"
+# `ros2 run eaob_teleop X` / `ros2 pkg executables eaob_teleop` (ros2pkg.api.get_executable_paths)
+# run the executable files in <prefix>/lib/eaob_teleop/ of the ament prefix that holds the package.
+LIBEXEC="$VENV/lib/eaob_teleop"
+ACTIVATE="$VENV/bin/activate"
+# console_scripts: the names of eaob_teleop's console scripts, from its installed metadata (what
+# pip put into .venv/bin); nothing when it is not installed
+console_scripts() {
+    local ep
+    for ep in "$SITE"/eaob_teleop-*.dist-info/entry_points.txt; do
+        [[ -f "$ep" ]] || continue
+        awk '/^\[/ { s = ($0 == "[console_scripts]"); next }
+             s && /=/ { sub(/[ \t]*=.*/, ""); print }' "$ep"
+    done
+}
+# libexec_as_installed: lib/eaob_teleop holds exactly one executable per console script
+libexec_as_installed() {
+    local names have
+    names="$(console_scripts | LC_ALL=C sort)"
+    [[ -n "$names" && -d "$LIBEXEC" ]] || return 1
+    have="$(find "$LIBEXEC" -mindepth 1 -maxdepth 1 -type f -perm -u+x -printf '%f\n' | LC_ALL=C sort)"
+    [[ "$have" == "$names" && -z "$(find "$LIBEXEC" -mindepth 1 ! -type f -print -quit)" ]]
+}
+# patch_activate: .venv/bin/activate puts the venv first on AMENT_PREFIX_PATH (an overlay of any ROS
+# setup sourced before it, as a sourced colcon install/ would be), deactivate restores the old value:
+# so a `ros2` that is not the venv's interpreter (a full ROS 2 install's) finds eaob_teleop too.
+# The two blocks sit between ACTIVATE_BEGIN / ACTIVATE_END lines and are written anew each time.
+ACTIVATE_BEGIN="# >>> eaob_teleop (scripts/setup.sh): the venv is an ament prefix >>>"
+ACTIVATE_END="# <<< eaob_teleop <<<"
+patch_activate() {
+    local restore add
+    restore="    $ACTIVATE_BEGIN
+    if [ -n \"\${_EAOB_OLD_AMENT_PREFIX_PATH+set}\" ] ; then
+        if [ -n \"\$_EAOB_OLD_AMENT_PREFIX_PATH\" ] ; then
+            AMENT_PREFIX_PATH=\"\$_EAOB_OLD_AMENT_PREFIX_PATH\"
+            export AMENT_PREFIX_PATH
+        else
+            unset AMENT_PREFIX_PATH
+        fi
+        unset _EAOB_OLD_AMENT_PREFIX_PATH
+    fi
+    $ACTIVATE_END"
+    add="$ACTIVATE_BEGIN
+# share/ament_index, share/eaob_teleop and lib/eaob_teleop are in the venv: first on
+# AMENT_PREFIX_PATH, so \`ros2 run eaob_teleop <node>\` / \`ros2 pkg executables eaob_teleop\` find it
+_EAOB_OLD_AMENT_PREFIX_PATH=\"\${AMENT_PREFIX_PATH:-}\"
+case \":\${AMENT_PREFIX_PATH:-}:\" in
+    *\":\$VIRTUAL_ENV:\"*) ;;
+    *) AMENT_PREFIX_PATH=\"\$VIRTUAL_ENV\${AMENT_PREFIX_PATH:+:\$AMENT_PREFIX_PATH}\" ;;
+esac
+export AMENT_PREFIX_PATH
+$ACTIVATE_END"
+    # (the restore goes into deactivate(), before its `unset VIRTUAL_ENV`)
+    B="$ACTIVATE_BEGIN" E="$ACTIVATE_END" R="$restore" S="$add" awk '
+        { t = $0; sub(/^[ \t]+/, "", t) }
+        t == ENVIRON["B"] { skipping = 1; next }
+        skipping { if (t == ENVIRON["E"]) skipping = 0; next }
+        !done && $0 == "    unset VIRTUAL_ENV" { print ENVIRON["R"]; done = 1 }
+        { print }
+        END { print ENVIRON["S"]; if (!done) exit 3 }' "$ACTIVATE" > "$ACTIVATE.tmp" \
+        || { echo "no '    unset VIRTUAL_ENV' in $ACTIVATE's deactivate(): it will not restore AMENT_PREFIX_PATH" \
+             >> "$CURRENT_LOG"; }
+    mv "$ACTIVATE.tmp" "$ACTIVATE"
+}
 # kernels_as_built: every library the last build made is still there (the stamp "kernels" lists
 # the sources it could not compile, comma-separated, "-" for none)
 kernels_as_built() {
@@ -220,7 +285,8 @@ kernels_as_built() {
     done
 }
 if up_to_date package "$PKG_HASH" && compgen -G "$SITE/eaob_teleop-*.dist-info" > /dev/null \
-        && [[ -f "$AMENT_PTH" && -L "$SHARE/package.xml" ]] && kernels_as_built; then
+        && [[ -f "$AMENT_PTH" && -L "$SHARE/package.xml" ]] && kernels_as_built \
+        && libexec_as_installed && grep -qxF "$ACTIVATE_BEGIN" "$ACTIVATE"; then
     skip "setup.py, setup.cfg, package.xml, resource/, the C kernels unchanged"
 else
     # --no-deps: the lock installed the dependencies; --no-build-isolation: build with the locked
@@ -241,12 +307,27 @@ else
     run cp -f "resource/eaob_teleop" "$VENV/share/ament_index/resource_index/packages/eaob_teleop"
     run ln -sfn "$ROOT/package.xml" "$SHARE/package.xml"
     run ln -sfn "$ROOT/config" "$SHARE/config"
+    # lib/eaob_teleop/: one executable per console script, where `ros2 run` looks (colcon and
+    # `setup.py install` put them there through setup.cfg; pip only into bin/): a copy of pip's
+    # shim (the venv's interpreter, the entry point). Made anew: a script dropped from setup.py goes.
+    mapfile -t SCRIPTS < <(console_scripts)
+    (( ${#SCRIPTS[@]} )) || { echo "no console_scripts in eaob_teleop's installed metadata" >> "$CURRENT_LOG"; false; }
+    run rm -rf "$LIBEXEC.tmp"
+    run mkdir -p "$LIBEXEC.tmp"
+    for name in "${SCRIPTS[@]}"; do
+        [[ -x "$VENV/bin/$name" ]] || { echo "pip installed no .venv/bin/$name" >> "$CURRENT_LOG"; false; }
+        run install -m 755 "$VENV/bin/$name" "$LIBEXEC.tmp/$name"
+    done
+    run rm -rf "$LIBEXEC"
+    run mv "$LIBEXEC.tmp" "$LIBEXEC"
     # The venv is the ROS install prefix, but nothing "sources" it: this .pth adds it to
     # AMENT_PREFIX_PATH in every venv interpreter (and so in its children), so that
     # ament_index_python finds eaob_teleop, eaob_teleop_msgs and the wheels' packages. Last, so that
     # an overlay the user sourced (e.g. a colcon install/) still takes precedence, as with ROS.
+    # A shell that sourced .venv/bin/activate has the venv on AMENT_PREFIX_PATH (patch_activate).
     echo 'import os, sys; _p = [x for x in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if x]; os.environ["AMENT_PREFIX_PATH"] = os.pathsep.join(_p + ([] if sys.prefix in _p else [sys.prefix])); del _p' \
         > "$AMENT_PTH"
+    patch_activate
     stamp_set package "$PKG_HASH"
     say "    installed eaob_teleop (editable)"
     CHANGED=1
