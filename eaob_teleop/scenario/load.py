@@ -17,7 +17,7 @@ import yaml
 
 from ..errors import ConfigError
 
-__all__ = ["load_yaml", "parse_value", "scenario_dirs", "list_scenarios", "find_scenario",
+__all__ = ["load_yaml", "yaml_error_line", "parse_value", "scenario_dirs", "list_scenarios", "find_scenario",
            "apply_overrides", "set_dotted"]
 
 # --------------------------------------------------------------------------------------------
@@ -36,15 +36,28 @@ _Loader.add_implicit_resolver(
 )
 
 
+class _DuplicateKey(ConfigError):
+    """A key given twice in one mapping (``where`` is filled in by :func:`load_yaml`)."""
+
+    def __init__(self, key, line: int, column: int, first: int, where: str = "<string>") -> None:
+        self.line, self.column, self.first = line, column, first
+        super().__init__(str(key), f"duplicate key in {where}, line {line}, column {column} "
+                         f"(first given at line {first})", has_value=False)
+
+
 def _construct_mapping(loader, node, deep=False):
     loader.flatten_mapping(node)
-    seen = set()
+    seen: dict = {}
     for key_node, _ in node.value:
         key = loader.construct_object(key_node, deep=deep)
-        if key in seen:
-            line = key_node.start_mark.line + 1
-            raise ConfigError(str(key), f"duplicate key (line {line})", has_value=False)
-        seen.add(key)
+        try:
+            first = seen.get(key)
+        except TypeError:             # an unhashable key ([a, b]: or {a: b}:): SafeLoader's error
+            break
+        if first is not None:
+            mark = key_node.start_mark
+            raise _DuplicateKey(key, mark.line + 1, mark.column + 1, first)
+        seen[key] = key_node.start_mark.line + 1
     return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
 
 
@@ -52,19 +65,44 @@ _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _constru
 
 
 def load_yaml(text_or_path) -> object:
-    """Parse YAML text or a file with the scenario loader. Raises ConfigError on a syntax error."""
+    """Parse YAML text or a file with the scenario loader.
+
+    Raises:
+        ConfigError: unreadable file, not UTF-8, a syntax error or a duplicate key; one line
+            naming the file (``<string>`` for text), the line and the column.
+    """
     if isinstance(text_or_path, Path):
         try:
             text = text_or_path.read_text(encoding="utf-8")
         except OSError as exc:
-            raise ConfigError("", f"cannot read {text_or_path}: {exc.strerror}") from None
+            raise ConfigError("", f"cannot read {text_or_path}: {exc.strerror or exc}") from None
+        except UnicodeDecodeError as exc:
+            raise ConfigError("", f"cannot read {text_or_path}: not UTF-8 text (byte "
+                              f"0x{exc.object[exc.start]:02x} at offset {exc.start})") from None
         where = str(text_or_path)
     else:
         text, where = text_or_path, "<string>"
     try:
         return yaml.load(text, Loader=_Loader)  # noqa: S506 - _Loader is a SafeLoader
+    except _DuplicateKey as exc:
+        raise _DuplicateKey(exc.key, exc.line, exc.column, exc.first, where) from None
     except yaml.YAMLError as exc:
-        raise ConfigError("", f"YAML error in {where}: {exc}") from None
+        raise ConfigError("", yaml_error_line(exc, where)) from None
+
+
+def yaml_error_line(exc: yaml.YAMLError, where: str) -> str:
+    """One line for a YAML error: ``FILE, line L, column C: YAML syntax error: PROBLEM (CONTEXT
+    at line L')`` (PyYAML's own text spans several lines and names ``<unicode string>``)."""
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or " ".join(str(exc).split())
+    text = f"{where}, line {mark.line + 1}, column {mark.column + 1}" if mark is not None else where
+    text += f": YAML syntax error: {problem}"
+    context = getattr(exc, "context", None)
+    if context:
+        cmark = getattr(exc, "context_mark", None)
+        at = f" at line {cmark.line + 1}, column {cmark.column + 1}" if cmark is not None else ""
+        text += f" ({context}{at})"
+    return " ".join(text.split())
 
 
 def parse_value(text: str):
