@@ -239,7 +239,7 @@ def _hop_cost(n: int) -> dict:
         ex = make_executor("events", context=ctx)
         ex.add_node(node)
         msg = JointState()
-        msg.name = ["joint1", "joint2"]
+        msg.name = ["joint1", "joint3"]
         msg.position = [0.1, 0.2]
         for raw in (False, True):
             out["hop_raw_us" if raw else "hop_us"] = _one_hop(node, ex, msg, n, raw)

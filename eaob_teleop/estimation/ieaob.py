@@ -107,9 +107,10 @@ class StateLayout:
     def size(self) -> int:
         return self.te_chain.stop
 
-    def names(self, theta_names: list[str] | None = None) -> list[str]:
-        """Human-readable state names, e.g. for parameter descriptions and plots."""
-        idx = [f"{i + 1}" for i in range(self.n)]
+    def names(self, theta_names: list[str] | None = None, joints: list[str] | None = None) -> list[str]:
+        """Human-readable state names, e.g. for parameter descriptions and plots; ``joints`` are
+        the joints' labels (default 1..n; the 2-DOF Phantom's are 1, 3: q1, q3)."""
+        idx = list(joints) if joints is not None else [f"{i + 1}" for i in range(self.n)]
         out = [f"q{i}" for i in idx] + [f"qd{i}" for i in idx]
         if self.estimate_theta:
             out += theta_names or [f"theta{i + 1}" for i in range(self.n_theta)]

@@ -59,33 +59,36 @@ def _sim_time(mode: str) -> list[str]:
 
 
 @functools.lru_cache(maxsize=8)
-def _joint_count(scenario: str) -> int:
-    """The scenario's joint count; what loading it says on stderr is not shown (the nodes that
-    load it say it)."""
+def _joint_names(scenario: str) -> tuple[str, ...]:
+    """The scenario's model's joint names (its physical joints: joint1, joint3 for the 2-DOF
+    Phantom); what loading it says on stderr is not shown (the nodes that load it say it)."""
     from ..scenario import load_scenario
 
     try:
         with contextlib.redirect_stderr(io.StringIO()):
-            return load_scenario(scenario).build_model().n
+            return tuple(load_scenario(scenario).build_model().joint_names)
     except Exception as exc:                 # noqa: BLE001 - any failure: the scenario does not load
         raise LaunchError(f"scenario {scenario} does not load") from exc
 
 
 def device_fit(scenario: str, device_yaml) -> list[str]:
-    """The ``-p`` overrides that fit a device parameter file to the scenario's joint count (none
-    when the file has that many joints): joint_names joint1..jointN, and the file's first
-    torque_limits / damping entries for every joint. Raises LaunchError if the scenario does not
-    load."""
+    """The ``-p`` overrides that fit a device parameter file to the scenario's model (none when
+    the file names the model's joints): joint_names = the model's, and, when the joint count
+    differs, the file's first torque_limits / damping entries for every joint. Raises LaunchError
+    if the scenario does not load."""
     import yaml
 
-    n = _joint_count(scenario)
+    names = _joint_names(scenario)
     with open(device_yaml, encoding="utf-8") as fh:
         p = next(iter(yaml.safe_load(fh).values()))["ros__parameters"]
-    if len(p["joint_names"]) == n:
+    if tuple(p["joint_names"]) == names:
         return []
+    out = ["-p", "joint_names:=[" + ",".join(names) + "]"]
+    if len(p["joint_names"]) == len(names):
+        return out
+    n = len(names)
     f = lambda v: "[" + ",".join([repr(float(v))] * n) + "]"  # noqa: E731
-    return ["-p", "joint_names:=[" + ",".join(f"joint{i + 1}" for i in range(n)) + "]",
-            "-p", f"torque_limits:={f(p['torque_limits'][0])}", "-p", f"damping:={f(p['damping'][0])}"]
+    return out + ["-p", f"torque_limits:={f(p['torque_limits'][0])}", "-p", f"damping:={f(p['damping'][0])}"]
 
 
 def site_nodes(side: str, scenario: str, mode: str = "realtime", config_dir=CONFIG_DIR) -> list[Node]:

@@ -81,7 +81,7 @@ from ..scenario import assemble, load_scenario
 from ..control import ENGAGE_RAMP_S, RemoteSample
 from ..estimation.base import Estimate
 from ..safety import BOUND_DEFAULTS, InputGate, PacketGate, PhysicalBounds, make_seq, session_epoch
-from .runtime import (callback_error_values, declare_input_depth, graph_health, guarded,
+from .runtime import (callback_error_values, declare_from_scenario, declare_input_depth, graph_health, guarded,
                       lock_use_sim_time, now_ns, publish_diagnostics, run_node, SkipCounter)
 
 __all__ = ["ControllerNode", "main", "estimate_from_msg", "READY_QOS"]
@@ -141,15 +141,6 @@ class ControllerNode(Node):
                         "the delay bounds of the stability checks", **ro))
         self.declare_parameter("scenario_overrides", [""], ParameterDescriptor(  # [""] = none; set, so dump works
             description="key=value overrides applied to the scenario (as eaob-scenario --set)", **ro))
-        age_range = [FloatingPointRange(from_value=0.0, to_value=MAX_LINK_AGE_S)]
-        self.declare_parameter("max_packet_age_s", 0.0, ParameterDescriptor(
-            description="a remote packet older than this (s) counts as none (safe output); "
-                        "0 = the scenario's controller.max_age_s, else link_timeout_s",
-            floating_point_range=age_range))
-        self.declare_parameter("link_timeout_s", 0.0, ParameterDescriptor(
-            description="liveness: no usable remote packet for this long (s) = link lost (safe "
-                        "output, reported); 0 = twice the channel's upper delay bound, >= 0.25 s",
-            floating_point_range=age_range))
         self.role = self.get_parameter("role").value
         if self.role not in ("master", "slave"):
             raise ValueError(f"role: expected master or slave, got {self.role!r}")
@@ -166,6 +157,19 @@ class ControllerNode(Node):
         self.law = assemble.build_law(self.cfg, self.role, self.model)
         self._scenario_max_age = self.law.max_age_s
         self._default_link_timeout = self.law.link_timeout_s
+        self._declare_structure()
+        # 0 keeps the scenario's value; the description says what that value is
+        age = "none" if self._scenario_max_age is None else f"{self._scenario_max_age:g} s"
+        link = "none" if self._default_link_timeout is None else f"{self._default_link_timeout:g} s"
+        age_range = [FloatingPointRange(from_value=0.0, to_value=MAX_LINK_AGE_S)]
+        self.declare_parameter("max_packet_age_s", 0.0, ParameterDescriptor(
+            description="a remote packet older than this (s) counts as none (safe output); 0 = "
+                        f"the scenario's controller.max_age_s (scenario {self.cfg.name}: {age}), "
+                        "else link_timeout_s", floating_point_range=age_range))
+        self.declare_parameter("link_timeout_s", 0.0, ParameterDescriptor(
+            description="liveness: no usable remote packet for this long (s) = link lost (safe "
+                        "output, reported); 0 = twice the channel's upper delay bound, >= 0.25 s "
+                        f"(scenario {self.cfg.name}: {link})", floating_point_range=age_range))
         self._apply_max_age(self.get_parameter("max_packet_age_s").value)
         self._apply_link_timeout(self.get_parameter("link_timeout_s").value)
         defaults = dict(future_tolerance_s=5.0 * self.cfg.dt, engage_max_step=self.law.engage_max_step)
@@ -228,6 +232,7 @@ class ControllerNode(Node):
         self._pkt = TeleopPacket()
         self._pkt.header.frame_id = self.role
         self._cmd = JointState()
+        self._cmd.name = list(self.model.joint_names)   # the physical joints, as the device's
         self.torque_pub = self.create_publisher(JointState, "torque_cmd", 10)
         self.out_pub = self.create_publisher(TeleopPacket, "outbound", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -239,6 +244,19 @@ class ControllerNode(Node):
         self.create_timer(1.0, self._publish_diagnostics)
 
     # --- parameters -------------------------------------------------------------------
+    def _declare_structure(self) -> None:
+        """What runs, as read-only parameters with the scenario as their source: the model, the
+        law (the controller section's ``type``) and its ``variant`` where the law has one."""
+        src = f"scenario {self.cfg.name}"
+        spec = self.cfg.data["controller"]
+        declare_from_scenario(self, "model", self.model.name, f"{src}, model", "robot model")
+        declare_from_scenario(self, "law", str(spec.get("type", "")), f"{src}, controller.type",
+                              "bilateral control law (eaob_teleop.control)")
+        variant = getattr(self.law, "variant", None)
+        if variant is not None:
+            declare_from_scenario(self, "variant", str(variant), f"{src}, controller.variant",
+                                  "the law's variant")
+
     def _apply_max_age(self, value: float) -> None:
         self.law.max_age_s = float(value) if value > 0.0 else self._scenario_max_age
 

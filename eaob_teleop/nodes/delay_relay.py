@@ -45,7 +45,9 @@ Delivery time is the node clock (``use_sim_time:=true``: /clock):
 
 Parameters (ParameterDescriptor each, read-only): ``scenario`` ("" = use ``delay_forward_s`` /
 ``delay_backward_s``), ``scenario_overrides``, ``seed`` (-1 = the scenario's), ``delay_forward_s``,
-``delay_backward_s``, ``delivery_rate_hz``, ``stats_rate_hz``.
+``delay_backward_s`` (declared only without a scenario: with one, the channel is the scenario's,
+and a constant delay parameter would describe a link that is not running), ``delivery_rate_hz``,
+``stats_rate_hz``.
 """
 
 from __future__ import annotations
@@ -101,12 +103,6 @@ class DelayRelayNode(Node):
         self.declare_parameter("seed", -1, ParameterDescriptor(
             description="channel seed; -1 = the scenario's seed (0 without a scenario)",
             integer_range=[IntegerRange(from_value=-1, to_value=2**31 - 1, step=1)], **ro))
-        self.declare_parameter("delay_forward_s", 0.0, ParameterDescriptor(
-            description="without a scenario: constant added delay master -> slave (s)",
-            floating_point_range=nonneg, **ro))
-        self.declare_parameter("delay_backward_s", 0.0, ParameterDescriptor(
-            description="without a scenario: constant added delay slave -> master (s)",
-            floating_point_range=nonneg, **ro))
         self.declare_parameter("delivery_rate_hz", 1000.0, ParameterDescriptor(
             description="realtime: delivery timer rate (lockstep delivers on each /clock tick)",
             floating_point_range=[FloatingPointRange(from_value=1.0, to_value=100000.0)], **ro))
@@ -141,7 +137,13 @@ class DelayRelayNode(Node):
                                           PhysicalBounds.for_model(model).fields(_PACKET_KINDS))
             self.source = cfg.name
             self.link = assemble.build_link(cfg, None if seed < 0 else seed)
-        else:
+        else:               # the constant delays exist only without a scenario (else its channel)
+            self.declare_parameter("delay_forward_s", 0.0, ParameterDescriptor(
+                description="without a scenario: constant added delay master -> slave (s)",
+                floating_point_range=nonneg, **ro))
+            self.declare_parameter("delay_backward_s", 0.0, ParameterDescriptor(
+                description="without a scenario: constant added delay slave -> master (s)",
+                floating_point_range=nonneg, **ro))
             fwd = float(self.get_parameter("delay_forward_s").value)
             bwd = float(self.get_parameter("delay_backward_s").value)
             self.source = f"constant {fwd:g} s / {bwd:g} s"

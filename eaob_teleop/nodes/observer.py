@@ -63,7 +63,7 @@ from ..estimation.covariance import as_covariance, as_vector
 from ..estimation.ieaob import IEAOB
 from ..models import make_model
 from ..safety import BOUND_DEFAULTS, InputGate, PhysicalBounds
-from .runtime import (callback_error_values, declare_input_depth, graph_health, guarded,
+from .runtime import (callback_error_values, declare_from_scenario, declare_input_depth, graph_health, guarded,
                       guarded_service, lock_use_sim_time, now_ns, publish_diagnostics, run_node,
                       SkipCounter)
 
@@ -71,6 +71,7 @@ __all__ = ["ObserverNode", "main"]
 
 _READ_ONLY = {
     "model": ("string", "robot model (eaob_teleop.models.make_model name)", "phantom_omni_3dof"),
+    "kind": ("string", "estimator kind (without a scenario: ieaob only)", "ieaob"),
     "role": ("string", "master | slave | arm (goes into Estimate.role)", "arm"),
     "order": ("integer", "IEAOB order N (T_e chain length), (3.14)", 1),
     "estimate_theta": ("bool", "theta in the state (False: 'external force only')", True),
@@ -78,6 +79,8 @@ _READ_ONLY = {
     "form": ("string", "standard (3.27) | ud (5.2)", "standard"),
     "max_gap_s": ("double", "largest accepted interval between samples (s)", 0.1),
 }
+#: the filter's structure: explicit parameters without a scenario, the scenario's with one
+_STRUCTURE = ("model", "kind", "order", "estimate_theta", "estimate_friction", "form")
 #: numeric ranges of the scalar parameters (ParameterDescriptor ranges, as `ros2 param describe` shows)
 _RANGES = {
     "order": {"integer_range": [IntegerRange(from_value=1, to_value=10, step=1)]},
@@ -116,16 +119,21 @@ class ObserverNode(Node):
         self.declare_parameter("scenario_overrides", [""], ParameterDescriptor(  # [""] = none; set, so dump works
             description="key=value overrides applied to the scenario (as eaob-scenario --set)",
             read_only=True))
-        for name, (_, desc, default) in _READ_ONLY.items():
+        for name in ("role", "max_gap_s"):
+            _, desc, default = _READ_ONLY[name]
             self.declare_parameter(name, default, ParameterDescriptor(
                 description=desc, read_only=True, **_RANGES.get(name, {})))
-        p = {name: self.get_parameter(name).value for name in _READ_ONLY}
-        self.role = p["role"]
+        self.role = self.get_parameter("role").value
         scenario = self.get_parameter("scenario").value
-        if scenario:
+        if scenario:                 # the structure parameters are the scenario's (declared there)
             self._init_from_scenario(scenario)
         else:
-            self._init_from_parameters(p)
+            for name in _STRUCTURE:
+                _, desc, default = _READ_ONLY[name]
+                self.declare_parameter(name, default, ParameterDescriptor(
+                    description=desc, read_only=True, **_RANGES.get(name, {})))
+            self._init_from_parameters({name: self.get_parameter(name).value for name in _STRUCTURE})
+        p = {"max_gap_s": self.get_parameter("max_gap_s").value}
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         lock_use_sim_time(self)
@@ -171,6 +179,7 @@ class ObserverNode(Node):
         self.cfg = load_scenario(scenario, overrides=overrides)
         self.model = self.cfg.build_model()
         est, kind, _ = assemble.build_side_estimator(self.cfg, self.role, self.model)
+        self._declare_structure(est, kind)
         self._n = self.model.n
         self._nx = getattr(est, "nx", None)
         self.est = est
@@ -190,11 +199,27 @@ class ObserverNode(Node):
                                   np.asarray(defaults[k], dtype=float)) for k in ("x0", "P0")):
             self.est.reset()
 
+    def _declare_structure(self, est, kind: str) -> None:
+        """The structure parameters as the scenario's estimator has them (read-only, the scenario
+        named as their source); those an estimator of this kind does not have are not declared."""
+        src = f"scenario {self.cfg.name}"
+        entry = f"{src}, estimators.{self.role}"
+        declare_from_scenario(self, "model", self.model.name, f"{src}, model", _READ_ONLY["model"][1])
+        declare_from_scenario(self, "kind", kind, f"{entry}.kind", "estimator kind")
+        if not isinstance(est, IEAOB):
+            return
+        values = {"order": int(est.order), "estimate_theta": bool(est.layout.estimate_theta),
+                  "estimate_friction": bool(est.layout.estimate_friction), "form": str(est.form)}
+        for name, value in values.items():
+            declare_from_scenario(self, name, value, f"{entry}.{name}", _READ_ONLY[name][1],
+                                  **_RANGES.get(name, {}))
+
     def _declare_tunables(self, est: IEAOB) -> dict[str, np.ndarray]:
         """Declare ``x0``, ``P0``, ``Q``, ``R`` with ``est``'s values as defaults (diagonals);
         returns those defaults by name."""
         nx, n = est.nx, self.model.n
-        names = ", ".join(est.layout.names(self.model.theta_names))
+        joints = [j.removeprefix("joint") for j in self.model.joint_names]   # q1, q3 on joints 1, 3
+        names = ", ".join(est.layout.names(self.model.theta_names, joints))
         arrays = {
             "x0": (est.x0, f"initial state ({nx}: {names}); applied on ~/reset"),
             "P0": (np.diag(est.P0), f"initial covariance diagonal ({nx}) or full ({nx}x{nx}); on ~/reset"),
@@ -207,6 +232,9 @@ class ObserverNode(Node):
 
     def _init_from_parameters(self, p: dict) -> None:
         self.cfg = None
+        if p["kind"] != "ieaob":
+            raise ValueError(f"kind: without a scenario only 'ieaob' is built, got {p['kind']!r} "
+                             "(set scenario for the baselines)")
         self.model = make_model(p["model"])
         n = self.model.n
         fixed = {

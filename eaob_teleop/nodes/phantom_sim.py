@@ -92,7 +92,7 @@ from sensor_msgs.msg import JointState
 
 from ..scenario import Scenario, assemble, load_scenario
 from ..safety import stamp_problem
-from .runtime import callback_error_values, guarded, publish_diagnostics, run_node
+from .runtime import callback_error_values, declare_from_scenario, guarded, publish_diagnostics, run_node
 
 __all__ = ["PhantomSimNode", "SimDevice", "build_devices", "latency_summary", "wall_lag", "progress_line", "main", "SIDES"]
 
@@ -260,7 +260,13 @@ class PhantomSimNode(Node):
         self.dt = self.cfg.dt
         self.dt_ns = int(round(self.dt * 1e9))
         self.n = next(iter(self.devices.values())).n
-        self.joint_names = [f"joint{i + 1}" for i in range(self.n)]
+        # the model's physical joints (joint1, joint3 for the 2-DOF Phantom), as the device says
+        model = self.cfg.build_model()
+        self.joint_names = list(model.joint_names)
+        src = f"scenario {self.cfg.name}"
+        declare_from_scenario(self, "model", model.name, f"{src}, model", "the simulated devices' model")
+        declare_from_scenario(self, "joint_names", self.joint_names, f"{src}, model {model.name}",
+                              "the joints of the JointState messages")
         N = int(round(self.cfg.duration_s / self.dt)) + 1
         self.max_steps = int(g["max_steps"]) or N
 

@@ -299,3 +299,24 @@ class SkipCounter:
         if self._last is not None and seq > self._last + 1:
             self.skipped += seq - self._last - 1
         self._last = seq
+
+
+def declare_from_scenario(node, name: str, value, source: str, description: str, **descriptor):
+    """Declare the read-only parameter ``name`` with the value the scenario gives it, naming the
+    scenario as its source in the description, so ``ros2 param get`` / ``describe`` say what
+    runs. A value given for it at start (a params file, ``-p``) that disagrees is an error, not a
+    parameter that describes a filter or a law that is not running.
+
+    Raises:
+        ValueError: the given value is not the scenario's; the message names both and the source.
+    """
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    node.declare_parameter(name, value, ParameterDescriptor(
+        description=f"{description} (from {source}; read-only)", read_only=True, **descriptor))
+    got = node.get_parameter(name).value
+    same = (list(got) == list(value)) if isinstance(value, (list, tuple)) else got == value
+    if not same:
+        raise ValueError(f"{name}: {got!r} was given, but {source} is {value!r}; with a scenario "
+                         f"the scenario decides (drop the parameter or change the scenario)")
+    return got

@@ -14,7 +14,7 @@ lockstep graph reproduces the offline runner; DESIGN's causal order), per side S
 - ``/S/joint_states`` (name, position y_k, effort = the torque applied over [k-1, k], 0 at k = 0)
   and ``/S/hw/torque`` (name, effort tau_k), as the device publishes them;
 - ``/S/estimate`` (eaob_teleop_msgs/Estimate, every field as the observer fills it:
-  :func:`eaob_teleop.replay.session.estimate_to_dict`), ``/S/torque_cmd`` (effort tau_k, no names)
+  :func:`eaob_teleop.replay.session.estimate_to_dict`), ``/S/torque_cmd`` (name, effort tau_k)
   and ``/S/outbound`` (TeleopPacket seq k, send_stamp t_k, the estimate's q, qd, qdd, T_e;
   frame_id S), as the observer and controller publish them;
 - ``/S/inbound``: every packet the channel delivered to S, at the tick it was delivered (header
@@ -181,7 +181,7 @@ def _side_topics(ns_: str, a: dict, stamps: np.ndarray, names: list[str]) -> dic
     return {f"{ns_}/hw/encoder": (JS, [_js(stamps, names, position=y)]),
             f"{ns_}/truth": (JS, [_js(stamps, names, position=q, velocity=qd, effort=te)]),
             f"{ns_}/joint_states": (JS, [_js(stamps, names, position=y, effort=applied)]),
-            f"{ns_}/torque_cmd": (JS, [_js(stamps, [], effort=tau)]),
+            f"{ns_}/torque_cmd": (JS, [_js(stamps, names, effort=tau)]),
             f"{ns_}/hw/torque": (JS, [_js(stamps, names, effort=tau)])}
 
 
@@ -240,8 +240,7 @@ def _single_arm_topics(result, names: list[str]) -> dict:
 
 def _run_columns(result) -> dict:
     """``{topic: (type, [(log_ns, columns), ...])}`` of a run (see the module docstring)."""
-    n = result.scenario.build_model().n
-    names = [f"joint{i + 1}" for i in range(n)]      # as phantom_sim and device name them
+    names = result.scenario.build_model().joint_names    # the physical joints, as the graph names them
     if result.scenario.data.get("type") == "bilateral":
         return _bilateral_topics(result, names)
     return _single_arm_topics(result, names)

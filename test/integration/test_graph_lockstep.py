@@ -107,7 +107,7 @@ class Graph:
         for s in SIDES:
             ns = f"/{s}"
             self.device[s] = DeviceNode(context=c, namespace=ns, parameter_overrides=P(
-                role=s, joint_names=["joint1", "joint2"], torque_limits=[1.0, 1.0],
+                role=s, joint_names=["joint1", "joint3"], torque_limits=[1.0, 1.0],
                 damping=[0.005, 0.005], watchdog_timeout_s=0.05, **sim_time))
             self.observer[s] = ObserverNode(context=c, namespace=ns, parameter_overrides=P(
                 role=s, **scen, **sim_time))

@@ -74,7 +74,8 @@ def test_composed_nodes_have_the_separate_process_names_and_parameters(site):
     val = lambda node, name: node.get_parameter(name).value
     # device: config/nodes/device_master.yaml (keyed /master/device) + the scenario's joint fit (-p)
     assert val(dev, "role") == "master"
-    assert list(val(dev, "joint_names")) == ["joint1", "joint2"]
+    # the 2-DOF Phantom's physical joints 1 and 3 (joint 2 locked), as the model names them
+    assert list(val(dev, "joint_names")) == ["joint1", "joint3"]
     assert list(val(dev, "torque_limits")) == [1.0, 1.0]
     assert list(val(dev, "damping")) == [0.005, 0.005]
     assert val(dev, "watchdog_timeout_s") == 0.05
@@ -86,6 +87,9 @@ def test_composed_nodes_have_the_separate_process_names_and_parameters(site):
     # each node's -p stays its own: nothing leaked to the other nodes of the process
     assert not dev.has_parameter("scenario")
     assert not obs.has_parameter("joint_names") and not ctl.has_parameter("joint_names")
+    # the observer's state names follow the joints too (q1, q3; Te1, Te3)
+    x0 = obs.describe_parameter("x0").description
+    assert "q1, q3, qd1, qd3" in x0 and "Te1, Te3" in x0, x0
 
 
 def test_composed_site_exchange(site):
@@ -116,7 +120,7 @@ def test_composed_site_exchange(site):
             msg = JointState()
             sent.append(max(time.time_ns(), sent[-1] + 1_000_000 if sent else 0))
             msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(sent[-1], 1_000_000_000)
-            msg.name = ["joint1", "joint2"]
+            msg.name = ["joint1", "joint3"]
             msg.position = [0.1, -0.2]
             enc.publish(msg)
             assert spin_until(lambda: len(got["hw/torque"]) > k), {t: len(v) for t, v in got.items()}
@@ -125,6 +129,9 @@ def test_composed_site_exchange(site):
         assert stamps == sent
         assert all(len(m.effort) == 2 and all(math.isfinite(x) for x in m.effort) for m in got["hw/torque"])
         assert list(got["joint_states"][0].position) == [0.1, -0.2]
+        # every JointState of the chain names the physical joints, the command to the device too
+        for topic in ("joint_states", "torque_cmd", "hw/torque"):
+            assert {tuple(m.name) for m in got[topic]} == {("joint1", "joint3")}, topic
     finally:
         ex.shutdown()
         h.destroy_node()
