@@ -81,8 +81,9 @@ from ..scenario import assemble, load_scenario
 from ..control import ENGAGE_RAMP_S, RemoteSample
 from ..estimation.base import Estimate
 from ..safety import BOUND_DEFAULTS, InputGate, PacketGate, PhysicalBounds, make_seq, session_epoch
-from .runtime import (callback_error_values, declare_from_scenario, declare_input_depth, graph_health, guarded,
-                      lock_use_sim_time, now_ns, publish_diagnostics, run_node, SkipCounter)
+from .runtime import (accept_cli_values, callback_error_values, declare_from_scenario,
+                      declare_input_depth, graph_health, guarded, lock_use_sim_time, now_ns,
+                      publish_diagnostics, run_node, SkipCounter)
 
 __all__ = ["ControllerNode", "main", "estimate_from_msg", "READY_QOS"]
 
@@ -132,6 +133,7 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("controller", **kwargs)
+        accept_cli_values(self)            # ros2 param load / set: arrays as ros2cli sends them
         ro = dict(read_only=True)
         self.declare_parameter("role", "master", ParameterDescriptor(
             description="master | slave: which side's law (and gains) of the scenario", **ro))

@@ -67,8 +67,8 @@ from ..scenario import assemble, load_scenario
 from ..network import Link, Packet
 from ..safety import (MAX_EPOCH, PhysicalBounds, check_fields, prepare_bounds, split_seq,
                       stamp_problem)
-from .runtime import (callback_error_values, graph_health, guarded, lock_use_sim_time, now_ns,
-                      publish_diagnostics, run_node)
+from .runtime import (accept_cli_values, callback_error_values, graph_health, guarded,
+                      lock_use_sim_time, now_ns, publish_diagnostics, run_node)
 
 __all__ = ["DelayRelayNode", "main", "DIRECTIONS"]
 
@@ -93,6 +93,7 @@ class DelayRelayNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("delay_relay", **kwargs)
+        accept_cli_values(self)            # ros2 param load / set: arrays as ros2cli sends them
         ro = dict(read_only=True)
         nonneg = [FloatingPointRange(from_value=0.0, to_value=3600.0)]
         self.declare_parameter("scenario", "", ParameterDescriptor(

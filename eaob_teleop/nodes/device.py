@@ -72,7 +72,7 @@ from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
 from ..safety import DeviceSafety, HardwareLimits
-from .runtime import (callback_error_values, declare_input_depth, graph_health, guarded,
+from .runtime import (accept_cli_values, callback_error_values, declare_input_depth, graph_health, guarded,
                       guarded_service, lock_use_sim_time, publish_diagnostics, run_node,
                       SkipCounter)
 
@@ -124,6 +124,7 @@ class DeviceNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("device", **kwargs)
+        accept_cli_values(self)            # ros2 param load / set: arrays as ros2cli sends them
         self.declare_parameter("role", "master", ParameterDescriptor(
             description="master | slave (diagnostics name)", read_only=True))
         self.declare_parameter("joint_names", ["joint1", "joint2", "joint3"], ParameterDescriptor(

@@ -63,9 +63,9 @@ from ..estimation.covariance import as_covariance, as_vector
 from ..estimation.ieaob import IEAOB
 from ..models import make_model
 from ..safety import BOUND_DEFAULTS, InputGate, PhysicalBounds
-from .runtime import (callback_error_values, declare_from_scenario, declare_input_depth, graph_health, guarded,
-                      guarded_service, lock_use_sim_time, now_ns, publish_diagnostics, run_node,
-                      SkipCounter)
+from .runtime import (accept_cli_values, callback_error_values, declare_from_scenario,
+                      declare_input_depth, graph_health, guarded, guarded_service,
+                      lock_use_sim_time, now_ns, publish_diagnostics, run_node, SkipCounter)
 
 __all__ = ["ObserverNode", "main"]
 
@@ -113,6 +113,7 @@ class ObserverNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("observer", **kwargs)
+        accept_cli_values(self)            # ros2 param load / set: arrays as ros2cli sends them
         self.declare_parameter("scenario", "", ParameterDescriptor(
             description="scenario name or path: model and estimator from its estimators.<role> "
                         "entry (as the offline runner); empty: the explicit parameters", read_only=True))

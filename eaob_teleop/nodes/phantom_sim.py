@@ -92,7 +92,8 @@ from sensor_msgs.msg import JointState
 
 from ..scenario import Scenario, assemble, load_scenario
 from ..safety import stamp_problem
-from .runtime import callback_error_values, declare_from_scenario, guarded, publish_diagnostics, run_node
+from .runtime import (accept_cli_values, callback_error_values, declare_from_scenario, guarded,
+                      publish_diagnostics, run_node)
 
 __all__ = ["PhantomSimNode", "SimDevice", "build_devices", "latency_summary", "wall_lag", "progress_line", "main", "SIDES"]
 
@@ -179,6 +180,7 @@ class PhantomSimNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("phantom_sim", **kwargs)
+        accept_cli_values(self)            # ros2 param load / set: arrays as ros2cli sends them
         self._declare_parameters()
         g = self._settings()
         self._build_world(g)

@@ -73,7 +73,7 @@ from ..bag import BagWriter
 from ..bag import metadata as md
 from ..bag.errors import BagError
 from ..bag.writer import BagIOError
-from .runtime import lock_use_sim_time, publish_diagnostics, run_node, with_message_info
+from .runtime import accept_cli_values, lock_use_sim_time, publish_diagnostics, run_node, with_message_info
 
 __all__ = ["RecorderNode", "main", "offered_profile"]
 
@@ -104,6 +104,7 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs) -> None:
         super().__init__("recorder", **kwargs)
+        accept_cli_values(self)            # ros2 param load / set: arrays as ros2cli sends them
         d = ParameterDescriptor
         self.declare_parameter("bag_dir", "bags", d(description="folder of the sessions", read_only=True))
         self.declare_parameter("session", "", d(description="session name (default: session_<UTC time>)",

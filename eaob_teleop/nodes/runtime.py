@@ -320,3 +320,60 @@ def declare_from_scenario(node, name: str, value, source: str, description: str,
         raise ValueError(f"{name}: {got!r} was given, but {source} is {value!r}; with a scenario "
                          f"the scenario decides (drop the parameter or change the scenario)")
     return got
+
+
+def _as_floats(value) -> list[float] | None:
+    """``value`` (a list, or the text of one) as floats, or None if it is not a list of numbers."""
+    if isinstance(value, str):
+        import yaml
+
+        try:
+            value = yaml.safe_load(value)
+        except yaml.YAMLError:
+            return None
+    if not isinstance(value, (list, tuple)) or any(isinstance(x, bool) for x in value):
+        return None
+    try:
+        return [float(x) for x in value]
+    except (TypeError, ValueError):
+        return None
+
+
+def _as_float(value) -> float | None:
+    if isinstance(value, bool):
+        return None
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return None
+
+
+def _coerce(node, param):
+    """``param`` with the declared float type where ros2cli's type guess missed it, else as is."""
+    from rclpy.parameter import Parameter
+
+    T = Parameter.Type
+    if not node.has_parameter(param.name) or param.type_ == T.NOT_SET:
+        return param
+    declared = node.get_parameter(param.name).type_
+    if declared == T.DOUBLE_ARRAY and param.type_ in (T.STRING, T.STRING_ARRAY, T.INTEGER_ARRAY):
+        values = _as_floats(param.value)
+        if values is not None:
+            return Parameter(param.name, T.DOUBLE_ARRAY, values)
+    elif declared == T.DOUBLE and param.type_ in (T.STRING, T.INTEGER):
+        value = _as_float(param.value)
+        if value is not None:
+            return Parameter(param.name, T.DOUBLE, value)
+    return param
+
+
+def accept_cli_values(node) -> None:
+    """Take parameter sets as ros2cli sends them. ``ros2 param load`` (rclpy's
+    ``parameter_dict_from_yaml_file``) and ``ros2 param set`` guess each value's type by
+    re-parsing its text as YAML 1.1, where ``1e-07`` is not a float (no dot): a dumped array
+    such as ``Q: [1.0e-07, ..., 0.0001]`` arrives as a STRING (or a STRING_ARRAY), ``1e-07`` alone
+    as a STRING, ``[0, 0]`` as an INTEGER_ARRAY, and rclpy refuses each ("Wrong parameter type";
+    ros2/ros2cli#834, ros2/rclpy#1672). Declared double and double-array parameters take such a
+    value when every entry is a number (a pre-set callback converts it before rclpy's type check);
+    the node's own checks then apply as to any set. Anything else is left to rclpy's refusal."""
+    node.add_pre_set_parameters_callback(lambda params: [_coerce(node, p) for p in params])
