@@ -110,8 +110,13 @@ def build_law(spec: dict, model, side: str, delay_bounds=None, *, key: str = "co
         spec: the mapping.
         model: this side's assumed model.
         side: ``"master"`` or ``"slave"``.
-        delay_bounds: the channel's bounds (``Link.delay_bounds`` or ``(t1max, t2max)``), for the
-            stability checks; overrides a ``delay_bounds`` entry of the spec.
+        delay_bounds: the channel's bounds (``Link.stability_bounds()``, ``Link.delay_bounds``
+            or ``(t1max, t2max)``), for the stability checks. A ``delay_bounds`` entry of the spec
+            (shared or in the side's sub-mapping) is a bound the user states and wins over the
+            channel's (e.g. a known network bound, or a design bound to check the gains
+            against); it must be finite and is checked under its own key. The law's
+            ``delay_bounds_source`` says which: ``"<key>[.<side>].delay_bounds"``, ``"channel"`` or None
+            (neither given: an ideal channel, (0, 0)).
         key: the dotted key errors name.
 
     Raises:
@@ -148,7 +153,9 @@ def build_law(spec: dict, model, side: str, delay_bounds=None, *, key: str = "co
             known = sorted(allowed | {a for names in aliases.values() for a in names})
             raise ConfigError(f"{key}.{k}", f"unknown option for {kind}; known: {', '.join(known)}",
                               opts[k])
-    if delay_bounds is not None:
+    stated = (f"{key}.{side}.delay_bounds" if "delay_bounds" in (spec.get(side) or {}) else
+              f"{key}.delay_bounds" if "delay_bounds" in opts else None)
+    if delay_bounds is not None and not stated:
         opts["delay_bounds"] = delay_bounds
     missing = [p.name for p in params.values()
                if p.default is inspect.Parameter.empty and p.kind is p.POSITIONAL_OR_KEYWORD
@@ -159,6 +166,8 @@ def build_law(spec: dict, model, side: str, delay_bounds=None, *, key: str = "co
             name = {v: k for k, v in _SIDE_ALIASES[kind][side].items()}.get(name, name)
         raise ConfigError(f"{key}.{name}", f"required for {kind} ({side})", has_value=False)
     try:
-        return cls(model, side, prefix=key, **opts)
+        law = cls(model, side, prefix=key, **opts)
     except TypeError as exc:  # pragma: no cover - guarded by the checks above
         raise ConfigError(key, str(exc), has_value=False) from None
+    law.delay_bounds_source = stated or ("channel" if delay_bounds is not None else None)
+    return law

@@ -163,7 +163,10 @@ def parse_delay_bounds(value, *, prefix: str = "") -> tuple[float, float]:
     """``(t1max, t2max)``: the largest one-way delays master -> slave (t1) and slave -> master (t2).
 
     Accepts None (an ideal channel: (0, 0)), ``(t1max, t2max)``, ``((lo1, hi1), (lo2, hi2))``, or
-    ``Link.delay_bounds``'s ``{"forward": (lo, hi), "backward": (lo, hi)}``.
+    ``Link.stability_bounds()``'s / ``Link.delay_bounds``'s ``{"forward": (lo, hi), "backward":
+    (lo, hi)}``. The bounds must be finite: a channel with an unbounded delay gives its
+    ``bound_quantile`` point through ``Link.stability_bounds()`` (what the scenario builder
+    passes), so an infinite bound here is one the caller stated.
 
     Raises:
         ConfigError: anything else, or a negative / non-finite bound (key ``delay_bounds``).
@@ -258,6 +261,10 @@ class BilateralLaw:
 
     #: the law's name in scenario files (``controller: {type: ...}``)
     name: str = ""
+    #: where t1max / t2max came from (set by ``build_law``): ``"controller.delay_bounds"`` (the
+    #: user stated them), ``"channel"`` (the channel's bounds, an unbounded delay's quantile), or
+    #: None (a law built directly, or without bounds)
+    delay_bounds_source: str | None = None
 
     def __init__(self, model, side: str, *, delay_bounds=None, max_age_s=None, safe_damping=None,
                  tau_max=None, prefix: str = "") -> None:

@@ -32,6 +32,7 @@ Findings: docs/findings/network.md#channel
 from __future__ import annotations
 
 import heapq
+import logging
 import math
 import os
 from collections import deque
@@ -44,7 +45,8 @@ import numpy as np
 from ..errors import ConfigError
 from ._checks import boolean, join, mapping, number, probability
 from ._random import Uniform01, as_generator
-from .delay import ConstantDelay, DelayModel, NormalDelay, TraceDelay, UniformDelay
+from .delay import (DEFAULT_BOUND_QUANTILE, ConstantDelay, DelayModel, NormalDelay, TraceDelay,
+                    UniformDelay)
 from .loss import BernoulliLoss, GilbertElliottLoss, LossModel
 from .packet import Packet
 
@@ -52,6 +54,11 @@ __all__ = ["Channel", "ChannelStats", "Link", "build_channel", "validate_channel
            "DELAY_TYPES", "LOSS_TYPES"]
 
 DELAY_TYPES = ("constant", "uniform", "normal", "trace")
+#: the delay types without an upper bound (their stability bound is a quantile, ``bound_quantile``)
+UNBOUNDED_DELAY_TYPES = ("normal",)
+#: the logger of the one warning a Link gives when a stability bound is a quantile
+LOGGER_NAME = "eaob_teleop.network"
+logger = logging.getLogger(LOGGER_NAME)
 LOSS_TYPES = ("none", "bernoulli", "gilbert_elliott")
 
 
@@ -286,6 +293,14 @@ class Channel:
         """``(lo, hi)`` bounds of the delay any packet sees (FIFO holding stays inside them)."""
         return self.delay_model.bounds
 
+    @property
+    def stability_bound(self) -> tuple[float, float | None]:
+        """``(t_max, q)`` of :meth:`DelayModel.stability_bound`: the delay model's upper bound
+        and None, or for an unbounded delay its ``q``-quantile and ``q``. A quantile bounds one
+        draw; with FIFO delivery a packet also waits behind a late predecessor, so somewhat more
+        than ``1 - q`` of the packets can arrive later than ``t_max``."""
+        return self.delay_model.stability_bound()
+
     def delivery_log(self) -> dict[str, np.ndarray]:
         """Per delivery (``record=True``): ``index`` (send order), ``seq``, ``send_time``,
         ``arrival_time`` and ``delay`` arrays, in delivery order."""
@@ -305,7 +320,8 @@ class Channel:
 _DELAY_KEYS = {
     "constant": ({"type", "value"}, {"value"}),
     "uniform": ({"type", "min", "max", "hold_s"}, {"min", "max"}),
-    "normal": ({"type", "mean", "jitter_std", "min", "truncate", "hold_s"}, {"mean", "jitter_std"}),
+    "normal": ({"type", "mean", "jitter_std", "min", "truncate", "hold_s", "bound_quantile"},
+               {"mean", "jitter_std"}),
     "trace": ({"type", "file", "times", "delays", "interpolation", "repeat"}, set()),
 }
 _LOSS_KEYS = {
@@ -356,6 +372,11 @@ def _build_delay(spec, key: str, base_dir: Path | None) -> DelayModel:
             raise ConfigError(key, "a list means uniform [min, max]: expected two values", spec)
         with _rekey(key, {"a": "0", "b": "1"}):
             return UniformDelay(spec[0], spec[1])
+    if isinstance(spec, dict) and "bound_quantile" in spec and spec.get("type") in _DELAY_KEYS \
+            and spec["type"] not in UNBOUNDED_DELAY_TYPES:
+        raise ConfigError(join(key, "bound_quantile"), f"a {spec['type']} delay is bounded (the "
+                          "stability conditions take its largest value); bound_quantile is for an "
+                          f"unbounded delay ({', '.join(UNBOUNDED_DELAY_TYPES)})", spec["bound_quantile"])
     kind = _typed(key, spec, _DELAY_KEYS, "delay")
     if kind == "constant":
         with _rekey(key, {"d": "value"}):
@@ -367,7 +388,8 @@ def _build_delay(spec, key: str, base_dir: Path | None) -> DelayModel:
         with _rekey(key, {}):
             return NormalDelay(spec["mean"], spec["jitter_std"], spec.get("min", 0.0),
                                truncate=spec.get("truncate", "clip"),
-                               hold_s=spec.get("hold_s", 0.0))
+                               hold_s=spec.get("hold_s", 0.0),
+                               bound_quantile=spec.get("bound_quantile", DEFAULT_BOUND_QUANTILE))
     # trace
     has_file = "file" in spec
     has_arrays = "times" in spec or "delays" in spec
@@ -427,7 +449,8 @@ def validate_channel_spec(spec, key: str = "channel", base_dir: str | os.PathLik
         delay: [0.04, 0.2]                           # uniform [min, max], s
         delay: {type: constant, value: 0.1}
         delay: {type: uniform, min: 0.04, max: 0.2, hold_s: 0}
-        delay: {type: normal, mean: 0.1, jitter_std: 0.02, min: 0, truncate: clip|resample, hold_s: 0}
+        delay: {type: normal, mean: 0.1, jitter_std: 0.02, min: 0, truncate: clip|resample, hold_s: 0,
+                bound_quantile: 0.999}               # unbounded: the stability bound's quantile
         delay: {type: trace, file: traces/wan.csv, interpolation: previous|linear, repeat: false}
         delay: {type: trace, times: [0, 1, 2], delays: [0.1, 0.2, 0.1]}
         loss: null | {type: none} | {type: bernoulli, p: 0.01}
@@ -489,6 +512,8 @@ class Link:
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ConfigError(join(key, "seed"), "expected a non-negative integer", seed)
         self.seed = int(seed)
+        self.key = key
+        self._bound_warned = False
         if backward_spec is None:
             backward_spec = forward_spec
         self.forward = build_channel(forward_spec, np.random.default_rng([self.seed, 0]),
@@ -511,6 +536,46 @@ class Link:
     def delay_bounds(self) -> dict[str, tuple[float, float]]:
         """``{"forward": (lo, hi), "backward": (lo, hi)}``: t1max and t2max are the ``hi``."""
         return {"forward": self.forward.delay_bounds, "backward": self.backward.delay_bounds}
+
+    def stability_bounds(self, *, warn: bool = True) -> dict[str, tuple[float, float]]:
+        """``{"forward": (lo, t1max), "backward": (lo, t2max)}``, what the delayed laws'
+        stability conditions take (``build_law``'s ``delay_bounds``): equal to
+        :attr:`delay_bounds` where both directions are bounded; an unbounded direction's upper
+        bound is its delay's ``bound_quantile`` point (:attr:`Channel.stability_bound`).
+
+        With ``warn`` (the laws that run; the scenario validation passes False) the first call
+        on this Link that takes a quantile logs one WARNING on ``eaob_teleop.network`` naming
+        the directions, the quantile and the values: the theorems' delay bound then holds with
+        that probability per draw, not surely. Later calls log nothing (one line per run, for
+        both sides' laws)."""
+        out, used = {}, []
+        for name, t_name in (("forward", "t1max"), ("backward", "t2max")):
+            ch = getattr(self, name)
+            t_max, q = ch.stability_bound
+            out[name] = (ch.delay_bounds[0], t_max)
+            if q is not None:
+                used.append((name, t_name, t_max, q, ch.delay_model.spec()["type"]))
+        if used and warn and not self._bound_warned:
+            self._bound_warned = True
+            logger.warning(
+                "%s: %s delay unbounded (%s): the stability conditions take %s, so the theorems' "
+                "delay bound holds with probability %s per delay draw, not surely (%s.<direction>."
+                "delay.bound_quantile sets the quantile, 0.5 < q < 1; controller.delay_bounds "
+                "states a bound)",
+                self.key, " and ".join(u[0] for u in used), ", ".join(sorted({u[4] for u in used})),
+                " and ".join(f"{tn} = {t:.4g} s (the {n} delay's {q:g} quantile)"
+                             for n, tn, t, q, _ in used),
+                " / ".join(f"{q:g}" for q in sorted({u[3] for u in used})), self.key)
+        return out
+
+    def stability_notes(self) -> dict[str, dict]:
+        """Per direction ``{"delay_bound_s": t_max, "delay_bound_quantile": q | None}`` of
+        :attr:`Channel.stability_bound` (None: the model's sure upper bound), for metrics."""
+        out = {}
+        for name in ("forward", "backward"):
+            t_max, q = getattr(self, name).stability_bound
+            out[name] = {"delay_bound_s": t_max, "delay_bound_quantile": q}
+        return out
 
     def stats(self) -> dict[str, dict]:
         """``{"forward": ChannelStats.as_dict(), "backward": ...}``."""

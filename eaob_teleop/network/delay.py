@@ -15,6 +15,13 @@ the ``rng`` argument of the constructors is for using a model on its own.
   the last sample at or before ``t``) or linearly interpolated, held flat outside its span (or
   repeated periodically).
 
+Every model has ``quantile(p)``, the p-quantile of one draw (the marginal distribution of
+``sample(t)``; a held model has the same marginal), and ``bounds``. The delayed laws' stability
+conditions need an upper bound ``t_max``: :meth:`DelayModel.stability_bound` gives the model's
+sure upper bound where it is finite, else (an unbounded normal delay) its ``bound_quantile``
+point (default :data:`DEFAULT_BOUND_QUANTILE`, 0.999; ``delay.bound_quantile`` in a channel spec,
+0.5 < q < 1), and says which.
+
 ``hold_s > 0`` (uniform, normal) keeps one draw for every send time in the window
 ``[k hold_s, (k+1) hold_s)`` (boundaries with a 1e-9 relative tolerance, so that ``t = 0.3``
 opens the fourth 0.1 s window despite float rounding): a delay that is piecewise constant in time rather than independent
@@ -28,6 +35,7 @@ import copy
 import math
 import os
 from pathlib import Path
+from statistics import NormalDist
 
 import numpy as np
 
@@ -35,7 +43,29 @@ from ..errors import ConfigError
 from ._checks import choice, number
 from ._random import StandardNormal, Uniform01, as_generator
 
-__all__ = ["DelayModel", "ConstantDelay", "UniformDelay", "NormalDelay", "TraceDelay"]
+__all__ = ["DelayModel", "ConstantDelay", "UniformDelay", "NormalDelay", "TraceDelay",
+           "DEFAULT_BOUND_QUANTILE", "check_bound_quantile"]
+
+#: the quantile an unbounded delay's stability bound is taken at unless its spec says otherwise
+DEFAULT_BOUND_QUANTILE = 0.999
+
+_STD_NORMAL = NormalDist()
+
+
+def check_bound_quantile(key: str, v) -> float:
+    """A stability-bound quantile: a number with 0.5 < q < 1 (the median or less is no bound;
+    1 is the unbounded distribution's infinite maximum)."""
+    q = number(key, v)
+    if not 0.5 < q < 1.0:
+        raise ConfigError(key, "must be a quantile with 0.5 < q < 1 (e.g. 0.999: the 99.9 % point)", v)
+    return q
+
+
+def _probability_arg(p) -> float:
+    x = number("p", p)
+    if not 0.0 <= x <= 1.0:
+        raise ConfigError("p", "a quantile's probability must be in [0, 1]", p)
+    return x
 
 
 class DelayModel:
@@ -47,6 +77,8 @@ class DelayModel:
     """
 
     stochastic = True
+    #: the quantile :meth:`stability_bound` takes when the model is unbounded
+    bound_quantile: float = DEFAULT_BOUND_QUANTILE
 
     def __init__(self, rng=None) -> None:
         self._bind(as_generator(rng) if self.stochastic else None)
@@ -68,8 +100,28 @@ class DelayModel:
     @property
     def bounds(self) -> tuple[float, float]:
         """``(lo, hi)`` with ``lo <= sample(t) <= hi`` for every t (``hi`` may be inf): the
-        ``t_max`` the delayed laws' stability conditions take."""
+        ``t_max`` the delayed laws' stability conditions take (see :meth:`stability_bound`)."""
         raise NotImplementedError
+
+    def quantile(self, p: float) -> float:
+        """The ``p``-quantile (s) of one draw, ``inf{x: P(delay <= x) >= p}`` for p in [0, 1]:
+        ``quantile(0)`` is the lower bound, ``quantile(1)`` the upper one (may be inf).
+
+        Raises:
+            ConfigError: ``p`` outside [0, 1] or not a number (key ``p``).
+        """
+        raise NotImplementedError
+
+    def stability_bound(self) -> tuple[float, float | None]:
+        """``(t_max, q)``: the upper delay bound the delayed laws' stability conditions take.
+        Where the model's upper bound (``bounds[1]``) is finite it is that bound and ``q`` is
+        None (a sure bound); for an unbounded model it is ``quantile(q)`` at the model's
+        ``bound_quantile`` ``q`` (a probabilistic bound: a draw exceeds it with probability 1 - q)."""
+        hi = self.bounds[1]
+        if math.isfinite(hi):
+            return hi, None
+        q = self.bound_quantile
+        return self.quantile(q), q
 
     def spec(self) -> dict:
         """The config dict that :func:`~eaob_teleop.network.channel.build_channel` accepts."""
@@ -95,6 +147,10 @@ class ConstantDelay(DelayModel):
     @property
     def bounds(self) -> tuple[float, float]:
         return (self.d, self.d)
+
+    def quantile(self, p: float) -> float:
+        _probability_arg(p)
+        return self.d
 
     def spec(self) -> dict:
         return {"type": "constant", "value": self.d}
@@ -156,6 +212,10 @@ class UniformDelay(_Held):
     def bounds(self) -> tuple[float, float]:
         return (self.a, self.b)
 
+    def quantile(self, p: float) -> float:
+        """``a + p (b - a)``."""
+        return self.a + _probability_arg(p) * (self.b - self.a)
+
     @property
     def mean(self) -> float:
         return 0.5 * (self.a + self.b)
@@ -175,15 +235,20 @@ class NormalDelay(_Held):
             netem does with negative jitter); ``"resample"`` redraws until ``x >= min`` (the
             truncated normal distribution; refused if P(x >= min) < 1e-3).
         hold_s: 0 (default) draws per packet; > 0 holds one draw per window of send time.
+        bound_quantile: with ``jitter_std > 0`` the delay has no upper bound; the delayed laws'
+            stability conditions then take this quantile as ``t_max`` (0.5 < q < 1, default
+            :data:`DEFAULT_BOUND_QUANTILE` = 0.999, :meth:`DelayModel.stability_bound`).
         rng: Generator or seed, for use outside a channel.
 
     Raises:
-        ConfigError: negative or non-finite argument, unknown ``truncate``, or ``resample`` with
-            ``min`` too far above the mean.
+        ConfigError: negative or non-finite argument, unknown ``truncate``, ``resample`` with
+            ``min`` too far above the mean, ``bound_quantile`` not in (0.5, 1).
     """
 
     def __init__(self, mean: float, jitter_std: float, min: float = 0.0, *,  # noqa: A002
-                 truncate: str = "clip", hold_s: float = 0.0, rng=None) -> None:
+                 truncate: str = "clip", hold_s: float = 0.0,
+                 bound_quantile: float = DEFAULT_BOUND_QUANTILE, rng=None) -> None:
+        self.bound_quantile = check_bound_quantile("bound_quantile", bound_quantile)
         self.mean_raw = number("mean", mean, minimum=0.0)
         self.jitter_std = number("jitter_std", jitter_std, minimum=0.0)
         self.min = number("min", min, minimum=0.0)
@@ -221,9 +286,30 @@ class NormalDelay(_Held):
             return (m, m)
         return (self.min, math.inf)
 
+    def quantile(self, p: float) -> float:
+        """The quantile of the truncated distribution. ``clip``: ``max(min, mean + jitter_std
+        z_p)`` with ``z_p`` the standard normal p-quantile (the point mass at ``min`` holds
+        every p up to P(x < min)); ``resample``: the truncated normal's, ``mean + jitter_std
+        z_u`` with ``u = F(min) + p (1 - F(min))`` (computed from the upper tail, so p near 1
+        keeps its precision). ``quantile(1)`` is inf (unless ``jitter_std`` is 0)."""
+        p = _probability_arg(p)
+        if self.jitter_std == 0.0:
+            return max(self.mean_raw, self.min)
+        if p >= 1.0:
+            return math.inf
+        if p <= 0.0:
+            return self.min
+        tail = 1.0 - p                              # P(delay > x) wanted
+        if self.truncate == "resample":
+            z0 = (self.min - self.mean_raw) / self.jitter_std
+            tail *= 0.5 * math.erfc(z0 / math.sqrt(2.0))      # times P(x >= min)
+        x = self.mean_raw - self.jitter_std * _STD_NORMAL.inv_cdf(tail)
+        return max(self.min, x)
+
     def spec(self) -> dict:
         return {"type": "normal", "mean": self.mean_raw, "jitter_std": self.jitter_std,
-                "min": self.min, "truncate": self.truncate, "hold_s": self.hold_s}
+                "min": self.min, "truncate": self.truncate, "hold_s": self.hold_s,
+                "bound_quantile": self.bound_quantile}
 
 
 class TraceDelay(DelayModel):
@@ -341,6 +427,16 @@ class TraceDelay(DelayModel):
     @property
     def bounds(self) -> tuple[float, float]:
         return (float(self.delays.min()), float(self.delays.max()))
+
+    def quantile(self, p: float) -> float:
+        """The empirical p-quantile of the trace's delay samples (each sample counts once,
+        whatever time it covers): the smallest recorded delay with at least a fraction p of the
+        samples at or below it (``numpy.quantile(..., method="inverted_cdf")``); 0 and 1 give
+        the smallest and largest sample."""
+        p = _probability_arg(p)
+        if p <= 0.0:
+            return float(self.delays.min())
+        return float(np.quantile(self.delays, p, method="inverted_cdf"))
 
     def spec(self) -> dict:
         out = {"type": "trace"}

@@ -28,7 +28,12 @@ Metrics (metrics.json): ``estimators.<side>_<name>`` with ``force_rmse`` against
 truth (master: the observer's te against -T_h; slave: against T_e), ``tracking`` per (5.15):
 ``position_rms_free`` = RMS over free motion (slave not in contact) of fk(q_m) - fk(q_s) per task
 axis, ``torque_rms_contact`` = RMS over contact of T_h - T_e per joint (truth), and
-``intervals.contact`` (slave truth contact, listed); plus ``channel`` statistics per direction.
+``intervals.contact`` (slave truth contact, listed); plus ``channel`` statistics per direction
+(``forward`` master -> slave, ``backward``): the channel's counters and delays, and ``delay_bound_s`` / ``delay_bound_quantile``, the upper delay bound the
+stability conditions take from that direction (the delay model's own, quantile null; for an
+unbounded delay its ``bound_quantile`` point, :meth:`eaob_teleop.network.Link.stability_bounds`);
+``stability_delay_bounds.<side>``: the ``t1max`` / ``t2max`` each law took and their ``source``
+(``channel``, or ``controller.delay_bounds`` when the file states them).
 Other readings in ``tracking`` (extra keys): ``torque_rms_contact_delayed`` / ``_displayed`` /
 ``torque_ms_contact`` (:func:`eaob_teleop.run.metrics.delayed_torque_readings`) and, for the delayed
 P+d law, ``contact_error_terms`` (:func:`eaob_teleop.run.metrics.pd_contact_error_terms`); for the
@@ -86,6 +91,9 @@ class BilateralResult:
     t_end_s: float = 0.0
     channel_log: dict = field(default_factory=dict)
     names: dict = field(default_factory=dict)
+    #: per direction ``{"delay_bound_s", "delay_bound_quantile"}``: the upper delay bound the
+    #: stability conditions take from the channel (``Link.stability_notes``)
+    delay_bound_notes: dict = field(default_factory=dict)
 
 
 # --------------------------------------------------------------------------------------------
@@ -322,6 +330,7 @@ def _result(cfg, model, sides, runs, link, t, samples, failure, wall0) -> Bilate
                              t_end_s=float(ts[-1]) if samples else 0.0,
                              names={s: sides[s].name for s in SIDES})
     result.channel_log = {"forward": link.forward.stats.as_dict(), "backward": link.backward.stats.as_dict()}
+    result.delay_bound_notes = link.stability_notes()
     result.laws = {s: sides[s].law for s in SIDES}
     result.wall_time_s = time.perf_counter() - wall0
     result.metrics = bilateral_metrics(result)
@@ -447,6 +456,8 @@ def bilateral_metrics(result: BilateralResult) -> dict:
         chan[direction] = {k: st.get(k) for k in ("sent", "delivered", "delivered_unique", "dropped",
                                                    "duplicated", "reordered", "in_flight",
                                                    "delay_min", "delay_mean", "delay_max", "delay_last")}
+        chan[direction].update(result.delay_bound_notes.get(direction)
+                               or {"delay_bound_s": None, "delay_bound_quantile": None})
     age = {}
     for side, lp in result.loops.items():
         ra = lp.arrays["remote_age"]
@@ -458,6 +469,9 @@ def bilateral_metrics(result: BilateralResult) -> dict:
               for side, lp in result.loops.items()}
     warnings = {side: list(getattr(law, "stability_warnings", []))
                 for side, law in getattr(result, "laws", {}).items()}
+    bounds = {side: {"t1max": law.t1max, "t2max": law.t2max,
+                     "source": getattr(law, "delay_bounds_source", None)}
+              for side, law in getattr(result, "laws", {}).items()}
     return _metrics.json_safe({
         "scenario": result.scenario.name,
         "type": "bilateral",
@@ -477,6 +491,7 @@ def bilateral_metrics(result: BilateralResult) -> dict:
         "failure": result.failure or None,
         "t_end_s": result.t_end_s,
         "stability_warnings": warnings,
+        "stability_delay_bounds": bounds,
         "wall_time_s": result.wall_time_s,
         "wall_s_per_sim_s": result.wall_time_s / max(result.t_end_s, 1e-9),
         "overrides": list(result.scenario.overrides),

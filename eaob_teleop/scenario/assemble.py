@@ -168,11 +168,18 @@ def build_link(cfg: Scenario, seed: int | None = None):
 
 
 def build_law(cfg: Scenario, side: str, model, link=None):
-    """One side's bilateral law, with the channel's delay bounds (built if not given)."""
+    """One side's bilateral law, with the channel's stability bounds (``Link.stability_bounds``:
+    its delay bounds, an unbounded delay's ``bound_quantile`` point; the link is built if not
+    given). A ``controller.delay_bounds`` the file states wins (``build_law``). The warning that
+    a bound is a quantile is logged once per link: once per run for both sides' laws."""
     from ..control import build_law as build
 
     link = build_link(cfg) if link is None else link
-    return build(cfg.data["controller"], model, side, delay_bounds=link.delay_bounds)
+    spec = cfg.data["controller"]
+    sub = spec.get(side) if isinstance(spec, dict) else None
+    stated = isinstance(spec, dict) and ("delay_bounds" in spec
+                                         or isinstance(sub, dict) and "delay_bounds" in sub)
+    return build(spec, model, side, delay_bounds=link.stability_bounds(warn=not stated))
 
 
 def build_arm_controller(cfg: Scenario, model):

@@ -516,7 +516,10 @@ def _bilateral_world(data: dict, model) -> None:
     control_log.setLevel(logging.ERROR)
     try:
         for side in SIDES:
-            build_law(data["controller"], model, side, delay_bounds=link.delay_bounds)
+            # the bounds the laws that run take (an unbounded delay's quantile; its warning
+            # is theirs, once per run)
+            build_law(data["controller"], model, side,
+                      delay_bounds=link.stability_bounds(warn=False))
     finally:
         control_log.setLevel(level)
 

@@ -26,6 +26,13 @@ DURATION_S = 0.5
 #: entries that describe the run's machine, not its result: wall-clock figures and which
 #: compiled paths ran (recorded separately, as ``paths``)
 WALL_KEYS = ("wall_time_s", "wall_s_per_sim_s", "us_per_step", "native")
+#: metrics.json keys added after the recording (issue 13), as paths (``*``: every key there).
+#: test_golden compares every other key to the recording exactly as before (a recording that
+#: has one of these compares it too) and checks these by their definitions
+#: (test_golden.check_added_keys): the delay bound the stability
+#: conditions take per direction and the bounds each law took.
+ADDED_KEYS = (("channel", "*", "delay_bound_s"),
+              ("channel", "*", "delay_bound_quantile"), ("stability_delay_bounds",))
 
 
 def strip_wall(o):
@@ -35,6 +42,28 @@ def strip_wall(o):
     if isinstance(o, list):
         return [strip_wall(v) for v in o]
     return o
+
+
+def without_added(got: dict, want: dict) -> dict:
+    """``got`` (a metrics dict) without the :data:`ADDED_KEYS` that ``want`` (the recording)
+    does not have; every other entry, and an added key the recording has, is kept."""
+
+    def strip(g, w, path):
+        if not isinstance(g, dict) or not isinstance(w, dict):
+            return g
+        head, rest = path[0], path[1:]
+        out = dict(g)
+        for k in (list(g) if head == "*" else [head] if head in g else []):
+            if not rest:
+                if k not in w:
+                    del out[k]
+            elif k in w:
+                out[k] = strip(g[k], w[k], rest)
+        return out
+
+    for path in ADDED_KEYS:
+        got = strip(got, want, path)
+    return got
 
 
 def array_digest(path: Path) -> dict[str, str]:

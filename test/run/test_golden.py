@@ -7,6 +7,9 @@ of short canary runs matches), every run must be bit-identical. Elsewhere (no C 
 another BLAS build or -march: the IEAOB numpy step alone differs by ~1e-9) the metrics of every
 stable run are compared to a relative 1e-6, and a run that diverged must diverge again (its exit
 code and ``stable``): the sample at which a blow-up crosses its bound may move with rounding.
+Keys added to metrics.json after the recording (``golden.ADDED_KEYS``: the channel's
+stability delay bounds) are checked by their definitions
+(:func:`check_added_keys`) and left out of the comparison only where the recording lacks them.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ import math
 
 import pytest
 
-from golden import GOLDEN, fingerprint, paths_in_use, run_one
+from golden import GOLDEN, fingerprint, paths_in_use, run_one, without_added
 
 DOC = json.loads(GOLDEN.read_text(encoding="utf-8"))
 
@@ -43,11 +46,32 @@ def _close(a, b, where=""):
         assert a == b, f"{where}: {a!r} != {b!r}"
 
 
+def check_added_keys(name: str, metrics: dict) -> None:
+    """The keys added after the recording (golden.ADDED_KEYS), by their definitions: per
+    direction the stability bound is the delay model's own upper
+    bound (every scenario file's delays are bounded: no quantile); each law took those bounds
+    from the channel."""
+    from eaob_teleop.scenario import assemble, load_scenario
+
+    if "channel" not in metrics:                # single arm
+        return
+    link = assemble.build_link(load_scenario(name))
+    for direction, c in metrics["channel"].items():
+        assert c["delay_bound_quantile"] is None, direction
+        assert c["delay_bound_s"] == link.delay_bounds[direction][1], direction
+    for side, b in metrics["stability_delay_bounds"].items():
+        assert b == {"t1max": metrics["channel"]["forward"]["delay_bound_s"],
+                     "t2max": metrics["channel"]["backward"]["delay_bound_s"],
+                     "source": "channel"}, side
+
+
 @pytest.mark.parametrize("name", sorted(DOC["scenarios"]))
 def test_scenario_results_unchanged(name, tmp_path, exact):
     want = DOC["scenarios"][name]
     got = run_one(name, tmp_path)
     assert got["rc"] == want["rc"]
+    check_added_keys(name, got["metrics"])
+    got["metrics"] = without_added(got["metrics"], want["metrics"])
     if exact:
         assert got["metrics"] == want["metrics"]
         assert got["arrays"] == want["arrays"]
@@ -56,6 +80,26 @@ def test_scenario_results_unchanged(name, tmp_path, exact):
         assert sorted(got["arrays"]) == sorted(want["arrays"])
     else:
         assert got["metrics"]["stable"] is False
+
+
+def test_only_the_added_keys_are_left_out_of_the_comparison():
+    import copy
+
+    want = DOC["scenarios"]["thesis_5_4_3"]["metrics"]
+    got = copy.deepcopy(want)
+    got["channel"]["forward"]["delay_bound_s"] = 0.2
+    got["stability_delay_bounds"] = {"master": {"t1max": 0.2}}
+    assert without_added(got, want) == want
+    changed = copy.deepcopy(got)
+    changed["channel"]["forward"]["sent"] += 1             # an existing key still compares
+    assert without_added(changed, want) != want
+    unknown = copy.deepcopy(got)
+    unknown["channel"]["forward"]["surprise"] = 1           # so does any other new key
+    assert without_added(unknown, want) != want
+    recorded = copy.deepcopy(got)                           # a recording that has them compares them
+    assert without_added(got, recorded) == recorded
+    recorded["channel"]["forward"]["delay_bound_s"] = 0.3
+    assert without_added(got, recorded) != recorded
 
 
 def test_the_recording_covers_every_scenario_file():
