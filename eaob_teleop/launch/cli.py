@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from .graph import CONFIG_DIR, LaunchError, graph_processes, recorder_processes, relay_processes, site_processes
+from .hosts import Hosts, can_make_namespaces, two_host_processes
 from .supervise import Supervisor
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -27,15 +28,19 @@ USAGE = {
     "run_slave": "[--sim] [--realtime|--lockstep] [--composed] [--scenario NAME] [--duration S]",
     "run_relay": "[--realtime|--lockstep] [--scenario NAME] [--duration S]",
     "run_recorder": "[--realtime|--lockstep] [--bag-dir DIR] [--session NAME] [--duration S]",
+    "run_two_hosts": "[--realtime|--lockstep] [--composed] [--scenario NAME] [--duration S] "
+                     "[--bag-dir DIR] [--session NAME] [--no-record]",
 }
 #: the options that take a value, per script
 VALUED = {"run_all": ("--duration", "--bag-dir", "--session"),
           "run_master": ("--scenario", "--duration"), "run_slave": ("--scenario", "--duration"),
-          "run_relay": ("--scenario", "--duration"), "run_recorder": ("--bag-dir", "--session", "--duration")}
+          "run_relay": ("--scenario", "--duration"), "run_recorder": ("--bag-dir", "--session", "--duration"),
+          "run_two_hosts": ("--scenario", "--duration", "--bag-dir", "--session")}
 FLAGS = {"run_all": ("--realtime", "--lockstep", "--composed", "--no-record"),
          "run_master": ("--sim", "--realtime", "--lockstep", "--composed"),
          "run_slave": ("--sim", "--realtime", "--lockstep", "--composed"),
-         "run_relay": ("--realtime", "--lockstep"), "run_recorder": ("--realtime", "--lockstep")}
+         "run_relay": ("--realtime", "--lockstep"), "run_recorder": ("--realtime", "--lockstep"),
+         "run_two_hosts": ("--realtime", "--lockstep", "--composed", "--no-record")}
 
 
 class _Exit(Exception):
@@ -127,7 +132,34 @@ def _processes(script: str, o: dict, sup: Supervisor) -> list:
         return site_processes(side, o["scenario"], mode=o["mode"], composed=o["composed"], sim=o["sim"])
     if script == "run_relay":
         return relay_processes(o["scenario"], mode=o["mode"])
+    if script == "run_two_hosts":
+        return _two_host_processes(o, sup, domain)
     return recorder_processes(o["bag_dir"], o["session"] or None, mode=o["mode"])
+
+
+def _two_host_processes(o: dict, sup: Supervisor, domain: str) -> list:
+    """run_two_hosts: make the hosts (removed by :func:`main` through ``sup.cleanups``), save the scenario
+    into each host's recording, the graph-up probe on the relay host (it sees every node)."""
+    ok, why = can_make_namespaces()
+    if not ok:
+        raise LaunchError(f"two hosts on this machine need network namespaces: {why}")
+    hosts = Hosts().create()
+
+    def remove() -> None:
+        hosts.remove()
+        sup.log("hosts removed")
+    sup.cleanups.append(remove)
+    sup.log(f"hosts {', '.join(f'{h} ({hosts.ns(h)})' for h in hosts.hosts)}, links "
+            + ", ".join(f"{a} {hosts.address(a, b)} - {b} {hosts.address(b, a)}" for a, b in hosts.links)
+            + f"; scenario {o['scenario']}, {o['mode']}, duration {o['duration']} s, ROS_DOMAIN_ID={domain}")
+    session = None
+    if o["record"]:
+        session = o["session"] or datetime.datetime.now(datetime.timezone.utc).strftime("session_%Y%m%d_%H%M%S")
+        for h in hosts.hosts:
+            save_scenario(sup, o["scenario"], f"{o['bag_dir']}/{h}", session)
+    sup.probe_prefix = hosts.prefix("relay")
+    return two_host_processes(hosts, o["scenario"], mode=o["mode"], bag_dir=o["bag_dir"], session=session,
+                              record=o["record"], composed=o["composed"])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -138,6 +170,14 @@ def main(argv: list[str] | None = None) -> int:
     script, args = argv[0], argv[1:]
     sup = Supervisor(script)
     sup.install_signal_handlers()
+    try:
+        return _run(script, args, sup)
+    finally:                                  # after every child stopped (supervise / stop_all)
+        for release in reversed(sup.cleanups):
+            release()
+
+
+def _run(script: str, args: list[str], sup: Supervisor) -> int:
     try:
         o = parse(script, args, sup)
         try:

@@ -108,6 +108,10 @@ class Supervisor:
         self.running: list[tuple[str, subprocess.Popen]] = []   # started, not yet seen to exit
         self.started: list[tuple[str, subprocess.Popen]] = []   # every child, in start order
         self.graph_nodes: list[str] = []                        # what the duration waits for
+        #: argv prefix of the graph-up probe (two hosts: run it inside the host that sees every node)
+        self.probe_prefix: list[str] = []
+        #: what to release once every child is stopped, last first (run_two_hosts: the namespaces)
+        self.cleanups: list = []
         self._pumps: dict[int, list[threading.Thread]] = {}
         self.reason = ""
         self._stopping = False
@@ -197,7 +201,7 @@ class Supervisor:
 
     # --- supervise -------------------------------------------------------------------------
     def _start_graph_up(self, duration: str) -> subprocess.Popen:
-        return subprocess.Popen([sys.executable, "-m", "eaob_teleop.launch.graph_up", "--timeout",
+        return subprocess.Popen([*self.probe_prefix, sys.executable, "-m", "eaob_teleop.launch.graph_up", "--timeout",
                                  self.startup_timeout_s, *self.graph_nodes], env=self.env, process_group=0)
 
     def _child_exit(self, name: str, p: subprocess.Popen, graph_up: bool) -> str:

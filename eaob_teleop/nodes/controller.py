@@ -34,7 +34,9 @@ Topics (relative, so ``-r __ns:=/master`` places them):
   withholds its packets, so the other side's link goes quiet and it falls back to its safe torque.
 - pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz of the node clock: engaged /
   engaging (ramp) / waiting for what ("the link (no packet for X s: link lost)" included), every
-  counter and the last rejection of each gate; ERROR for a duplicate node or a second publisher
+  counter and the last rejection of each gate, ``disengagements`` and the stamps (s) of the
+  estimates at which the coupling last went to the safe torque and last came back
+  (``last_disengaged_at_s``, ``last_engaged_at_s``; -1 = never), so a bag says when a link was lost; ERROR for a duplicate node or a second publisher
   on ``estimate`` / ``inbound``.
 
 Per estimate k (stamp t_k): every inbound packet already queued is taken first (a burst the
@@ -220,7 +222,7 @@ class ControllerNode(Node):
         self._ready: bool | None = None           # the device's last word (None: not heard yet)
         self._was_ready = False
         self._lockstep = bool(self.get_parameter("use_sim_time").value)   # late_deliveries only then
-        self.counts = {"estimates": 0, "torques": 0, "engaged_steps": 0, "safe_steps": 0,
+        self.counts = {"estimates": 0, "torques": 0, "engaged_steps": 0, "safe_steps": 0, "disengagements": 0,
                        "stale_steps": 0, "link_lost_steps": 0, "unhealthy_estimates": 0,
                        "packets_sent": 0, "packets_withheld": 0, "late_deliveries": 0,
                        "non_finite_torque": 0, "torques_saturated": 0}
@@ -228,6 +230,8 @@ class ControllerNode(Node):
         self._epoch: int | None = None   # this start's session: from its first estimate's time
         self._seq = 0
         self.engaged = False
+        #: stamps (s) of the estimates at which the coupling last came in / went to the safe torque
+        self._engaged_at = self._disengaged_at = -1.0
         self._last_est_healthy = True
 
         # one outgoing message per topic, refilled every estimate (publish() copies it out at once)
@@ -370,6 +374,12 @@ class ControllerNode(Node):
         if not est.healthy:
             self.counts["unhealthy_estimates"] += 1
         tau = self.law.torque(est, remote if self._ready else None, t)
+        if self.law.engaged != self.engaged:          # when the coupling went and came (the bags)
+            if self.engaged:
+                self.counts["disengagements"] += 1
+                self._disengaged_at = t
+            else:
+                self._engaged_at = t
         self.engaged = self.law.engaged
         if self.engaged:
             self.counts["engaged_steps"] += 1
@@ -422,6 +432,7 @@ class ControllerNode(Node):
             status.level = DiagnosticStatus.ERROR
             status.message = "; ".join([status.message] + problems)
         values = {"engaged": self.engaged, "blend": round(self.law.blend, 4),
+                  "last_engaged_at_s": self._engaged_at, "last_disengaged_at_s": self._disengaged_at,
                   "skipped_samples": self.skips.skipped, "input_depth": self.input_depth,
                   "device_ready": self._ready, **self.counts, **self.pkt_gate.counts(),
                   **{"estimates_" + k: v for k, v in self.est_gate.rejected.as_dict().items()},

@@ -1,0 +1,267 @@
+"""Master and slave on two hosts (eaob_teleop/launch/hosts.py, scripts/run_two_hosts.sh): network
+namespaces of this machine joined by veth links (master - relay - slave), DDS across them.
+
+- the namespaces hold their loopback and their veth ends only, are addressed inside only, and are
+  removed however the run ends (also when the body raises);
+- lockstep across hosts: the session recorded on the relay host equals the offline runner bit
+  for bit (every estimate field, torque, state, encoder sample), the /clock and the step
+  handshake crossing the links; each host's bag holds what that host sees;
+- realtime across hosts with the master's link cut for 2 s in the middle: both controllers leave
+  the coupling for their safe torque while it is down (the bags say when: the controllers'
+  ``last_disengaged_at_s`` / ``last_engaged_at_s`` on /diagnostics), re-engage by themselves once
+  fresh packets arrive, nothing crashes, both devices stay within the joint range.
+
+Skipped (with the reason) where namespaces cannot be made: not root, no ``ip``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from eaob_teleop.bag import BagReader
+from eaob_teleop.bag.schema import ESTIMATE_FIELDS
+from eaob_teleop.launch.hosts import HOSTS, Hosts, can_make_namespaces, sweep_stale, two_host_processes
+from eaob_teleop.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[2]
+OK, WHY = can_make_namespaces()
+needs_ns = pytest.mark.skipif(not OK, reason=f"no network namespaces here: {WHY}")
+SIDES = ("master", "slave")
+
+
+def _ns_names() -> set[str]:
+    out = subprocess.run(["ip", "netns", "list"], capture_output=True, text=True).stdout
+    return {line.split()[0] for line in out.splitlines() if line.split()}
+
+
+@needs_ns
+def test_hosts_are_namespaces_joined_by_veth_links_only():
+    before = _ns_names()
+    root_links = subprocess.run(["ip", "-o", "link"], capture_output=True, text=True).stdout
+    with Hosts() as h:
+        assert {h.ns(x) for x in HOSTS} <= _ns_names()
+        assert sorted(h.interfaces("master")) == sorted(["lo", h.dev("master", "relay")])
+        assert sorted(h.interfaces("relay")) == sorted(["lo", h.dev("relay", "master"), h.dev("relay", "slave")])
+        assert sorted(h.interfaces("slave")) == sorted(["lo", h.dev("slave", "relay")])
+        # the private addresses exist inside only; the root namespace has none of the links
+        assert h.address("master", "relay") == "10.231.0.1" and h.address("slave", "relay") == "10.231.1.2"
+        addrs = subprocess.run(["ip", "-n", h.ns("relay"), "-o", "addr"], capture_output=True, text=True).stdout
+        assert "10.231.0.2/24" in addrs and "10.231.1.1/24" in addrs
+        assert subprocess.run(["ip", "-o", "link"], capture_output=True, text=True).stdout == root_links
+        assert h.env("master") == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+    assert _ns_names() == before
+    # removed when the body raises too
+    with pytest.raises(RuntimeError):
+        with Hosts() as h:
+            made = {h.ns(x) for x in HOSTS}
+            raise RuntimeError("a failing test")
+    assert not made & _ns_names()
+
+
+@needs_ns
+def test_a_killed_runs_namespaces_are_swept():
+    dead = 999999                            # no such pid (pid_max is below it here)
+    assert not os.path.exists(f"/proc/{dead}")
+    h = Hosts(tag=f"eaob{dead}")
+    h.create()
+    try:
+        assert h.ns("relay") in _ns_names()
+        assert set(sweep_stale()) >= {h.ns(x) for x in HOSTS}
+        assert not {h.ns(x) for x in HOSTS} & _ns_names()
+    finally:
+        h.remove()
+
+
+def test_the_two_host_graph():
+    """Without making anything: which process runs where (the namespaces are only named)."""
+    h = Hosts(tag="eaob1")
+    procs = two_host_processes(h, "thesis_5_4_3", mode="lockstep", bag_dir="/B", session="s")
+    where = {p.name: p.argv[3] for p in procs}
+    assert where["relay:phantom_sim"] == where["relay:delay_relay"] == "eaob1_relay"
+    assert where["master:master/controller"] == "eaob1_master" and where["slave:slave/device"] == "eaob1_slave"
+    assert [p.nodes[0] for p in procs if p.name.endswith(":recorder")] == [
+        "/master/recorder", "/recorder", "/slave/recorder"]
+    assert procs[-1].name == "relay:phantom_sim"
+    rt = two_host_processes(h, "thesis_5_4_3", mode="realtime", bag_dir="/B", session="s", composed=True)
+    assert [p.name for p in rt if "phantom_sim" in " ".join(p.argv)] == ["master:master/site", "slave:slave/site"]
+
+
+def _launch(tmp_path, *args) -> subprocess.Popen:
+    env = dict(os.environ)
+    env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)
+    env["ROS_DOMAIN_ID"] = str(60 + os.getpid() % 40)
+    log = open(tmp_path / "two_hosts.log", "wb")
+    return subprocess.Popen(["bash", str(ROOT / "scripts" / "run_two_hosts.sh"), *args, "--bag-dir",
+                             str(tmp_path / "bags"), "--session", "s"], env=env, stdout=log,
+                            stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def _stop(proc, tmp_path, timeout=60.0) -> str:
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGINT)
+    try:
+        rc = proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        rc = proc.wait()
+    text = (tmp_path / "two_hosts.log").read_text(errors="replace")
+    assert rc == 0, text[-3000:]
+    return text
+
+
+def _wait_for(tmp_path, proc, needle: str, timeout: float) -> None:
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        if needle in (tmp_path / "two_hosts.log").read_text(errors="replace"):
+            return
+        assert proc.poll() is None, (tmp_path / "two_hosts.log").read_text(errors="replace")[-3000:]
+        time.sleep(0.2)
+    raise AssertionError(f"no {needle!r} in {timeout:g} s")
+
+
+def _messages(bag_dir) -> dict[str, list]:
+    bag = BagReader(bag_dir)
+    out: dict[str, list] = {}
+    for m in bag.decoded_messages():
+        out.setdefault(m.topic, []).append(m.msg)
+    bag.close()
+    return out
+
+
+def _offline(cfg):
+    """run_bilateral on the scenario; every Estimate each side returned (as test_graph_lockstep)."""
+    from eaob_teleop.run import bilateral as B
+    from eaob_teleop.scenario import assemble as A
+
+    kept = {s: [] for s in SIDES}
+    real = A.build_side_estimator
+
+    def recording(cfg_, side, model=None, kernel=None):
+        est, kind, params = real(cfg_, side, model, kernel)
+        step = est.step
+
+        def step_and_keep(y, tau, dt):
+            e = step(y, tau, dt)
+            kept[side].append({a: np.array(getattr(e, a), dtype=float).ravel() for a in ESTIMATE_FIELDS.values()})
+            return e
+        est.step = step_and_keep
+        return est, kind, params
+
+    A.build_side_estimator = recording
+    try:
+        result = B.run_bilateral(cfg, progress=False)
+    finally:
+        A.build_side_estimator = real
+    return result, kept
+
+
+def _short_scenario(tmp_path, duration: float) -> Path:
+    data = yaml.safe_load((ROOT / "config" / "scenarios" / "thesis_5_4_3.yaml").read_text())
+    data["duration_s"] = duration
+    path = tmp_path / "thesis_5_4_3_short.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+@needs_ns
+def test_lockstep_across_hosts_equals_the_offline_runner(tmp_path):
+    scenario = _short_scenario(tmp_path, 0.5)
+    before = _ns_names()
+    proc = _launch(tmp_path, "--lockstep", "--scenario", str(scenario), "--duration", "300")
+    try:
+        _wait_for(tmp_path, proc, "steps done", 240.0)
+        time.sleep(3.0)                              # the last deliveries into the bags
+    finally:
+        text = _stop(proc, tmp_path)
+    assert "hosts removed" in text and _ns_names() == before
+    assert "lockstep_timeout_s" not in text, "a step went without its torque"
+    rates = [line for line in text.splitlines() if "steps/s" in line]
+    print("lockstep across hosts:", rates[-1] if rates else "(no progress line)")
+    cfg = load_scenario(scenario)
+    off, kept = _offline(cfg)
+    N = len(off.t)
+    msgs = _messages(tmp_path / "bags" / "relay" / "s")
+    worst = {}
+    for s in SIDES:
+        est = msgs[f"/{s}/estimate"]
+        assert len(est) == N == len(kept[s])
+        for m, ref in zip(est, kept[s]):
+            for field, attr in ESTIMATE_FIELDS.items():
+                got = np.array(getattr(m, field), dtype=float).ravel()
+                d = float(np.max(np.abs(got - ref[attr]))) if got.size else 0.0
+                worst[f"{s}.{field}"] = max(worst.get(f"{s}.{field}", 0.0), d)
+        a = off.loops[s].arrays
+        for topic, key, get in (("hw/torque", "tau", "effort"), ("torque_cmd", "tau", "effort"),
+                                ("truth", "q", "position"), ("hw/encoder", "y", "position")):
+            got = np.array([getattr(m, get) for m in msgs[f"/{s}/{topic}"]])
+            assert got.shape == a[key].shape, (s, topic)
+            worst[f"{s}.{topic}"] = float(np.max(np.abs(got - a[key])))
+    print("max |two hosts - offline|:", json.dumps(worst))
+    assert all(v == 0.0 for v in worst.values()), {k: v for k, v in worst.items() if v}
+    # each host recorded what it sees: the other site's chain stays on its own host
+    seen = {h: set(_messages(tmp_path / "bags" / h / "s")) for h in ("master", "slave")}
+    assert "/master/estimate" in seen["master"] and "/slave/estimate" not in seen["master"]
+    assert "/slave/estimate" in seen["slave"] and "/master/estimate" not in seen["slave"]
+    assert "/clock" in seen["master"] and "/clock" in seen["slave"]
+
+
+def _diag_values(msgs, name: str) -> list[dict]:
+    out = []
+    for m in msgs.get("/diagnostics", []):
+        for st in m.status:
+            if st.name == name:
+                out.append({kv.key: kv.value for kv in st.values})
+    return out
+
+
+@needs_ns
+def test_realtime_across_hosts_survives_a_cut_link(tmp_path):
+    """The master's link down for 2 s in the middle of a realtime session (composed sites)."""
+    scenario = _short_scenario(tmp_path, 600.0)
+    before = _ns_names()
+    proc = _launch(tmp_path, "--realtime", "--composed", "--scenario", str(scenario), "--duration", "14")
+    cut = {}
+    try:
+        _wait_for(tmp_path, proc, "nodes up", 120.0)
+        time.sleep(5.0)
+        tag = next(n for n in _ns_names() - before if n.endswith("_relay"))[: -len("_relay")]
+        h = Hosts(tag=tag)
+        cut["down"] = time.time()
+        h.set_link("master", "relay", up=False)
+        time.sleep(2.0)
+        h.set_link("master", "relay", up=True)
+        cut["up"] = time.time()
+        proc.wait(timeout=120.0)
+    finally:
+        text = _stop(proc, tmp_path)
+    assert "hosts removed" in text and _ns_names() == before
+    assert "Traceback" not in text
+    print("link cut (wall):", cut)
+    for side in SIDES:
+        msgs = _messages(tmp_path / "bags" / side / "s")
+        # the device stayed within the scenario's range (3.2 rad divergence bound)
+        q = np.array([m.position for m in msgs[f"/{side}/truth"]])
+        assert len(q) > 100 and np.all(np.isfinite(q)) and np.max(np.abs(q)) < 3.2, side
+        ctl = _diag_values(msgs, f"/{side}/controller")
+        assert ctl, side
+        last = ctl[-1]
+        lost_at = float(last["last_disengaged_at_s"])
+        back_at = float(last["last_engaged_at_s"])
+        print(side, "disengaged at", lost_at - cut["down"], "s after the cut; re-engaged",
+              back_at - cut["up"], "s after the link came back")
+        assert cut["down"] < lost_at < cut["up"] + 1.0, (side, lost_at, cut)
+        assert back_at > lost_at and int(last["disengagements"]) >= 1
+        assert last["engaged"] == "True" or back_at > cut["up"], side
+    relay = _messages(tmp_path / "bags" / "relay" / "s")
+    dirs = {m.direction for m in relay["/relay/stats"]}
+    assert len(dirs) == 2 and all(m.sent >= m.delivered for m in relay["/relay/stats"])
