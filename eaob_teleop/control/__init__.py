@@ -12,6 +12,8 @@ Bilateral (one object per side, ``torque(est, remote, t) -> T_c``):
 ``delayed_force_position`` :class:`DelayedForcePosition`                thesis (4.27), P+d of [162]
 ``passivity_pd``           :class:`PassivityPD`                         seed 001 (7.6)-(7.9), (6.2)
 ``acceleration_bilateral`` :class:`AccelerationBilateral`               seed 001 ch. 8 (modal)
+``wave_variables``         :class:`WaveVariables`                       Niemeyer & Slotine 1991/2004
+``tdpa``                   :class:`TimeDomainPassivity`                 Ryu & Preusche 2007 on (4.27)
 =========================  ===========================================  ==========================
 
 Sign convention (one for the whole package)
@@ -57,6 +59,8 @@ from .delayed_force_position import DelayedForcePosition
 from .force_position import EaobForcePosition
 from .four_channel import IeaobFourChannel
 from .passivity_pd import FirPrefilter, PassivityPD
+from .tdpa import TimeDomainPassivity
+from .wave_variables import WaveVariables
 
 __all__ = [
     "ENGAGE_MAX_STEP",
@@ -72,6 +76,8 @@ __all__ = [
     "IeaobFourChannel",
     "PassivityPD",
     "RemoteSample",
+    "TimeDomainPassivity",
+    "WaveVariables",
     "build_law",
     "delay_margin",
     "parse_delay_bounds",
@@ -80,7 +86,8 @@ __all__ = [
 #: scenario ``controller.type`` -> law class
 LAW_TYPES: dict[str, type[BilateralLaw]] = {
     cls.name: cls for cls in (EaobForcePosition, IeaobFourChannel, DelayedForcePosition,
-                              PassivityPD, AccelerationBilateral)
+                              PassivityPD, AccelerationBilateral, WaveVariables,
+                              TimeDomainPassivity)
 }
 
 # side-specific flat names -> constructor names (the thesis' K_m / P_m vs K_s / P_s)
