@@ -26,6 +26,7 @@ __all__ = [
     "UrdfModel",
     "friction_torque",
     "make_model",
+    "model_keywords",
 ]
 
 
@@ -68,6 +69,26 @@ def make_model(name: str, **kwargs) -> RobotModel:
             has_value=False,
         ) from None
     return factory(**kwargs)
+
+
+def model_keywords(name: str) -> dict[str, bool]:
+    """The keyword arguments (``model_params``) the model ``name`` takes: name -> required.
+
+    Raises:
+        ConfigError: for an unknown name, listing the known ones.
+    """
+    import inspect
+
+    if name not in _REGISTRY:
+        make_model(name)                      # raises the unknown-name error
+    factory = _REGISTRY[name]
+    if name == "urdf":
+        from eaob_teleop.models.urdf import UrdfModel
+
+        factory = UrdfModel
+    params = list(inspect.signature(factory).parameters.values())
+    return {p.name: p.default is inspect.Parameter.empty for p in params
+            if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
 
 
 def __getattr__(attr: str):

@@ -35,6 +35,7 @@ import os
 import numpy as np
 import pinocchio as pin
 
+from eaob_teleop.errors import ConfigError
 from eaob_teleop.models.base import Linearization, RobotModel
 
 __all__ = ["UrdfModel", "DYNAMIC_PARAMETER_NAMES", "PLANAR_2DOF_URDF"]
@@ -47,13 +48,31 @@ PLANAR_2DOF_URDF = os.path.join(
 )
 
 
-def _build(urdf: str) -> pin.Model:
-    text = urdf.lstrip()
-    if text.startswith("<"):
-        return pin.buildModelFromXML(urdf)
-    if not os.path.isfile(urdf):
-        raise ValueError(f"urdf: no such file and not URDF XML: {urdf!r}")
-    return pin.buildModelFromUrdf(urdf)
+def _build(urdf) -> pin.Model:
+    if not isinstance(urdf, (str, os.PathLike)):
+        raise ConfigError("urdf", "expected the path of a URDF file or the URDF XML text", urdf)
+    text = os.fspath(urdf)
+    if text.lstrip().startswith("<"):
+        return pin.buildModelFromXML(text)
+    if not os.path.isfile(text):
+        raise ConfigError("urdf", f"no such file: {os.path.abspath(text)}", has_value=False)
+    return pin.buildModelFromUrdf(text)
+
+
+def _one_line(exc: Exception) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _numbers(value, size: int) -> bool:
+    """``value`` is ``size`` finite numbers (not booleans)."""
+    if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != size:
+        return False
+    return all(
+        isinstance(v, (int, float, np.integer, np.floating))
+        and not isinstance(v, bool)
+        and math.isfinite(float(v))
+        for v in value
+    )
 
 
 class UrdfModel(RobotModel):
@@ -69,8 +88,10 @@ class UrdfModel(RobotModel):
         theta: the model's nominal theta; None takes the URDF inertias of the estimated links.
 
     Raises:
-        ValueError: unreadable URDF, joints with nq != nv (continuous / floating), an unknown
-            link or frame name, two estimated links on the same joint, or wrong theta size.
+        ConfigError: (a ValueError, its ``key`` the keyword at fault) no such file or
+            unreadable URDF, joints with nq != nv (continuous / floating), an unknown link or
+            frame name, two estimated links on the same joint, a gravity that is not 3 numbers.
+        ValueError: wrong theta size.
     """
 
     name = "urdf"
@@ -85,16 +106,25 @@ class UrdfModel(RobotModel):
     ) -> None:
         try:
             model = _build(urdf)
-        except ValueError:
+        except ConfigError:
             raise
         except Exception as exc:  # pinocchio raises RuntimeError / its own types on bad XML
-            raise ValueError(f"urdf: cannot build a pinocchio model: {exc}") from exc
+            where = "the XML text" if os.fspath(urdf).lstrip().startswith("<") else os.path.abspath(urdf)
+            raise ConfigError(
+                "urdf", f"cannot build a pinocchio model from {where}: {_one_line(exc)}",
+                has_value=False,
+            ) from exc
         if model.nq != model.nv:
-            raise ValueError(
-                f"urdf: only joints with nq == nv are supported (got nq={model.nq}, nv={model.nv};"
-                " continuous joints have nq = 2)"
+            raise ConfigError(
+                "urdf",
+                f"only joints with nq == nv are supported (got nq={model.nq}, nv={model.nv};"
+                " continuous joints have nq = 2)",
+                has_value=False,
             )
-        model.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
+        g = np.asarray(gravity, dtype=float) if _numbers(gravity, 3) else None
+        if g is None:
+            raise ConfigError("gravity", "expected 3 finite numbers (m/s^2, world frame)", gravity)
+        model.gravity = pin.Motion(g, np.zeros(3))
         self._model = model
         self._data = model.createData()
         self.n = model.nv
@@ -108,11 +138,17 @@ class UrdfModel(RobotModel):
             joints = list(range(1, model.njoints))
             names = [self._body_name(j) for j in joints]
         else:
+            if not isinstance(estimated_links, (list, tuple)) or not all(
+                isinstance(link, str) for link in estimated_links
+            ):
+                raise ConfigError("estimated_links", "expected a list of link names",
+                                  estimated_links)
             names = list(estimated_links)
             joints = [self._joint_of_link(link) for link in names]
             if len(set(joints)) != len(joints):
-                raise ValueError(
-                    f"urdf: estimated_links {names!r} name two links carried by the same joint"
+                raise ConfigError(
+                    "estimated_links", f"{names!r} name two links carried by the same joint",
+                    has_value=False,
                 )
         self.estimated_links = names
         self._est_joints = joints
@@ -128,10 +164,11 @@ class UrdfModel(RobotModel):
         if tool_frame is None:
             self._tool = model.nframes - 1
         else:
-            if not model.existFrame(tool_frame):
-                raise ValueError(
-                    f"urdf: unknown tool_frame {tool_frame!r};"
-                    f" frames: {[f.name for f in model.frames]}"
+            if not isinstance(tool_frame, str) or not model.existFrame(tool_frame):
+                raise ConfigError(
+                    "tool_frame",
+                    f"unknown frame {tool_frame!r}; frames: {', '.join(f.name for f in model.frames)}",
+                    has_value=False,
                 )
             self._tool = model.getFrameId(tool_frame)
         self.tool_frame = model.frames[self._tool].name
@@ -152,11 +189,16 @@ class UrdfModel(RobotModel):
         m = self._model
         if not m.existBodyName(link):
             bodies = [f.name for f in m.frames if f.type == pin.FrameType.BODY]
-            raise ValueError(f"urdf: unknown link {link!r} in estimated_links; links: {bodies}")
+            raise ConfigError(
+                "estimated_links", f"unknown link {link!r}; links: {', '.join(bodies)}",
+                has_value=False,
+            )
         joint = m.frames[m.getBodyId(link)].parentJoint
         if joint == 0:
-            raise ValueError(
-                f"urdf: link {link!r} is fixed to the base: it has no dynamics to estimate"
+            raise ConfigError(
+                "estimated_links",
+                f"link {link!r} is fixed to the base: it has no dynamics to estimate",
+                has_value=False,
             )
         return joint
 

@@ -111,7 +111,7 @@ def validate_estimator(key: str, kind: str, model, params: dict, *, construct: b
             vector(kk, v, n, what=" (one per joint)")
         elif k in _GAIN_KEYS and v is not None:
             matrix_or_diag(kk, v, n, minimum=0.0, strict=True, what=" (one per joint)")
-    if kind == "ieaob":
+    if kind in ("ieaob", "ieaob_zoh"):         # ieaob_zoh: the same constructor
         _validate_ieaob(key, model, params)
     elif kind == "kfso":
         for k in ("Q", "R", "P0"):
@@ -198,19 +198,55 @@ def build_model(data: dict):
         raise ConfigError("model_params", "expected a mapping", params)
     if not isinstance(name, str):
         raise ConfigError("model", "expected a model name", name)
-    make_model = getattr(models_pkg, "make_model")
     known = _model_names(models_pkg)
     if known and name not in known:
         raise ConfigError("model", f"unknown model; known: {', '.join(sorted(known))}", name)
+    keywords = models_pkg.model_keywords(name)
+    for k in params:
+        if k not in keywords:
+            raise ConfigError(f"model_params.{k}", f"unknown key for model {name!r}; known: "
+                              f"{', '.join(sorted(keywords)) or '(none)'}", params[k])
+    for k, required in keywords.items():
+        if required and k not in params:
+            raise ConfigError(f"model_params.{k}", f"required for model {name!r}", has_value=False)
+    if "theta" in params:                 # its size is the model's n_theta: named here, not by it
+        probe = _make_model(models_pkg, name, {k: v for k, v in params.items() if k != "theta"})
+        vector("model_params.theta", params["theta"], probe.n_theta, scalar_ok=False,
+               what=f" (n_theta of {name})")
+    return _make_model(models_pkg, name, params)
+
+
+def _make_model(models_pkg, name: str, params: dict):
+    """``make_model(name, **params)``; what it raises becomes a ConfigError under model_params."""
     try:
-        return make_model(name, **params)
-    except TypeError as exc:
-        raise ConfigError("model_params", str(exc), params) from None
-    except (KeyError, ValueError) as exc:
-        msg = str(exc).strip("'\"")
-        if params:
-            raise ConfigError("model_params", msg, params) from None
-        raise ConfigError("model", msg, name) from None
+        return models_pkg.make_model(name, **params)
+    except ConfigError as exc:
+        raise rekeyed(exc, "model_params") from None
+    except (TypeError, ValueError, KeyError) as exc:
+        msg = " ".join(str(exc).strip("'\"").split())
+        named = list(params) if len(params) == 1 else [
+            k for k in params if re.search(rf"\b{re.escape(k)}\b", msg)]
+        if named:
+            raise ConfigError(f"model_params.{named[0]}", msg, params[named[0]]) from None
+        raise ConfigError("model_params" if params else "model", msg, params or name) from None
+
+
+def rekeyed(exc: ConfigError, prefix: str) -> ConfigError:
+    """``exc`` under ``prefix`` (``urdf: ...`` -> ``model_params.urdf: ...``), its text kept."""
+    text = str(exc)
+    if exc.key and text.startswith(exc.key + ": "):
+        text = text[len(exc.key) + 2:]
+    return ConfigError(join_key(prefix, exc.key) if exc.key else prefix, text, exc.value,
+                       has_value=False)
+
+
+def _section(key: str, v) -> dict:
+    """A mapping section, copied (``None`` or absent = empty); anything else names ``key``."""
+    if v is None:
+        return {}
+    if not isinstance(v, dict):
+        raise ConfigError(key, "expected a mapping", v)
+    return dict(v)
 
 
 def _model_names(models_pkg) -> set[str]:
@@ -252,7 +288,7 @@ def _substeps(key: str, p: dict) -> int:
 
 def _sensor(key: str, s, n: int) -> dict:
     """An encoder: quantization step and noise variance per joint, defaults filled."""
-    s = dict(s or {})
+    s = _section(key, s)
     mapping(key, s, _SENSOR_KEYS)
     res = s.get("resolution")
     s["resolution"] = None if res is None else vector(f"{key}.resolution", res, n, minimum=0.0)
@@ -261,7 +297,7 @@ def _sensor(key: str, s, n: int) -> dict:
 
 
 def _runner(data: dict) -> None:
-    runner = dict(data.get("runner") or {})
+    runner = _section("runner", data.get("runner"))
     mapping("runner", runner, _RUNNER_KEYS)
     runner["divergence_bound"] = float(number("runner.divergence_bound", runner.get("divergence_bound", 50.0),
                                               minimum=0.0, strict=True))
@@ -278,7 +314,7 @@ def _estimator_entry(key: str, entry) -> None:
 
 def _computed_torque(ctrl, n: int) -> dict:
     """The single-arm controller: computed torque (3.39) gains, limit, friction compensation."""
-    ctrl = dict(ctrl or {})
+    ctrl = _section("controller", ctrl)
     mapping("controller", ctrl, _CONTROLLER_KEYS, ("Kp", "Kd"))
     law = ctrl.setdefault("law", "computed_torque")
     if law != "computed_torque":
@@ -305,7 +341,7 @@ def _loop_estimators(ests, model) -> dict:
         _estimator_entry(key, entry)
         loop = entry.get("loop", "own")
         if loop != "own":
-            if loop not in ests or loop == name:
+            if not isinstance(loop, str) or loop not in ests or loop == name:
                 raise ConfigError(f"{key}.loop", f"must be 'own' or another estimator's name "
                                   f"({', '.join(k for k in ests if k != name)})", loop)
             if ests[loop].get("loop", "own") != "own":
@@ -319,7 +355,7 @@ def _validate_single_arm(data: dict) -> dict:
     """Validate (and fill defaults of) a single-arm scenario in place; returns it."""
     model = _header(data, _SINGLE_ARM_KEYS, _SINGLE_ARM_REQUIRED, ("estimators",))
     n = model.n
-    plant = dict(data.get("plant") or {})
+    plant = _section("plant", data.get("plant"))
     mapping("plant", plant, _SINGLE_ARM_PLANT_KEYS)
     _device_truth("plant", plant, model)
     plant["substeps"] = _substeps("plant.substeps", plant)
@@ -379,12 +415,21 @@ _ENV_SPECS: dict[str, dict[str, tuple[str, float | None, bool]]] = {
     "hunt_crossley": {"stiffness": ("vec", 0.0, False), "position": ("vec", None, False),
                       "exponent": ("vec", 0.0, True), "damping": ("vec", 0.0, False),
                       "direction": ("dir", None, False)},
+    # task space (bilateral slaves): normal / point / contact_model are checked by the wall
+    "task_space_wall": {"normal": ("nums", None, False), "point": ("nums", None, False),
+                        "stiffness": ("num", 0.0, False), "damping": ("num", 0.0, False),
+                        "contact_model": ("raw", None, False), "exponent": ("num", 0.0, True)},
 }
 
 
-def _validate_environment(env, n: int) -> list[dict]:
-    from ..sim.environment import ENVIRONMENT_TYPES
+def _validate_environment(env, n: int, model=None) -> list[dict]:
+    """The environment entries, checked and cleaned (vectors broadcast to n). With ``model``
+    (a bilateral slave) the task-space types are allowed too."""
+    from ..sim.environment import ENVIRONMENT_TYPES, MODEL_ENVIRONMENT_TYPES
 
+    types = dict(ENVIRONMENT_TYPES)
+    if model is not None:
+        types.update(MODEL_ENVIRONMENT_TYPES)
     if env is None:
         return []
     if isinstance(env, dict):
@@ -396,11 +441,13 @@ def _validate_environment(env, n: int) -> list[dict]:
         key = f"environment.{i}"
         if not isinstance(spec, dict):
             raise ConfigError(key, "expected a mapping with 'type'", spec)
-        kind = spec.get("type")
-        if kind not in ENVIRONMENT_TYPES:
-            raise ConfigError(f"{key}.type", f"unknown environment type; known: {', '.join(sorted(ENVIRONMENT_TYPES))}",
-                              kind)
-        cls = ENVIRONMENT_TYPES[kind]
+        known = ", ".join(sorted(types))
+        if "type" not in spec:
+            raise ConfigError(f"{key}.type", f"missing required key; one of {known}", has_value=False)
+        kind = spec["type"]
+        if not isinstance(kind, str) or kind not in types:
+            raise ConfigError(f"{key}.type", f"unknown environment type; known: {known}", kind)
+        cls = types[kind]
         params = list(inspect.signature(cls.__init__).parameters.values())[2:]
         names = {p.name for p in params}
         required = [p.name for p in params if p.default is inspect.Parameter.empty]
@@ -411,7 +458,12 @@ def _validate_environment(env, n: int) -> list[dict]:
                 continue
             kk = f"{key}.{k}"
             form, minimum, strict = _ENV_SPECS.get(kind, {}).get(k, ("num", None, False))
-            if form == "vec":
+            if form == "raw":
+                clean[k] = v
+            elif form == "nums":           # numbers; their count is the constructor's to check
+                numeric_array(kk, v)
+                clean[k] = v
+            elif form == "vec":
                 clean[k] = vector(kk, v, n, minimum=minimum, strict=strict, what=" (one per joint)")
             elif form == "dir":
                 vec = vector(kk, v, n, what=" (one per joint)")
@@ -423,9 +475,14 @@ def _validate_environment(env, n: int) -> list[dict]:
             else:
                 clean[k] = float(number(kk, v, minimum=minimum, strict=strict))
         try:
-            cls(n, **{k: v for k, v in clean.items() if k != "type"})
-        except ValueError as exc:
-            raise ConfigError(key, str(exc), has_value=False) from None
+            cls(model if kind in MODEL_ENVIRONMENT_TYPES else n,
+                **{k: v for k, v in clean.items() if k != "type"})
+        except (ValueError, TypeError) as exc:
+            msg = " ".join(str(exc).split())
+            head, sep, rest = msg.partition(": ")
+            if sep and head in names:
+                raise ConfigError(f"{key}.{head}", rest, has_value=False) from None
+            raise ConfigError(key, msg, has_value=False) from None
         out.append(clean)
     return out
 
@@ -463,19 +520,23 @@ def _validate_bilateral(data: dict) -> dict:
     """
     model = _header(data, _BILATERAL_KEYS, _BILATERAL_REQUIRED,
                     ("estimators", "channel", "operator", "environment"))
-    plant = dict(data.get("plant") or {})
+    plant = _section("plant", data.get("plant"))
     mapping("plant", plant, {"substeps", "master", "slave"})
     plant["substeps"] = _substeps("plant.substeps", plant)
     for side in SIDES:
-        ps = dict(plant.get(side) or {})
+        ps = _section(f"plant.{side}", plant.get(side))
         mapping(f"plant.{side}", ps, _PLANT_SIDE_KEYS)
         _device_truth(f"plant.{side}", ps, model)
         plant[side] = ps
     data["plant"] = plant
-    sensor = dict(data.get("sensor") or {})
+    sensor = _section("sensor", data.get("sensor"))
     mapping("sensor", sensor, {"master", "slave"})
     data["sensor"] = {**sensor, **{side: _sensor(f"sensor.{side}", sensor.get(side), model.n) for side in SIDES}}
-    _bilateral_world(data, model)
+    _law_type(data.get("controller"))
+    try:
+        _bilateral_world(data, model)
+    except ConfigError as exc:
+        raise _side_option(exc, data.get("controller")) from None
     ests = data["estimators"]
     if not isinstance(ests, dict):
         raise ConfigError("estimators", "expected {master: {kind: ...}, slave: {kind: ...}}", ests)
@@ -486,6 +547,39 @@ def _validate_bilateral(data: dict) -> dict:
         validate_estimator(f"estimators.{side}", ests[side]["kind"], model, params)
     _runner(data)
     return data
+
+
+def _law_type(ctrl) -> None:
+    """``controller.type`` is one of the law names (a mapping or list there is named too)."""
+    from ..control import LAW_TYPES
+
+    if isinstance(ctrl, dict) and "type" in ctrl and not isinstance(ctrl["type"], str):
+        raise ConfigError("controller.type", f"unknown controller type; known: {', '.join(LAW_TYPES)}",
+                          ctrl["type"])
+
+
+def _side_option(exc: ConfigError, ctrl) -> ConfigError:
+    """build_law names an option of ``controller.master`` / ``controller.slave`` by its flat key
+    (``controller.Kv``): ``exc`` under the key the file has (``controller.slave.Kv``) where the
+    file says which side's it is (only one side has it, or only one side's value is the one at
+    fault)."""
+    parts = exc.key.split(".")
+    if not isinstance(ctrl, dict) or len(parts) != 2 or parts[0] != "controller":
+        return exc
+    name = parts[1]
+    sides = [s for s in SIDES if isinstance(ctrl.get(s), dict) and name in ctrl[s]
+             and _same(ctrl[s][name], exc.value)]
+    if len(sides) != 1 or (name in ctrl and _same(ctrl[name], exc.value)):
+        return exc
+    return rekeyed(ConfigError(name, str(exc)[len(exc.key) + 2:], exc.value, has_value=False),
+                   f"controller.{sides[0]}")
+
+
+def _same(a, b) -> bool:
+    try:
+        return bool(a == b)
+    except (ValueError, TypeError):       # arrays: no single truth value
+        return False
 
 
 def _bilateral_world(data: dict, model) -> None:
@@ -500,8 +594,7 @@ def _bilateral_world(data: dict, model) -> None:
     env = data.get("environment") or []
     if isinstance(env, dict):
         env = [env]
-    if not isinstance(env, list):
-        raise ConfigError("environment", "expected a list of {type: ..., ...}", env)
+    _validate_environment(env, model.n, model)   # checked; the file's entries are kept as written
     try:
         build_environment(env, model.n, model)
     except (ValueError, TypeError, KeyError) as exc:
@@ -539,6 +632,6 @@ def validate(data) -> dict:
         raise ConfigError("", "a scenario file must be a YAML mapping", data)
     data = copy.deepcopy(data)
     kind = data.get("type", "single_arm")
-    if kind not in SCENARIO_TYPES:
+    if not isinstance(kind, str) or kind not in SCENARIO_TYPES:
         raise ConfigError("type", f"unknown scenario type; known: {', '.join(sorted(SCENARIO_TYPES))}", kind)
     return SCENARIO_TYPES[kind](data)

@@ -34,13 +34,15 @@ as a hand does.
 
 from __future__ import annotations
 
+import inspect
 import math
 
 import numpy as np
 
+from ..checks import number
 from ..errors import ConfigError
 from .environment import Environment, _floats
-from .trajectory import SumOfSines, build_trajectory
+from .trajectory import SumOfSines, build_trajectory, check_terms
 
 __all__ = [
     "CriticallyDampedFilter",
@@ -102,7 +104,12 @@ class CriticallyDampedFilter:
 
 
 def _per_axis(name: str, value, m: int) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
+    if value is None or isinstance(value, (bool, str)):
+        raise ConfigError(name, f"expected a scalar or {m} values", value)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(name, f"expected a scalar or {m} values", value) from None
     if arr.ndim == 0:
         arr = np.full(m, float(arr))
     if arr.shape != (m,):
@@ -118,7 +125,7 @@ class Operator(Environment):
 
     def __init__(self, model, space: str = "joint") -> None:
         super().__init__(model.n)
-        if space not in ("joint", "task"):
+        if not isinstance(space, str) or space not in ("joint", "task"):
             raise ConfigError("space", "expected joint or task", space)
         self.model = model
         self.space = space
@@ -144,9 +151,7 @@ class _Profile(Operator):
     def __init__(self, model, amplitude, *, space: str = "joint", start: float = 0.0) -> None:
         super().__init__(model, space)
         self.amplitude = _per_axis("amplitude", amplitude, self.m)
-        self.start = float(start)
-        if not math.isfinite(self.start):
-            raise ConfigError("start", "must be finite", start)
+        self.start = float(number("start", start))
 
     def profile(self, t: float) -> float:
         raise NotImplementedError
@@ -165,7 +170,7 @@ class FilteredStepForce(_Profile):
     def __init__(self, model, amplitude, *, omega: float = 2.0, space: str = "joint",
                  start: float = 0.0) -> None:
         super().__init__(model, amplitude, space=space, start=start)
-        self.filter = CriticallyDampedFilter(omega)
+        self.filter = CriticallyDampedFilter(number("omega", omega, minimum=0.0, strict=True))
 
     def profile(self, t: float) -> float:
         if t <= self.start:
@@ -180,7 +185,7 @@ class SineForce(_Profile):
     def __init__(self, model, amplitude, *, freq: float = 1.0, phase: float = 0.0,
                  space: str = "joint", start: float = 0.0) -> None:
         super().__init__(model, amplitude, space=space, start=start)
-        self.freq, self.phase = float(freq), float(phase)
+        self.freq, self.phase = float(number("freq", freq)), float(number("phase", phase))
 
     def profile(self, t: float) -> float:
         return 0.0 if t < self.start else math.sin(self.freq * (t - self.start) + self.phase)
@@ -217,7 +222,10 @@ class ImpedanceHand(Operator):
         if np.any(self.stiffness < 0) or np.any(self.damping < 0):
             raise ConfigError("stiffness", "stiffness and damping must be >= 0",
                               [self.stiffness.tolist(), self.damping.tolist()])
-        self.intended = intended if isinstance(intended, SumOfSines) else build_trajectory(intended)
+        if not isinstance(intended, SumOfSines):
+            check_terms(intended, "intended")
+            intended = build_trajectory(intended)
+        self.intended = intended
         if self.intended.n != self.m:
             raise ConfigError("intended", f"expected {self.m} axes ({space} space), got "
                               f"{self.intended.n}", has_value=False)
@@ -286,21 +294,42 @@ def build_operator(spec, model, *, key: str = "operator") -> Operator:
         ConfigError: unknown type or keyword, or a bad value (naming ``key.<name>``).
     """
     if isinstance(spec, list):
+        if not spec:
+            raise ConfigError(key, "expected a mapping with 'type' (or a non-empty list of them)",
+                              spec)
         parts = [build_operator(s, model, key=f"{key}.{i}") for i, s in enumerate(spec)]
         return parts[0] if len(parts) == 1 else SumOperator(parts)
     if not isinstance(spec, dict):
         raise ConfigError(key, "expected a mapping with 'type' (or a list of them)", spec)
     spec = dict(spec)
-    kind = spec.pop("type", None)
-    if kind not in OPERATOR_TYPES:
-        raise ConfigError(f"{key}.type",
-                          f"unknown operator type; known: {', '.join(OPERATOR_TYPES)}", kind)
+    known = ", ".join(OPERATOR_TYPES)
+    if "type" not in spec:
+        raise ConfigError(f"{key}.type", f"missing required key; one of {known}", has_value=False)
+    kind = spec.pop("type")
+    if not isinstance(kind, str) or kind not in OPERATOR_TYPES:
+        raise ConfigError(f"{key}.type", f"unknown operator type; known: {known}", kind)
+    cls = OPERATOR_TYPES[kind]
+    params = [p for p in list(inspect.signature(cls.__init__).parameters.values())[2:]
+              if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    names = {p.name for p in params}
+    for k in spec:
+        if k not in names:
+            raise ConfigError(f"{key}.{k}", f"unknown key for {kind}; known: "
+                              f"{', '.join(sorted(names | {'type'}))}", spec[k])
+    for p in params:
+        if p.default is inspect.Parameter.empty and p.name not in spec:
+            raise ConfigError(f"{key}.{p.name}", f"required for {kind}", has_value=False)
     try:
-        return OPERATOR_TYPES[kind](model, **spec)
+        return cls(model, **spec)
     except ConfigError as exc:
-        raise ConfigError(f"{key}.{exc.key}" if exc.key else key, str(exc).split(": ", 1)[-1],
+        text = str(exc)
+        if exc.key and text.startswith(exc.key + ": "):
+            text = text[len(exc.key) + 2:]
+        raise ConfigError(f"{key}.{exc.key}" if exc.key else key, text, exc.value,
                           has_value=False) from None
-    except TypeError as exc:
-        raise ConfigError(key, f"bad keywords for {kind}: {exc}", has_value=False) from None
-    except ValueError as exc:
-        raise ConfigError(key, str(exc), has_value=False) from None
+    except (TypeError, ValueError) as exc:
+        msg = " ".join(str(exc).split())
+        head, sep, rest = msg.partition(": ")
+        if sep and head in names:
+            raise ConfigError(f"{key}.{head}", rest, has_value=False) from None
+        raise ConfigError(key, f"{kind}: {msg}", has_value=False) from None

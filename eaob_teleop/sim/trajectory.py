@@ -17,7 +17,10 @@ import math
 
 import numpy as np
 
-__all__ = ["SumOfSines", "SINE_KEYS", "JOINT_KEYS", "build_trajectory"]
+from ..checks import join_key, mapping, number
+from ..errors import ConfigError
+
+__all__ = ["SumOfSines", "SINE_KEYS", "JOINT_KEYS", "build_trajectory", "check_terms"]
 
 #: keys of one sine term and of one joint entry in a scenario file
 SINE_KEYS = frozenset({"amp", "freq", "phase", "phase_pi"})
@@ -82,6 +85,27 @@ class SumOfSines:
         return q, qd, qdd
 
     __call__ = evaluate
+
+
+def check_terms(joints, key: str = "") -> None:
+    """Check the scenario form of :meth:`SumOfSines.from_terms` (a list, one ``{offset, sines:
+    [{amp, freq, phase | phase_pi}]}`` per axis): a ConfigError names ``key.<i>.sines.<j>.amp``."""
+    if not isinstance(joints, list) or not joints:
+        raise ConfigError(key, "expected a list with one {offset, sines} entry per axis", joints)
+    for i, joint in enumerate(joints):
+        jk = join_key(key, i)
+        mapping(jk, joint, JOINT_KEYS)
+        number(join_key(jk, "offset"), joint.get("offset", 0.0))
+        sines = joint.get("sines") or []
+        if not isinstance(sines, list):
+            raise ConfigError(join_key(jk, "sines"), "expected a list of {amp, freq, phase}", sines)
+        for j, term in enumerate(sines):
+            tk = join_key(join_key(jk, "sines"), j)
+            mapping(tk, term, SINE_KEYS)
+            if "phase" in term and "phase_pi" in term:
+                raise ConfigError(tk, "give phase (rad) or phase_pi (units of pi), not both", term)
+            for name in sorted(SINE_KEYS & set(term)):
+                number(join_key(tk, name), term[name])
 
 
 def build_trajectory(joints: list[dict]) -> SumOfSines:

@@ -189,7 +189,7 @@ def test_errors():
         UrdfModel(PLANAR_2DOF_URDF, estimated_links=["nope"])
     with pytest.raises(ValueError, match="fixed to the base"):
         UrdfModel(PLANAR_2DOF_URDF, estimated_links=["base_link"])
-    with pytest.raises(ValueError, match="unknown tool_frame"):
+    with pytest.raises(ValueError, match="tool_frame: unknown frame .nope."):
         UrdfModel(PLANAR_2DOF_URDF, tool_frame="nope")
     with pytest.raises(ValueError, match="no such file"):
         UrdfModel("/nonexistent/robot.urdf")
