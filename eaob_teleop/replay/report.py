@@ -17,7 +17,9 @@ Differences from an offline run's metrics.json, by construction:
 - ``channel``: from the recorded packets, not the channel model: ``sent`` = outbound messages,
   ``delivered`` = inbound messages (duplicates included), ``delivered_unique``, ``duplicated``,
   ``reordered`` (a seq below an earlier one), ``dropped`` / ``in_flight`` from the relay's last
-  /relay/stats (null without it), delays = delivery stamp - send stamp per delivered packet
+  /relay/stats (null without it), ``loss_rate`` = the last /relay/stats' ``dropped / sent`` (the
+  relay's own counts, as the runner's ``loss_rate`` is the channel's; null without relay stats),
+  delays = delivery stamp - send stamp per delivered packet
   (``delay_min/mean/p50/p99/max/last``). In lockstep the relay delivers on the first /clock tick
   at or after the model's arrival time, so a recorded delay is the model's rounded up to the
   period (0 to 1 ms more than the runner's ``delay_*``). ``relay_stats`` holds the last
@@ -173,6 +175,8 @@ def session_result(session: Session, cfg: Scenario | None):
                           qd_d=loops["master"].arrays["qd"], qdd_d=qdd, loops=loops,
                           t_end_s=float(t[-1]) if T else 0.0, names=names)
     res.channel_log = channel_stats(session)
+    res.loss_series = {direction: d["dropped_series"] for direction, d in res.channel_log.items()
+                       if "dropped_series" in d}
     res.contact_how = how
     res.notes = notes
     return res
@@ -186,7 +190,7 @@ def channel_stats(session: Session) -> dict:
         ob = session.sides[src].outbound if src in session.sides else None
         ib = session.sides[dst].inbound if dst in session.sides else None
         d: dict = {"sent": None, "delivered": None, "delivered_unique": None, "dropped": None,
-                   "duplicated": None, "reordered": None, "in_flight": None}
+                   "duplicated": None, "reordered": None, "in_flight": None, "loss_rate": None}
         if ob is not None:
             d["sent"] = int(np.unique(ob["seq"]).size)
         if ib is not None:
@@ -209,6 +213,7 @@ def channel_stats(session: Session) -> dict:
             last = {k: (v[-1].item() if isinstance(v, np.ndarray) else v) for k, v in rs.items()}
             d["relay_stats"] = last
             d["dropped"] = int(last["dropped"])
+            d["loss_rate"] = int(last["dropped"]) / int(last["sent"]) if int(last["sent"]) else 0.0
             if d["delivered_unique"] is not None and d["sent"] is not None:
                 d["in_flight"] = d["sent"] - d["delivered_unique"] - d["dropped"]
             d["dropped_series"] = {"t_s": times_s(rs["stamp_ns"], session.t0_ns),
@@ -276,8 +281,9 @@ def report_metrics(session: Session, cfg: Scenario | None) -> tuple[dict, object
 
 def plot_report(res, out_dir) -> list[Path]:
     """:func:`eaob_teleop.run.plots.plot_bilateral` (position.png, forces.png, delays.png,
-    <side>_params.png when the truth is known) plus ``channel.png``: every delivered packet's
-    delay against its send time and the relay's dropped count, per direction."""
+    loss.png from the relay's stats, <side>_params.png when the truth is known) plus
+    ``channel.png``: every delivered packet's delay against its send time and the relay's
+    dropped count, per direction."""
     from ..run import plots as P
 
     out = Path(out_dir)

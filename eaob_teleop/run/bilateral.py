@@ -29,7 +29,8 @@ truth (master: the observer's te against -T_h; slave: against T_e), ``tracking``
 ``position_rms_free`` = RMS over free motion (slave not in contact) of fk(q_m) - fk(q_s) per task
 axis, ``torque_rms_contact`` = RMS over contact of T_h - T_e per joint (truth), and
 ``intervals.contact`` (slave truth contact, listed); plus ``channel`` statistics per direction
-(``forward`` master -> slave, ``backward``): the channel's counters and delays, and ``delay_bound_s`` / ``delay_bound_quantile``, the upper delay bound the
+(``forward`` master -> slave, ``backward``): the channel's counters and delays, ``loss_rate`` =
+dropped / sent, and ``delay_bound_s`` / ``delay_bound_quantile``, the upper delay bound the
 stability conditions take from that direction (the delay model's own, quantile null; for an
 unbounded delay its ``bound_quantile`` point, :meth:`eaob_teleop.network.Link.stability_bounds`);
 ``stability_delay_bounds.<side>``: the ``t1max`` / ``t2max`` each law took and their ``source``
@@ -91,6 +92,9 @@ class BilateralResult:
     t_end_s: float = 0.0
     channel_log: dict = field(default_factory=dict)
     names: dict = field(default_factory=dict)
+    #: per direction ``{"t_s", "sent", "dropped"}``: the cumulative packets sent and lost by
+    #: time ``t_s`` (the loss plot; the runner: every sample, ``eaob-report``: the relay's stats)
+    loss_series: dict = field(default_factory=dict)
     #: per direction ``{"delay_bound_s", "delay_bound_quantile"}``: the upper delay bound the
     #: stability conditions take from the channel (``Link.stability_notes``)
     delay_bound_notes: dict = field(default_factory=dict)
@@ -165,6 +169,7 @@ class _SideRun:
         self.estimator, self.law = side.estimator, side.law
         self.outbox, self.inbox = outbox, inbox            # the channel it sends on / reads from
         self.rec = Recorder(N, n, n_theta, truth=True)
+        self.lost: list[int] = []                          # samples whose packet the channel lost
         a = self.rec.a
         a["q_d"] = np.full((N, n), np.nan)
         a["remote_age"] = np.full(N, np.nan)
@@ -199,7 +204,8 @@ def _step_all(runs, k: int, tk: float, dt: float, bound: float, Packet, RemoteSa
             return [], bad
     # --- packets out (the sender's estimates at t_k), then the latest delivered ones in
     for r, e in zip(runs, ests):
-        r.outbox.send(_packet(k, tk, e, Packet), tk)
+        if not r.outbox.send(_packet(k, tk, e, Packet), tk):
+            r.lost.append(k)
     latest = [r.inbox.latest(tk) for r in runs]
     remotes = [_remote(lat, RemoteSample) for lat in latest]
     taus = [r.law.torque(e, rem, tk) for r, e, rem in zip(runs, ests, remotes)]
@@ -331,6 +337,11 @@ def _result(cfg, model, sides, runs, link, t, samples, failure, wall0) -> Bilate
                              names={s: sides[s].name for s in SIDES})
     result.channel_log = {"forward": link.forward.stats.as_dict(), "backward": link.backward.stats.as_dict()}
     result.delay_bound_notes = link.stability_notes()
+    for r in runs:                    # the master sends forward, the slave backward
+        lost = np.zeros(samples, dtype=np.int64)
+        lost[[k for k in r.lost if k < samples]] = 1
+        result.loss_series["forward" if r.side == "master" else "backward"] = {
+            "t_s": ts, "sent": np.arange(1, samples + 1, dtype=np.int64), "dropped": np.cumsum(lost)}
     result.laws = {s: sides[s].law for s in SIDES}
     result.wall_time_s = time.perf_counter() - wall0
     result.metrics = bilateral_metrics(result)
@@ -455,7 +466,8 @@ def bilateral_metrics(result: BilateralResult) -> dict:
     for direction, st in result.channel_log.items():
         chan[direction] = {k: st.get(k) for k in ("sent", "delivered", "delivered_unique", "dropped",
                                                    "duplicated", "reordered", "in_flight",
-                                                   "delay_min", "delay_mean", "delay_max", "delay_last")}
+                                                   "delay_min", "delay_mean", "delay_max", "delay_last",
+                                                   "loss_rate")}
         chan[direction].update(result.delay_bound_notes.get(direction)
                                or {"delay_bound_s": None, "delay_bound_quantile": None})
     age = {}

@@ -11,6 +11,10 @@ Per estimator NAME:
   truth contact, for stochastic estimators.
 
 And ``te_compare.png``: every estimator's T_e on one axis per joint with the truth.
+
+Bilateral runs (:func:`plot_bilateral`): ``position.png``, ``forces.png``, ``delays.png``,
+``loss.png`` (:func:`plot_loss`: packets lost per direction, cumulative and in a sliding window)
+and ``<side>_params.png``.
 """
 
 from __future__ import annotations
@@ -20,7 +24,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["plot_result", "plot_tracking", "plot_te", "plot_params", "plot_nis", "plot_te_compare",
-           "pyplot", "decimate", "shade_contact", "save_figure"]
+           "plot_bilateral", "plot_loss", "window_loss_rate", "pyplot", "decimate", "shade_contact",
+           "save_figure"]
 
 _MAX_POINTS = 4000
 
@@ -201,10 +206,67 @@ def plot_result(result, out_dir) -> list[Path]:
     return paths
 
 
+def window_loss_rate(t_s, sent, dropped, window_s: float) -> np.ndarray:
+    """Loss rate over the trailing window ``(t - window_s, t]`` at each time of cumulative
+    counts ``sent`` / ``dropped`` (non-decreasing, sampled at ``t_s``): the packets lost over the
+    packets sent in the window; NaN where none was sent. Before a full window has passed it is
+    the rate since the start."""
+    t = np.asarray(t_s, dtype=float)
+    s = np.asarray(sent, dtype=float)
+    d = np.asarray(dropped, dtype=float)
+    # the last sample at or before t - W (1e-9 W: 0.5 - 0.4 is 0.09999999999999998)
+    j = np.searchsorted(t, t - window_s * (1.0 - 1e-9), side="right") - 1
+    s0 = np.where(j >= 0, s[np.maximum(j, 0)], 0.0)
+    d0 = np.where(j >= 0, d[np.maximum(j, 0)], 0.0)
+    ds = s - s0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(ds > 0, (d - d0) / ds, np.nan)
+
+
+def plot_loss(series: dict, name: str, path: Path, window_s: float | None = None) -> Path:
+    """``loss.png``: per direction (``forward`` master -> slave, ``backward``) the cumulative
+    packets lost against time (the legend gives lost / sent at the end, the run's
+    ``loss_rate``), and the loss rate in a sliding window (default: a tenth of the span, at
+    least 0.1 s) with the whole run's rate dashed.
+
+    Args:
+        series: ``{direction: {"t_s": (T,), "sent": (T,), "dropped": (T,)}}``, cumulative counts.
+        name: the title's run name.
+        path: the PNG to write.
+        window_s: the sliding window (s).
+    """
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    span = max((float(v["t_s"][-1] - v["t_s"][0]) for v in series.values() if len(v["t_s"])),
+               default=0.0)
+    w = window_s if window_s is not None else max(0.1, span / 10.0)
+    for i, (direction, v) in enumerate(series.items()):
+        t, sent, dropped = (np.asarray(v[k]) for k in ("t_s", "sent", "dropped"))
+        if t.size == 0:
+            continue
+        total = int(sent[-1])
+        rate = float(dropped[-1]) / total if total else 0.0
+        sl = decimate(t.size)
+        color = f"C{i}"
+        axes[0].step(t[sl], dropped[sl], where="post", color=color,
+                     label=f"{direction}: {int(dropped[-1])} of {total} lost ({rate:.3%})")
+        axes[1].plot(t[sl], window_loss_rate(t, sent, dropped, w)[sl], color=color, lw=0.9,
+                     label=f"{direction}, {w:g} s window")
+        axes[1].axhline(rate, color=color, ls="--", lw=0.8)
+    axes[0].set_ylabel("packets lost (cumulative)")
+    axes[1].set_ylabel("loss rate")
+    axes[1].set_xlabel("t (s)")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize=7)
+    axes[0].set_title(f"{name}: packet loss per direction (dashed: the whole run's rate)")
+    return save_figure(fig, path)
+
+
 def plot_bilateral(result, out_dir) -> list[Path]:
     """Figures of a bilateral run: master vs slave position (task space and joints), T_h vs T_e
-    with their estimates, the channel's delays (age of the packet each side used), parameter
-    convergence per side."""
+    with their estimates, the channel's delays (age of the packet each side used), its losses
+    (``loss.png``, from ``result.loss_series`` when it has one), parameter convergence per side."""
     plt = pyplot()
     out = Path(out_dir)
     lm, ls = result.loops["master"], result.loops["slave"]
@@ -261,6 +323,10 @@ def plot_bilateral(result, out_dir) -> list[Path]:
     ax.legend(loc="best", fontsize=7)
     ax.set_title(f"{name}: channel delays")
     paths.append(save_figure(fig, out / "delays.png"))
+    # losses
+    series = getattr(result, "loss_series", None)
+    if series:
+        paths.append(plot_loss(series, name, out / "loss.png"))
     # parameters
     p = result.scenario.data["plant"]
     for side, lp in (("master", lm), ("slave", ls)):

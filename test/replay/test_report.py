@@ -92,7 +92,7 @@ def test_sample_report_keys_and_numbers(sample_report):
         assert c["sent"] == 3001 and c["delivered"] == c["delivered_unique"] > 2500
         assert c["dropped"] == 0 and c["sent"] == c["delivered_unique"] + c["in_flight"]
         assert 0.04 <= c["delay_min"] <= c["delay_mean"] <= c["delay_max"] <= 0.2 + 1e-3 + 1e-12
-    for png in ("position", "forces", "delays", "channel", "master_params", "slave_params"):
+    for png in ("position", "forces", "delays", "channel", "loss", "master_params", "slave_params"):
         assert (out / f"{png}.png").stat().st_size > 10_000, png
 
 

@@ -29,9 +29,9 @@ WALL_KEYS = ("wall_time_s", "wall_s_per_sim_s", "us_per_step", "native")
 #: metrics.json keys added after the recording (issue 13), as paths (``*``: every key there).
 #: test_golden compares every other key to the recording exactly as before (a recording that
 #: has one of these compares it too) and checks these by their definitions
-#: (test_golden.check_added_keys): the delay bound the stability
-#: conditions take per direction and the bounds each law took.
-ADDED_KEYS = (("channel", "*", "delay_bound_s"),
+#: (test_golden.check_added_keys): the channel's loss rate, the delay bound the stability
+#: conditions take per direction, and the bounds each law took.
+ADDED_KEYS = (("channel", "*", "loss_rate"), ("channel", "*", "delay_bound_s"),
               ("channel", "*", "delay_bound_quantile"), ("stability_delay_bounds",))
 
 

@@ -8,7 +8,7 @@ another BLAS build or -march: the IEAOB numpy step alone differs by ~1e-9) the m
 stable run are compared to a relative 1e-6, and a run that diverged must diverge again (its exit
 code and ``stable``): the sample at which a blow-up crosses its bound may move with rounding.
 Keys added to metrics.json after the recording (``golden.ADDED_KEYS``: the channel's
-stability delay bounds) are checked by their definitions
+``loss_rate`` and stability delay bounds) are checked by their definitions
 (:func:`check_added_keys`) and left out of the comparison only where the recording lacks them.
 """
 
@@ -48,7 +48,7 @@ def _close(a, b, where=""):
 
 def check_added_keys(name: str, metrics: dict) -> None:
     """The keys added after the recording (golden.ADDED_KEYS), by their definitions: per
-    direction the stability bound is the delay model's own upper
+    direction ``loss_rate = dropped / sent``; the stability bound is the delay model's own upper
     bound (every scenario file's delays are bounded: no quantile); each law took those bounds
     from the channel."""
     from eaob_teleop.scenario import assemble, load_scenario
@@ -57,6 +57,7 @@ def check_added_keys(name: str, metrics: dict) -> None:
         return
     link = assemble.build_link(load_scenario(name))
     for direction, c in metrics["channel"].items():
+        assert c["loss_rate"] == (c["dropped"] / c["sent"] if c["sent"] else 0.0), direction
         assert c["delay_bound_quantile"] is None, direction
         assert c["delay_bound_s"] == link.delay_bounds[direction][1], direction
     for side, b in metrics["stability_delay_bounds"].items():
