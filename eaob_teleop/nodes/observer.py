@@ -368,7 +368,9 @@ class ObserverNode(Node):
             return
         if dt is None:                       # first sample (or after a gap): re-initialize
             self.est.reset()
-            dt = 0.0
+            # the runner's first step takes the scenario's period; the IEAOB's first step only
+            # initializes (dt unused), the KFSO and the other baselines need dt > 0
+            dt = self.cfg.dt if self.cfg is not None else 0.0
         # else: dt is the true interval since the last sample taken, skipped ones included
         try:
             e = self.est.step(np.asarray(msg.position, dtype=float), np.asarray(msg.effort, dtype=float), dt)
