@@ -1,5 +1,6 @@
 """Reading scenario files: the YAML loader (``1e-4`` is a float, duplicate keys are errors),
-``--set key=value`` overrides, and where scenario names resolve.
+``--set key=value`` overrides, where scenario names resolve, and the file paths a scenario holds
+(:data:`PATH_KEYS`: trace files, the URDF), made absolute against the scenario file's folder.
 
 Every failure is a :class:`~eaob_teleop.errors.ConfigError` naming the file or the key.
 """
@@ -18,7 +19,7 @@ import yaml
 from ..errors import ConfigError
 
 __all__ = ["load_yaml", "yaml_error_line", "parse_value", "scenario_dirs", "list_scenarios", "find_scenario",
-           "apply_overrides", "set_dotted"]
+           "apply_overrides", "set_dotted", "PATH_KEYS", "resolve_paths"]
 
 # --------------------------------------------------------------------------------------------
 # YAML: floats like 1e-4 and no duplicate keys
@@ -172,6 +173,49 @@ def find_scenario(name_or_path: str | os.PathLike) -> Path:
             return candidate
     known = ", ".join(n for n, _, _ in list_scenarios()) or "(none found)"
     raise ConfigError("scenario", f"no scenario named {text!r}; known: {known}", has_value=False)
+
+
+# --------------------------------------------------------------------------------------------
+# file paths inside a scenario
+# --------------------------------------------------------------------------------------------
+
+#: the dotted keys whose values are file paths (``*`` is any one key): the URDF of ``model: urdf``
+#: (unless it is the XML text itself) and a channel's delay trace, one channel for both
+#: directions or one per direction
+PATH_KEYS = ("model_params.urdf", "channel.delay.file", "channel.*.delay.file")
+
+
+def resolve_paths(data, base_dir) -> object:
+    """``data`` with every relative path of :data:`PATH_KEYS` made absolute against ``base_dir``
+    (``~`` expanded), a copy; other values as they are. A scenario file's paths resolve against
+    the file's folder, so a run, a validation, a node and a replay find the same file from any
+    working directory, and the resolved scenario.yaml they write holds absolute paths."""
+    out = copy.deepcopy(data)
+    if not isinstance(out, dict):
+        return out
+    base = Path(base_dir)
+    for key in PATH_KEYS:
+        for node, last in _nodes(out, key.split(".")):
+            value = node[last]
+            if not isinstance(value, str) or not value.strip() or value.lstrip().startswith("<"):
+                continue                # not a path (XML text, a wrong type: validation's to name)
+            path = Path(os.path.expanduser(value))
+            if not path.is_absolute():
+                node[last] = os.path.normpath(base / path)
+    return out
+
+
+def _nodes(node, parts: list[str]):
+    """(mapping, last key) of every match of a dotted pattern; ``*`` matches any key."""
+    if not isinstance(node, dict):
+        return
+    head, rest = parts[0], parts[1:]
+    keys = list(node) if head == "*" else [head] if head in node else []
+    for k in keys:
+        if rest:
+            yield from _nodes(node[k], rest)
+        else:
+            yield node, k
 
 
 # --------------------------------------------------------------------------------------------

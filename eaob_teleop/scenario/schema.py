@@ -10,6 +10,7 @@ estimator's constructor keywords) stay the validated mappings those modules take
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -18,7 +19,7 @@ from pathlib import Path
 
 import yaml
 
-from .load import apply_overrides, find_scenario, load_yaml
+from .load import apply_overrides, find_scenario, load_yaml, resolve_paths
 from .validate import SIDES, build_model, validate
 
 __all__ = ["Scenario", "load_scenario", "PlantSpec", "SensorSpec", "EstimatorSpec", "RunnerSpec",
@@ -244,9 +245,15 @@ class Scenario:
     @classmethod
     def from_dict(cls, data: dict, name: str = "<string>", overrides: Iterable[str] | None = None,
                   path: Path | None = None) -> "Scenario":
+        """Resolve the file paths (:data:`~eaob_teleop.scenario.load.PATH_KEYS`), apply the
+        overrides, validate. A relative path in ``data`` resolves against ``path``'s folder (the
+        working directory when there is no file), one set by an override against the working
+        directory: ``data`` holds absolute paths, so every consumer finds the same file."""
         overrides = list(overrides or [])
-        return cls(name=name, data=validate(apply_overrides(data, overrides)), path=path,
-                   overrides=overrides)
+        here = Path.cwd()
+        data = resolve_paths(data, Path(os.path.abspath(path)).parent if path is not None else here)
+        data = resolve_paths(apply_overrides(data, overrides), here)
+        return cls(name=name, data=validate(data), path=path, overrides=overrides)
 
 
 def load_scenario(name_or_path, overrides: Iterable[str] | None = None) -> Scenario:
