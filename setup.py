@@ -134,6 +134,7 @@ setup(
             "eaob-bench = eaob_teleop.cli.bench:main",
             "eaob-replay = eaob_teleop.cli.replay:main",
             "eaob-report = eaob_teleop.cli.report:main",
+            "eaob-compare = eaob_teleop.cli.compare:main",
             "observer = eaob_teleop.nodes.observer:main",
             "device = eaob_teleop.nodes.device:main",
             "phantom_sim = eaob_teleop.nodes.phantom_sim:main",
