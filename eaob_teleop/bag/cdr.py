@@ -60,7 +60,7 @@ LAYOUTS: dict[str, tuple[tuple[str, str], ...]] = {
     "eaob_teleop_msgs/msg/TeleopPacket": (("header", HEADER), ("seq", "uint64"),
                                           ("send_stamp", TIME), ("position", _F64S),
                                           ("velocity", _F64S), ("acceleration", _F64S),
-                                          ("torque", _F64S)),
+                                          ("torque", _F64S), ("mac", "string")),
     "eaob_teleop_msgs/msg/RelayStats": (("header", HEADER), ("direction", "string"),
                                         ("sent", "uint64"), ("delivered", "uint64"),
                                         ("dropped", "uint64"), ("delay_min", "float64"),

@@ -82,8 +82,9 @@ from eaob_teleop_msgs.msg import TeleopPacket
 from ..scenario import assemble, load_scenario
 from ..control import ENGAGE_RAMP_S, RemoteSample
 from ..estimation.base import Estimate
+from ..network.auth import command_tag, packet_mac, verify_packet
 from ..safety import BOUND_DEFAULTS, InputGate, PacketGate, PhysicalBounds, make_seq, session_epoch
-from .runtime import (accept_cli_values, callback_error_values, declare_from_scenario,
+from .runtime import (accept_cli_values, callback_error_values, declare_auth_key, declare_from_scenario,
                       declare_input_depth, graph_health, guarded, lock_use_sim_time, now_ns,
                       publish_diagnostics, run_node, SkipCounter)
 
@@ -197,6 +198,7 @@ class ControllerNode(Node):
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         lock_use_sim_time(self)
+        self._key = declare_auth_key(self, "teleop packets and torque commands")
 
         n, m = self.model.n, self.model.n_theta
         self.n = n
@@ -225,7 +227,8 @@ class ControllerNode(Node):
         self.counts = {"estimates": 0, "torques": 0, "engaged_steps": 0, "safe_steps": 0, "disengagements": 0,
                        "stale_steps": 0, "link_lost_steps": 0, "unhealthy_estimates": 0,
                        "packets_sent": 0, "packets_withheld": 0, "late_deliveries": 0,
-                       "non_finite_torque": 0, "torques_saturated": 0}
+                       "non_finite_torque": 0, "torques_saturated": 0,
+                       "packets_unsigned": 0, "packets_bad_mac": 0}
         self._last_est_ns: int | None = None
         self._epoch: int | None = None   # this start's session: from its first estimate's time
         self._seq = 0
@@ -294,6 +297,8 @@ class ControllerNode(Node):
     @guarded
     def _on_inbound(self, msg: TeleopPacket) -> None:
         ns = _ns(msg.send_stamp)
+        if self._key is not None and not self._authentic(msg, ns):
+            return                                  # rejected, counted; never reaches the gate
         if not self.pkt_gate.check(now_ns(self), int(msg.seq), ns, position=msg.position,
                                    velocity=msg.velocity, acceleration=msg.acceleration,
                                    torque=msg.torque):
@@ -305,6 +310,22 @@ class ControllerNode(Node):
             self.counts["late_deliveries"] += 1
         self._remote = msg
         self._remote_send_ns = ns
+
+    def _authentic(self, msg: TeleopPacket, ns: int) -> bool:
+        """With a session key: the packet's ``mac`` is its code (network/auth.py), else counted
+        as unsigned or bad and refused before the packet gate (so a forgery never advances the
+        accepted seq). A replay of a signed packet is the gate's (seq not newer)."""
+        if not msg.mac:
+            self.counts["packets_unsigned"] += 1
+            self.pkt_gate.rejected.last_reason = "unsigned packet (a session key is configured)"
+            return False
+        if not verify_packet(self._key, msg.mac, msg.header.frame_id, msg.seq, ns, msg.position,
+                             msg.velocity, msg.acceleration, msg.torque):
+            self.counts["packets_bad_mac"] += 1
+            self.pkt_gate.rejected.last_reason = (f"packet seq {msg.seq} from {msg.header.frame_id!r}: "
+                                                  "wrong authentication code")
+            return False
+        return True
 
     def _drain_inbound(self) -> None:
         """Take every inbound packet already queued, before an estimate is answered.
@@ -362,6 +383,9 @@ class ControllerNode(Node):
             pkt.velocity = msg.velocity
             pkt.acceleration = msg.acceleration
             pkt.torque = msg.external_torque
+            if self._key is not None:
+                pkt.mac = packet_mac(self._key, self.role, pkt.seq, ns, msg.position, msg.velocity,
+                                     msg.acceleration, msg.external_torque)
             self.out_pub.publish(pkt)
             self._seq += 1
             self.counts["packets_sent"] += 1
@@ -393,8 +417,12 @@ class ControllerNode(Node):
             tau = np.clip(tau, -lim, lim)
             self.counts["torques_saturated"] += 1
         cmd = self._cmd
-        cmd.header = msg.header
+        cmd.header.stamp = msg.header.stamp
         cmd.effort = np.asarray(tau, dtype=float).tolist()
+        # with a session key the device takes only its own controller's commands: the code rides
+        # in frame_id (a JointState has no other free field; network/auth.py)
+        cmd.header.frame_id = (msg.header.frame_id if self._key is None
+                               else command_tag(self._key, self.role, ns, cmd.name, cmd.effort))
         self.torque_pub.publish(cmd)
         self.counts["torques"] += 1
 

@@ -71,10 +71,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
+from ..network.auth import verify_command
 from ..safety import DeviceSafety, HardwareLimits
-from .runtime import (accept_cli_values, callback_error_values, declare_input_depth, graph_health, guarded,
-                      guarded_service, lock_use_sim_time, publish_diagnostics, run_node,
-                      SkipCounter)
+from .runtime import (accept_cli_values, callback_error_values, declare_auth_key, declare_input_depth,
+                      graph_health, guarded, guarded_service, lock_use_sim_time, publish_diagnostics,
+                      run_node, SkipCounter)
 
 __all__ = ["DeviceNode", "main", "READY_QOS", "stamp_s"]
 
@@ -161,6 +162,9 @@ class DeviceNode(Node):
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         lock_use_sim_time(self)
+        self._key = declare_auth_key(self, "torque commands")
+        self.commands_unauthenticated = 0
+        self.last_unauthenticated = ""
 
         self.js_pub = self.create_publisher(JointState, "joint_states", 10)
         self.torque_pub = self.create_publisher(JointState, "hw/torque", 10)
@@ -253,6 +257,14 @@ class DeviceNode(Node):
 
     @guarded
     def _on_torque_cmd(self, msg: JointState) -> None:
+        if self._key is not None:                 # only this side's controller's commands
+            why = verify_command(self._key, msg.header.frame_id, self.role,
+                                 msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+                                 msg.name, msg.effort)
+            if why is not None:                   # ignored (counted): the plant never sees it
+                self.commands_unauthenticated += 1
+                self.last_unauthenticated = f"torque_cmd stamped {stamp_s(msg.header.stamp):.6f} s: {why}"
+                return
         tau = self.safety.command(stamp_s(msg.header.stamp), msg.effort, self._now())
         if tau is not None:
             self.torque_pub.publish(self._torque_msg(msg.header.stamp, tau))
@@ -310,6 +322,9 @@ class DeviceNode(Node):
         values = {"ready": s.ready, "estopped": s.estopped, "watchdog_tripped": s.watchdog.is_tripped,
                   "skipped_samples": self.skips["hw/encoder"].skipped,
                   "skipped_commands": self.skips["torque_cmd"].skipped, "input_depth": self.input_depth,
+                  "commands_unauthenticated": self.commands_unauthenticated,
+                  "last_unauthenticated": self.last_unauthenticated,
+                  "authenticated": self._key is not None,
                   "resuming": s.resuming, "outputs_last_period": new_outputs,
                   "encoder_messages_last_period": new_samples, **s.counts.as_dict(),
                   "last_rejection": s.last_reason, **graph, **callback_error_values(self)}

@@ -377,3 +377,26 @@ def accept_cli_values(node) -> None:
     value when every entry is a number (a pre-set callback converts it before rclpy's type check);
     the node's own checks then apply as to any set. Anything else is left to rclpy's refusal."""
     node.add_pre_set_parameters_callback(lambda params: [_coerce(node, p) for p in params])
+
+
+def declare_auth_key(node, what: str) -> bytes | None:
+    """Declare the read-only ``auth_key_file`` parameter and return the session key it names
+    (:func:`eaob_teleop.network.auth.load_key`), or None without one, said once in the log
+    (``what``: what then goes unauthenticated). The key itself is never logged."""
+    from rcl_interfaces.msg import ParameterDescriptor
+
+    from ..network.auth import load_key
+
+    node.declare_parameter("auth_key_file", "", ParameterDescriptor(
+        description="path of the per-session secret (both sites read the same file): "
+                    f"{what} are signed and checked (HMAC-SHA256); empty = unauthenticated",
+        read_only=True))
+    path = str(node.get_parameter("auth_key_file").value)
+    if not path:
+        node.get_logger().warning(f"no auth_key_file: {what} are not authenticated; anyone on "
+                                  "ROS_DOMAIN_ID can send them (README 'Two hosts')")
+        return None
+    key, warnings = load_key(path)
+    for w in warnings:
+        node.get_logger().warning(w)
+    return key

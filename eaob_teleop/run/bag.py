@@ -86,7 +86,7 @@ def _packets(header_ns: np.ndarray, frame_id: str, seq: np.ndarray, send_ns: np.
     return header_ns, {"header.stamp": header_ns, "header.frame_id": frame_id, "seq": seq,
                        "send_stamp": send_ns, "position": a["est_q"][rows],
                        "velocity": a["est_qd"][rows], "acceleration": a["est_qdd"][rows],
-                       "torque": a["est_te"][rows]}
+                       "torque": a["est_te"][rows], "mac": ""}      # the runner does not sign
 
 
 def _per_message(x: np.ndarray | None, T: int) -> np.ndarray:

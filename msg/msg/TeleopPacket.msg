@@ -8,3 +8,4 @@ float64[] position                # q (rad)
 float64[] velocity                # qd (rad/s)
 float64[] acceleration            # qdd (rad/s^2)
 float64[] torque                  # torque the receiver's law uses (N m): estimated external or applied
+string mac                        # HMAC-SHA256 (hex) of the content under the session key (eaob_teleop/network/auth.py); "" = unsigned

@@ -67,8 +67,10 @@ class AttackGraph:
     """
 
     def __init__(self, bag_dir, duration: float = 0.4, lockstep_timeout_s: float = 10.0,
-                 chunk_interval_s: float = 0.5) -> None:
+                 chunk_interval_s: float = 0.5, key_file: str | None = None) -> None:
         self.duration = duration
+        #: devices and controllers sign and check with this session key file (None: unsigned)
+        self.auth = {} if key_file is None else {"auth_key_file": str(key_file)}
         self.overrides = [f"duration_s={duration}"]
         self.N = int(round(duration / 1e-3)) + 1
         self.ctx = rclpy.Context()
@@ -83,7 +85,7 @@ class AttackGraph:
         for s in SIDES:
             self.device[s] = DeviceNode(context=c, namespace=f"/{s}", parameter_overrides=self.P(
                 role=s, joint_names=["joint1", "joint3"], torque_limits=[LIMIT, LIMIT],
-                damping=[0.005, 0.005], watchdog_timeout_s=0.05, use_sim_time=True))
+                damping=[0.005, 0.005], watchdog_timeout_s=0.05, use_sim_time=True, **self.auth))
             self.observer[s] = ObserverNode(context=c, namespace=f"/{s}", parameter_overrides=self.P(
                 role=s, **self.scen, use_sim_time=True))
             self.controller[s] = self.make_controller(s)
@@ -115,7 +117,7 @@ class AttackGraph:
 
     def make_controller(self, side: str) -> ControllerNode:
         return ControllerNode(context=self.ctx, namespace=f"/{side}", parameter_overrides=self.P(
-            role=side, **self.scen, use_sim_time=True))
+            role=side, **self.scen, use_sim_time=True, **self.auth))
 
     # --- running --------------------------------------------------------------------------
     def spin_until(self, cond, timeout: float, what: str) -> None:
@@ -165,9 +167,10 @@ class AttackGraph:
         """The graph's sim time: phantom_sim's last published sample."""
         return max(self.sim.k, 0) * DT_NS
 
-    def joint_state(self, topic: str, ns: int, *, position=None, effort=None) -> None:
+    def joint_state(self, topic: str, ns: int, *, position=None, effort=None, frame_id: str = "") -> None:
         m = JointState()
         m.header.stamp = stamp(ns)
+        m.header.frame_id = frame_id
         if position is not None:
             m.position = [float(x) for x in position]
         if effort is not None:
@@ -187,10 +190,12 @@ class AttackGraph:
             setattr(m, k, v if isinstance(v, bool) else [float(x) for x in v])
         self.pub[f"/{side}/estimate"].publish(m)
 
-    def packet(self, topic: str, seq: int, send_ns: int, **fields) -> None:
+    def packet(self, topic: str, seq: int, send_ns: int, frame_id: str = "stranger", mac: str = "",
+               **fields) -> None:
         m = TeleopPacket()
         m.header.stamp = stamp(send_ns)
-        m.header.frame_id = "stranger"
+        m.header.frame_id = frame_id
+        m.mac = mac
         m.seq = int(seq)
         m.send_stamp = stamp(send_ns)
         base = dict(position=[0.0, 0.0], velocity=[0.0, 0.0], acceleration=[0.0, 0.0],
