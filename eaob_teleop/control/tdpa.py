@@ -64,7 +64,8 @@ class TimeDomainPassivity(BilateralLaw):
         alpha_max: the PC's largest damping (N m s/rad); default half the sampled-data bound,
             ``0.5 lambda_min(M) / dt - K``, at least 0.
         compensate_friction, reflection_gain: as the wrapped law.
-        dt: the control period (s).
+        dt: the control period (s) the energies are integrated with (default 1e-3 s, one call
+            per sample).
         delay_bounds, max_age_s, safe_damping, tau_max, prefix: see :class:`BilateralLaw`; the
             safe damping defaults to K.
 
@@ -130,13 +131,15 @@ class TimeDomainPassivity(BilateralLaw):
     # --- the observer -------------------------------------------------------------------------
     def observe_remote(self, remote: RemoteSample, t: float) -> None:
         """Add the remote port's energy up to the packet's send stamp (PO, remote side)."""
-        sigma = t - remote.age_s
+        # the send stamp in periods (an integer: the runner's and the graph's float stamps
+        # differ in the last bits, the sample index does not)
+        sigma = int(round((t - remote.age_s) / self.dt))
         if self._sigma is None:
             self._sigma = sigma
             return
-        d = sigma - self._sigma
-        if d <= 1e-12:                       # the same packet (or an older one): nothing new
+        if sigma <= self._sigma:             # the same packet (or an older one): nothing new
             return
+        d = (sigma - self._sigma) * self.dt
         tau_r = remote_control_torque(self.model, remote) + self.remote_K @ remote.qd
         p = float(remote.qd @ tau_r)          # power into the remote device from the network
         if p > 0.0:
@@ -147,7 +150,7 @@ class TimeDomainPassivity(BilateralLaw):
 
     def _torque(self, est, remote: RemoteSample, t: float) -> np.ndarray:
         new_step = self._t_last is None or t > self._t_last
-        dt = self.dt if self._t_last is None or not new_step else t - self._t_last
+        dt = self.dt                          # the period, not t - t_last: runner = graph, bit for bit
         base = self.core._torque(est, remote, t)
         g = self.model.gravity(est.q, est.theta)
         comp = g + est.tf if self.compensate_friction else g

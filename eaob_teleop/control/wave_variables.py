@@ -158,7 +158,7 @@ class WaveVariables(BilateralLaw):
         if self.drift_gain > 0.0:
             qd_sd = qd_sd + self.drift_gain * (remote.q - self._q_sd)
         if new_step and self._t_last is not None:
-            self._q_sd = self._q_sd + qd_sd * max(t - self._t_last, 0.0)
+            self._q_sd = self._q_sd + qd_sd * self.dt      # one period per sample
         self.wave_in, self.wave_out = u_s, self.slave_wave(est.qd, est.te)
         self._t_last = t
         return comp + self.Kv @ (qd_sd - est.qd) + self.Kp @ (self._q_sd - est.q)
