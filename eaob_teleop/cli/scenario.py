@@ -131,10 +131,25 @@ def _cmd_run(args) -> int:
     return 0 if result.stable else 1
 
 
+def _one_line(fn):
+    """``fn()``; a ConfigError whose text spans lines (a library's message passed on) is raised
+    again with its whitespace collapsed, so that :func:`guarded` prints ONE line."""
+    from ..errors import ConfigError
+
+    try:
+        return fn()
+    except ConfigError as exc:
+        text = str(exc)
+        if len(text.splitlines()) > 1:
+            exc.args = (" ".join(text.split()),)
+        raise
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    return guarded("eaob-scenario", lambda: _cmd_list() if args.command == "list" else _cmd_run(args))
+    return guarded("eaob-scenario", lambda: _one_line(
+        lambda: _cmd_list() if args.command == "list" else _cmd_run(args)))
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

@@ -166,3 +166,19 @@ def test_the_urdf_model_names_its_keys(tmp_path, capsys):
         sets = ["model=urdf", f"model_params={{urdf: {PLANAR_2DOF_URDF}}}"]
         sets += [f"model_params.{k}={v}" for k, v in [extra.strip("{}").split(": ", 1)]]
         _check(*_run(tmp_path, capsys, "thesis_3_7_sim1", sets), key, words, tmp_path)
+
+
+def test_a_message_spanning_lines_is_printed_as_one(tmp_path, capsys, monkeypatch):
+    """Whatever a library puts in a ConfigError's text (pinocchio's parser, a trace reader), the
+    CLI prints one line."""
+    import eaob_teleop.scenario as scenario
+    from eaob_teleop.errors import ConfigError
+
+    def broken(*_a, **_k):
+        raise ConfigError("model_params.urdf", "cannot build a pinocchio model:\n  line 3: bad tag\n")
+
+    monkeypatch.setattr(scenario, "load_scenario", broken)
+    assert main(["run", "thesis_3_7_sim1", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err == ("eaob-scenario: configuration error: model_params.urdf: cannot build a pinocchio "
+                   "model: line 3: bad tag\n")
