@@ -493,6 +493,7 @@ def _plots(records: list[dict], out: Path) -> list[Path]:
         vals = [r.get(key) if r.get(key) is not None else np.nan for r in records]
         colors = ["tab:blue" if r["stable"] else "tab:red" for r in records]
         ax.barh(y, vals, color=colors)
+        ax.set_xscale("symlog", linthresh=1e-3)      # unstable runs are orders larger
         ax.set_title(title, fontsize=9)
         ax.grid(axis="x", alpha=0.3)
     axes[0].set_yticks(y)
@@ -509,6 +510,7 @@ def _plots(records: list[dict], out: Path) -> list[Path]:
                 ls="-" if r["stable"] else "--")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("E(t) (J), (7.5) observer")
+    ax.set_yscale("symlog", linthresh=1e-3)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=6, ncol=2)
     fig.tight_layout()
