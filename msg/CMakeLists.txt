@@ -10,6 +10,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Estimate.msg"
   "msg/TeleopPacket.msg"
   "msg/RelayStats.msg"
+  "msg/Ready.msg"
+  "srv/AuthTrigger.srv"
   DEPENDENCIES builtin_interfaces std_msgs
 )
 

@@ -11,6 +11,10 @@ path, the secret is never logged, never a parameter value, never in a bag).
   the delay relay stamps each delivery there and forwards everything else untouched. A replayed
   packet carries a valid code but not a newer ``seq`` (the receiver's packet gate refuses it), a
   packet from beyond the future tolerance is refused by its stamp check.
+- A device's readiness for its controller (eaob_teleop_msgs/Ready on ``ready_signed``) and a
+  request to a safety service (eaob_teleop_msgs/srv/AuthTrigger: ``~/clear_estop_auth``,
+  ``~/reset_auth``) carry a code over what they say and a stamp that must be newer than the last
+  accepted one (:func:`ready_mac`, :func:`request_mac`).
 - A torque command (sensor_msgs/JointState, which has no field for it) carries its code in
   ``header.frame_id`` as ``hmac-sha256:<hex>`` (:func:`command_tag`) over the device's role, the
   stamp, the joint names and the efforts; a replayed command is older than the last accepted.
@@ -29,7 +33,7 @@ import struct
 from typing import Iterable, Sequence
 
 __all__ = ["COMMAND_TAG_PREFIX", "MIN_KEY_BYTES", "command_tag", "load_key", "packet_mac",
-           "verify_command", "verify_packet"]
+           "ready_mac", "request_mac", "RequestGuard", "verify_command", "verify_packet", "verify_ready", "verify_request"]
 
 #: the shortest secret accepted (bytes), the HMAC-SHA256 guidance of RFC 2104 section 3 (>= L/2)
 MIN_KEY_BYTES = 16
@@ -37,6 +41,8 @@ MIN_KEY_BYTES = 16
 COMMAND_TAG_PREFIX = "hmac-sha256:"
 _PACKET = b"eaob_teleop/TeleopPacket/v1\x00"
 _COMMAND = b"eaob_teleop/torque_cmd/v1\x00"
+_READY = b"eaob_teleop/Ready/v1\x00"
+_REQUEST = b"eaob_teleop/AuthTrigger/v1\x00"
 
 
 def load_key(path: str) -> tuple[bytes, list[str]]:
@@ -100,3 +106,42 @@ def verify_command(key: bytes, frame_id: str, role: str, stamp_ns: int, names, e
         return "unsigned"
     want = command_tag(key, role, stamp_ns, list(names), effort)
     return None if hmac.compare_digest(want, str(frame_id)) else "bad code"
+
+
+def ready_mac(key: bytes, role: str, stamp_ns: int, ready: bool) -> str:
+    """The hex code of a device's readiness message."""
+    msg = _READY + _text(role) + struct.pack("<q?", int(stamp_ns), bool(ready))
+    return hmac.new(key, msg, hashlib.sha256).hexdigest()
+
+
+def verify_ready(key: bytes, mac: str, role: str, stamp_ns: int, ready: bool) -> bool:
+    return hmac.compare_digest(ready_mac(key, role, stamp_ns, ready), str(mac))
+
+
+def request_mac(key: bytes, service: str, stamp_ns: int) -> str:
+    """The hex code of a request to the fully qualified ``service`` at ``stamp_ns``."""
+    msg = _REQUEST + _text(service) + struct.pack("<q", int(stamp_ns))
+    return hmac.new(key, msg, hashlib.sha256).hexdigest()
+
+
+def verify_request(key: bytes, mac: str, service: str, stamp_ns: int) -> bool:
+    return hmac.compare_digest(request_mac(key, service, stamp_ns), str(mac))
+
+
+class RequestGuard:
+    """Replay and clock checks of signed requests and messages to one receiver: the stamp must be
+    newer than the last accepted one and within ``tolerance_s`` of the receiver's wall clock."""
+
+    def __init__(self, tolerance_s: float = 5.0) -> None:
+        self.tolerance_ns = int(round(tolerance_s * 1e9))
+        self.last_ns: int | None = None
+
+    def problem(self, stamp_ns: int, now_ns: int) -> str | None:
+        """Why the stamp is refused, or None (then it is the last accepted one)."""
+        if self.last_ns is not None and stamp_ns <= self.last_ns:
+            return f"stamp {stamp_ns} ns not newer than the last accepted {self.last_ns} ns (a replay)"
+        if abs(stamp_ns - now_ns) > self.tolerance_ns:
+            return (f"stamp {stamp_ns} ns is {abs(stamp_ns - now_ns) / 1e9:.3f} s away from this "
+                    f"node's wall clock (at most {self.tolerance_ns / 1e9:g} s)")
+        self.last_ns = stamp_ns
+        return None

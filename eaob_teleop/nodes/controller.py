@@ -21,7 +21,13 @@ Topics (relative, so ``-r __ns:=/master`` places them):
   bounds, a send stamp ahead of the clock or not newer than the last accepted, a seq without a
   valid session epoch or whose counter jumped further than the stamps allow. A packet of a new
   session (the other controller restarted) is accepted at once (``packet_sessions``).
-- sub ``ready`` (std_msgs/Bool, reliable + transient_local): this side's device.
+- sub ``ready`` (std_msgs/Bool, reliable + transient_local): this side's device; with an
+  ``auth_key_file``, ``ready_signed`` (eaob_teleop_msgs/Ready, the device's signed word) instead.
+- Authentication (``auth_key_file``: the per-session secret both sites read; network/auth.py):
+  outgoing packets carry ``mac``, torque commands their code in ``header.frame_id``; an inbound
+  packet that is unsigned or wrongly signed is refused before the packet gate
+  (``packets_unsigned``, ``packets_bad_mac``), a replayed one is not newer (the gate's
+  ``out_of_order``). Without a key nothing is signed or checked, said once in the log.
 - pub ``torque_cmd`` (sensor_msgs/JointState: ``effort`` = T_c saturated to ``output_torque_limit``, ``header.stamp`` = the estimate's
   stamp, which is what the device and the lockstep simulator match on).
 - pub ``outbound`` (eaob_teleop_msgs/TeleopPacket): ``seq`` = ``make_seq(epoch, k)``: the
@@ -65,6 +71,7 @@ at least 0.25 s). ``use_sim_time`` cannot be changed on a running node.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -77,12 +84,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
 from eaob_teleop_msgs.msg import Estimate as EstimateMsg
+from eaob_teleop_msgs.msg import Ready as ReadyMsg
 from eaob_teleop_msgs.msg import TeleopPacket
 
 from ..scenario import assemble, load_scenario
 from ..control import ENGAGE_RAMP_S, RemoteSample
 from ..estimation.base import Estimate
-from ..network.auth import command_tag, packet_mac, verify_packet
+from ..network.auth import RequestGuard, command_tag, packet_mac, verify_packet, verify_ready
 from ..safety import BOUND_DEFAULTS, InputGate, PacketGate, PhysicalBounds, make_seq, session_epoch
 from .runtime import (accept_cli_values, callback_error_values, declare_auth_key, declare_from_scenario,
                       declare_input_depth, graph_health, guarded, lock_use_sim_time, now_ns,
@@ -228,7 +236,8 @@ class ControllerNode(Node):
                        "stale_steps": 0, "link_lost_steps": 0, "unhealthy_estimates": 0,
                        "packets_sent": 0, "packets_withheld": 0, "late_deliveries": 0,
                        "non_finite_torque": 0, "torques_saturated": 0,
-                       "packets_unsigned": 0, "packets_bad_mac": 0}
+                       "packets_unsigned": 0, "packets_bad_mac": 0, "ready_rejected": 0}
+        self.last_ready_rejection = ""
         self._last_est_ns: int | None = None
         self._epoch: int | None = None   # this start's session: from its first estimate's time
         self._seq = 0
@@ -249,7 +258,11 @@ class ControllerNode(Node):
         self.skips = SkipCounter()                # estimates the latest-wins input never took
         self.skips.subscribe(self, EstimateMsg, "estimate", self._on_estimate, self.input_depth)
         self._inbound_sub = self.create_subscription(TeleopPacket, "inbound", self._on_inbound, 10)
-        self.create_subscription(Bool, "ready", self._on_ready, READY_QOS)
+        if self._key is None:
+            self.create_subscription(Bool, "ready", self._on_ready, READY_QOS)
+        else:                               # only the device's signed word (a stranger's Bool is moot)
+            self._ready_guard = RequestGuard()
+            self.create_subscription(ReadyMsg, "ready_signed", self._on_ready_signed, READY_QOS)
         self.create_timer(1.0, self._publish_diagnostics)
 
     # --- parameters -------------------------------------------------------------------
@@ -290,8 +303,21 @@ class ControllerNode(Node):
 
     # --- inputs -----------------------------------------------------------------------
     @guarded
-    def _on_ready(self, msg: Bool) -> None:
-        self._ready = bool(msg.data)
+    def _on_ready_signed(self, msg: ReadyMsg) -> None:
+        """The device's signed readiness: its code (network/auth.py ``ready_mac``, this side's role)
+        right and its stamp newer than the last accepted one and within 5 s of the wall clock."""
+        ns = msg.stamp.sec * 1_000_000_000 + msg.stamp.nanosec
+        why = (None if verify_ready(self._key, msg.mac, self.role, ns, msg.ready)
+               else "wrong authentication code")
+        why = why or self._ready_guard.problem(ns, time.time_ns())
+        if why is not None:
+            self.counts["ready_rejected"] += 1
+            self.last_ready_rejection = f"ready_signed: {why}"
+            return
+        self._on_ready(msg)
+
+    def _on_ready(self, msg) -> None:
+        self._ready = bool(msg.ready if isinstance(msg, ReadyMsg) else msg.data)
         self._was_ready = self._was_ready or self._ready
 
     @guarded
@@ -472,6 +498,7 @@ class ControllerNode(Node):
                   "estimates_rejected_total": self.est_gate.rejected.total,
                   "last_estimate_rejection": self.est_gate.rejected.last_reason,
                   "last_packet_rejection": self.pkt_gate.rejected.last_reason,
+                  "last_ready_rejection": self.last_ready_rejection, "authenticated": self._key is not None,
                   "stability_warnings": len(self.law.stability_warnings),
                   **graph, **callback_error_values(self)}
         publish_diagnostics(self, self.diag_pub, status, values)

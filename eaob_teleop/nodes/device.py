@@ -42,6 +42,12 @@ Topics (relative, so ``-r __ns:=/master`` places them):
   with the current sample if its torque was not sent yet, else the node clock), and every
   following encoder message, even a rejected one, gets a zero torque. Only ``~/clear_estop``
   releases it; the watchdog restarts at the clear, so a dead controller is caught again.
+- Authentication (``auth_key_file``, network/auth.py; without one each is open to anyone on the
+  domain and the node says so once): a ``torque_cmd`` must carry its own controller's code in
+  ``header.frame_id``, else it is ignored (``commands_unauthenticated``); ``~/clear_estop``
+  refuses and ``~/clear_estop_auth`` (eaob_teleop_msgs/srv/AuthTrigger, signed) releases instead;
+  readiness also goes out signed on ``ready_signed`` (eaob_teleop_msgs/Ready), which a controller
+  with the key takes instead of ``ready``. ``~/estop`` stays open: stopping is the safe direction.
 
 Time: the watchdog runs on the node clock at each arrival (``use_sim_time:=true`` in lockstep:
 the simulator's /clock), never on message stamps; stamps are checked against that clock.
@@ -60,6 +66,7 @@ nothing changes.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -71,11 +78,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
-from ..network.auth import verify_command
+from eaob_teleop_msgs.msg import Ready as ReadyMsg
+
+from ..network.auth import ready_mac, verify_command
 from ..safety import DeviceSafety, HardwareLimits
 from .runtime import (accept_cli_values, callback_error_values, declare_auth_key, declare_input_depth,
                       graph_health, guarded, guarded_service, lock_use_sim_time, publish_diagnostics,
-                      run_node, SkipCounter)
+                      run_node, safety_service, SkipCounter)
 
 __all__ = ["DeviceNode", "main", "READY_QOS", "stamp_s"]
 
@@ -177,7 +186,11 @@ class DeviceNode(Node):
         self.skips["torque_cmd"].subscribe(self, JointState, "torque_cmd", self._on_torque_cmd,
                                            self.input_depth)
         self.create_service(Trigger, "~/estop", self._on_estop)
-        self.create_service(Trigger, "~/clear_estop", self._on_clear_estop)
+        # stopping stays open to anyone (the safe direction); releasing needs the key when set
+        safety_service(self, "clear_estop", self._clear_estop, self._key)
+        self.ready_signed_pub = (None if self._key is None else
+                                 self.create_publisher(ReadyMsg, "ready_signed", READY_QOS))
+        self._ready_stamp_ns = 0
         self.create_timer(1.0, self._publish_diagnostics)
         # one outgoing message per topic, refilled each time (publish() copies it out at once)
         self._js_msg = JointState()
@@ -279,20 +292,22 @@ class DeviceNode(Node):
         response.message = "e-stop latched: zero torque sent, and for every sample until ~/clear_estop"
         return response
 
-    @guarded_service
-    def _on_clear_estop(self, request, response):
+    def _clear_estop(self) -> str:
         was = self.safety.estopped
         self.safety.clear_estop(self._now())
         self._publish_ready()
-        response.success = True
-        response.message = "e-stop cleared" if was else "no e-stop was latched"
-        return response
+        return "e-stop cleared" if was else "no e-stop was latched"
 
     def _publish_ready(self) -> None:
         ready = self.safety.ready
         if ready != self._ready:
             self._ready = ready
             self.ready_pub.publish(Bool(data=ready))
+            if self.ready_signed_pub is not None:   # what a controller with the key listens to
+                ns = self._ready_stamp_ns = max(time.time_ns(), self._ready_stamp_ns + 1)
+                msg = ReadyMsg(ready=ready, mac=ready_mac(self._key, self.role, ns, ready))
+                msg.stamp.sec, msg.stamp.nanosec = divmod(ns, 1_000_000_000)
+                self.ready_signed_pub.publish(msg)
 
     @guarded
     def _publish_diagnostics(self) -> None:
@@ -325,6 +340,8 @@ class DeviceNode(Node):
                   "commands_unauthenticated": self.commands_unauthenticated,
                   "last_unauthenticated": self.last_unauthenticated,
                   "authenticated": self._key is not None,
+                  **{f"auth_refused_{k}": v for k, v in getattr(self, "auth_refused", {}).items()},
+                  "last_auth_refusal": getattr(self, "last_auth_refusal", ""),
                   "resuming": s.resuming, "outputs_last_period": new_outputs,
                   "encoder_messages_last_period": new_samples, **s.counts.as_dict(),
                   "last_rejection": s.last_reason, **graph, **callback_error_values(self)}

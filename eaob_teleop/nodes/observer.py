@@ -15,7 +15,9 @@ Topics (relative, so ``-r __ns:=/master`` places them):
 - pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz: counters, resets by cause, the
   last rejection; ERROR while the estimates are invalid, for a duplicate node or a second
   publisher on ``joint_states``.
-- srv ``~/reset`` (std_srvs/Trigger): restart from ``x0`` / ``P0``.
+- srv ``~/reset`` (std_srvs/Trigger): restart from ``x0`` / ``P0``. With an ``auth_key_file`` it
+  refuses and ``~/reset_auth`` (eaob_teleop_msgs/srv/AuthTrigger, a request signed with the session
+  key) resets instead (runtime.safety_service), so a stranger on the domain cannot.
 
 Recovery: a step that raises, or an estimate that is non-finite, flagged unhealthy by the filter,
 or diverged (a position beyond the bounds, |qd| above ``max_velocity``) resets the estimator by
@@ -53,7 +55,6 @@ from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
 
 from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 
@@ -63,9 +64,10 @@ from ..estimation.covariance import as_covariance, as_vector
 from ..estimation.ieaob import IEAOB
 from ..models import make_model
 from ..safety import BOUND_DEFAULTS, InputGate, PhysicalBounds
-from .runtime import (accept_cli_values, callback_error_values, declare_from_scenario,
+from .runtime import (accept_cli_values, callback_error_values, declare_auth_key, declare_from_scenario,
                       declare_input_depth, graph_health, guarded, guarded_service,
-                      lock_use_sim_time, now_ns, publish_diagnostics, run_node, SkipCounter)
+                      lock_use_sim_time, now_ns, publish_diagnostics, run_node, safety_service,
+                      SkipCounter)
 
 __all__ = ["ObserverNode", "main"]
 
@@ -167,7 +169,8 @@ class ObserverNode(Node):
         self.input_depth = declare_input_depth(self)
         self.skips = SkipCounter()             # samples the latest-wins input never took
         self.skips.subscribe(self, JointState, "joint_states", self._on_joint_states, self.input_depth)
-        self.create_service(Trigger, "~/reset", self._on_reset)
+        self._key = declare_auth_key(self, "~/reset requests")
+        safety_service(self, "reset", self._reset, self._key)
         self.create_timer(1.0, self._publish_diagnostics)
 
     def _init_from_scenario(self, scenario: str) -> None:
@@ -312,13 +315,10 @@ class ObserverNode(Node):
             elif param.name == "P0":
                 self.est.set_initial(P0=value)
 
-    @guarded_service
-    def _on_reset(self, request, response):
+    def _reset(self) -> str:
         self.est.reset()
         self.gate.reset()
-        response.success = True
-        response.message = "observer reset to x0, P0"
-        return response
+        return "observer reset to x0, P0"
 
     # --- data -------------------------------------------------------------------------
     def _auto_reset(self, cause: str) -> None:

@@ -400,3 +400,58 @@ def declare_auth_key(node, what: str) -> bytes | None:
     for w in warnings:
         node.get_logger().warning(w)
     return key
+
+
+def safety_service(node, name: str, action, key: bytes | None) -> None:
+    """Offer the safety service ``~/NAME`` (std_srvs/Trigger), whose ``action()`` returns the
+    response message. With a session key a stranger must not operate it: the Trigger then only
+    refuses (naming the way) and ``~/NAME_auth`` (eaob_teleop_msgs/srv/AuthTrigger) acts for a
+    request whose code (network/auth.py ``request_mac`` over the fully qualified service name
+    and the stamp) is right and whose stamp is newer than the last accepted one and within 5 s
+    of this node's wall clock. Refusals are counted in ``node.auth_refused[NAME]`` and the last
+    one kept in ``node.last_auth_refusal``."""
+    import time
+
+    from std_srvs.srv import Trigger
+
+    from ..network.auth import RequestGuard, verify_request
+
+    refused = node.__dict__.setdefault("auth_refused", {})
+    refused.setdefault(name, 0)
+    node.__dict__.setdefault("last_auth_refusal", "")
+    fq = f"{node.get_fully_qualified_name().rstrip('/')}/{name}_auth"
+
+    def refuse(response, why: str):
+        refused[name] += 1
+        node.last_auth_refusal = f"{name}: {why}"
+        node.get_logger().warning(f"refused {name}: {why}", throttle_duration_sec=1.0)
+        response.success, response.message = False, f"refused: {why}"
+        return response
+
+    @guarded_service
+    def plain(self, request, response):
+        if key is not None:
+            return refuse(response, f"this node authenticates its operators (auth_key_file): call "
+                                    f"{fq} (python -m eaob_teleop.nodes.auth_call {fq} --key-file FILE)")
+        response.success, response.message = True, action()
+        return response
+
+    node.create_service(Trigger, f"~/{name}", lambda req, resp: plain(node, req, resp))
+    if key is None:
+        return
+    from eaob_teleop_msgs.srv import AuthTrigger
+
+    guard = RequestGuard()
+
+    @guarded_service
+    def signed(self, request, response):
+        stamp_ns = request.stamp.sec * 1_000_000_000 + request.stamp.nanosec
+        if not verify_request(key, request.mac, fq, stamp_ns):
+            return refuse(response, "wrong authentication code")
+        why = guard.problem(stamp_ns, time.time_ns())
+        if why is not None:
+            return refuse(response, why)
+        response.success, response.message = True, action()
+        return response
+
+    node.create_service(AuthTrigger, f"~/{name}_auth", lambda req, resp: signed(node, req, resp))
