@@ -5,6 +5,8 @@
 # for the P+d laws and TDPA; wave b = 2 with the slave servo matched (Kv = b) and Kp = 5;
 # PD + passivity direct (7.6) with Kp = P, Kd = 0.5 and Kdiss by (7.8) from the channel's bound
 # (tau = 0.7 s: Kdiss = 0.49 / 0.32); acceleration law Kp 25, Kv 10, Kf 1, D 2 (1/s^2, 1/s).
+# tdpa_no_tf: TDPA without the estimated friction compensation, which is outside the observed
+# two-port (with the IEAOB's slave friction estimate it is where tdpa's energy comes from).
 # eaob-compare config/compare/stiff_wall.yaml
 description: "thesis 4.5.4.1 pair, walls at 10x stiffness (200 N m/rad), delays 50-350 ms"
 base: ../scenarios/thesis_4_5_4_small_delay.yaml
@@ -20,6 +22,7 @@ laws:
   pd_reflection: {type: delayed_force_position, variant: pd_reflection, velocity_delay_steps: 1, Km: [0.9, 0.9], Pm: [1.4, 0.9], Ks: [0.9, 0.9], Ps: [1.4, 0.9]}
   tdpa: {type: tdpa, variant: pd, K: [0.9, 0.9], P: [1.4, 0.9]}
   tdpa_reflection: {type: tdpa, variant: pd_reflection, K: [0.9, 0.9], P: [1.4, 0.9]}
+  tdpa_no_tf: {type: tdpa, variant: pd, K: [0.9, 0.9], P: [1.4, 0.9], compensate_friction: false}
   wave: {type: wave_variables, b: [2.0, 2.0], Kp: [5.0, 5.0], wave_cutoff: 30.0}
   passivity_pd_7_8: {type: passivity_pd, form: direct, Kp: [1.4, 0.9], Kd: [0.5, 0.5]}
   acceleration: {type: acceleration_bilateral, Kp: [25.0, 25.0], Kv: [10.0, 10.0], Kf: [1.0, 1.0], D: [2.0, 2.0]}
