@@ -4,6 +4,7 @@
 #   recorder (unless --no-record).
 #   bash scripts/run_all.sh [SCENARIO] [--lockstep|--realtime] [--composed [sites|all|split]]
 #                           [--duration S] [--bag-dir DIR] [--session NAME] [--no-record]
+#                           [--key-file FILE]   (auth_key_file of every site node: README "Two hosts")
 # --composed [sites]: each site's device + observer + controller in one process (`site`, one
 # EventsExecutor), each node with the same parameters as its separate process; the rest unchanged.
 # --composed all: every node (recorder, delay_relay, both sites, phantom_sim) in ONE `site`

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The master site: device + observer + controller in /master (separate processes;
 # --composed: one process).
-#   bash scripts/run_master.sh [--sim] [--realtime|--lockstep] [--composed] [--scenario NAME] [--duration S]
+#   bash scripts/run_master.sh [--sim] [--realtime|--lockstep] [--composed] [--scenario NAME] [--duration S] [--key-file FILE]
 #   --composed  one process (`site`, one EventsExecutor) runs the site's nodes, each with the same
 #               parameters as its separate process (with --sim, this side's phantom_sim too);
 #               default: one process per node

@@ -2,7 +2,7 @@
 # Master and slave sites on two hosts of this machine: network namespaces joined by veth links
 # (master - relay - slave; the relay host in between runs the delay emulator), DDS across them.
 #   sudo bash scripts/run_two_hosts.sh [--realtime|--lockstep] [--composed] [--scenario NAME] [--duration S]
-#                                      [--bag-dir DIR] [--session NAME] [--no-record]
+#                                      [--bag-dir DIR] [--session NAME] [--no-record] [--key-file FILE]
 # Needs root (ip netns). Each host records what it sees: BAG_DIR/master|relay|slave/SESSION/.
 # In lockstep the one phantom_sim that steps both devices (and owns /clock) runs on the relay
 # host; in realtime each host simulates its own device. The namespaces are removed at the end,

@@ -23,19 +23,22 @@ DEFAULT_SCENARIO = "phantom_3dof_delayed"
 
 USAGE = {
     "run_all": "[SCENARIO] [--lockstep|--realtime] [--composed [sites|all|split]] [--duration S] "
-               "[--bag-dir DIR] [--session NAME] [--no-record]",
-    "run_master": "[--sim] [--realtime|--lockstep] [--composed] [--scenario NAME] [--duration S]",
-    "run_slave": "[--sim] [--realtime|--lockstep] [--composed] [--scenario NAME] [--duration S]",
+               "[--bag-dir DIR] [--session NAME] [--no-record] [--key-file FILE]",
+    "run_master": "[--sim] [--realtime|--lockstep] [--composed] [--scenario NAME] [--duration S] "
+                  "[--key-file FILE]",
+    "run_slave": "[--sim] [--realtime|--lockstep] [--composed] [--scenario NAME] [--duration S] "
+                 "[--key-file FILE]",
     "run_relay": "[--realtime|--lockstep] [--scenario NAME] [--duration S]",
     "run_recorder": "[--realtime|--lockstep] [--bag-dir DIR] [--session NAME] [--duration S]",
     "run_two_hosts": "[--realtime|--lockstep] [--composed] [--scenario NAME] [--duration S] "
-                     "[--bag-dir DIR] [--session NAME] [--no-record]",
+                     "[--bag-dir DIR] [--session NAME] [--no-record] [--key-file FILE]",
 }
 #: the options that take a value, per script
-VALUED = {"run_all": ("--duration", "--bag-dir", "--session"),
-          "run_master": ("--scenario", "--duration"), "run_slave": ("--scenario", "--duration"),
+VALUED = {"run_all": ("--duration", "--bag-dir", "--session", "--key-file"),
+          "run_master": ("--scenario", "--duration", "--key-file"),
+          "run_slave": ("--scenario", "--duration", "--key-file"),
           "run_relay": ("--scenario", "--duration"), "run_recorder": ("--bag-dir", "--session", "--duration"),
-          "run_two_hosts": ("--scenario", "--duration", "--bag-dir", "--session")}
+          "run_two_hosts": ("--scenario", "--duration", "--bag-dir", "--session", "--key-file")}
 FLAGS = {"run_all": ("--realtime", "--lockstep", "--composed", "--no-record"),
          "run_master": ("--sim", "--realtime", "--lockstep", "--composed"),
          "run_slave": ("--sim", "--realtime", "--lockstep", "--composed"),
@@ -58,7 +61,8 @@ def parse(script: str, args: list[str], sup: Supervisor) -> dict:
     """The script's options as its bash parser read them (the last of --realtime / --lockstep
     wins; run_all: a bare word is the scenario, ``--composed`` takes an optional sites|all|split)."""
     o = {"mode": "realtime", "scenario": DEFAULT_SCENARIO, "duration": "0", "bag_dir": str(ROOT / "bags"),
-         "session": "", "record": True, "composed": False, "composition": "separate", "sim": False}
+         "session": "", "record": True, "composed": False, "composition": "separate", "sim": False,
+         "key_file": ""}
     i = 0
     while i < len(args):
         a = args[i]
@@ -121,7 +125,7 @@ def _processes(script: str, o: dict, sup: Supervisor) -> list:
             session = o["session"] or datetime.datetime.now(datetime.timezone.utc).strftime("session_%Y%m%d_%H%M%S")
             save_scenario(sup, o["scenario"], o["bag_dir"], session)
         return graph_processes(o["composition"], o["scenario"], mode=o["mode"], bag_dir=o["bag_dir"],
-                               session=session, record=o["record"])
+                               session=session, record=o["record"], key_file=_key_file(o, sup))
     if script in ("run_master", "run_slave"):
         side = script[4:]
         if o["sim"] and o["mode"] == "lockstep":
@@ -129,12 +133,30 @@ def _processes(script: str, o: dict, sup: Supervisor) -> list:
                                       "use run_all.sh --lockstep")
         sup.log(f"site /{side}, {o['mode']}{', composed' if o['composed'] else ''}, scenario {o['scenario']}, "
                 f"ROS_DOMAIN_ID={domain}")
-        return site_processes(side, o["scenario"], mode=o["mode"], composed=o["composed"], sim=o["sim"])
+        return site_processes(side, o["scenario"], mode=o["mode"], composed=o["composed"], sim=o["sim"],
+                              key_file=_key_file(o, sup))
     if script == "run_relay":
         return relay_processes(o["scenario"], mode=o["mode"])
     if script == "run_two_hosts":
         return _two_host_processes(o, sup, domain)
     return recorder_processes(o["bag_dir"], o["session"] or None, mode=o["mode"])
+
+
+def _key_file(o: dict, sup: Supervisor) -> str | None:
+    """--key-file as an absolute path, checked before any node starts (None: not given)."""
+    if not o["key_file"]:
+        return None
+    from ..network.auth import load_key
+
+    path = str(Path(o["key_file"]).resolve())
+    try:
+        _, warnings = load_key(path)
+    except ValueError as exc:
+        raise LaunchError(str(exc)) from None
+    for w in warnings:
+        sup.log(f"warning: {w}")
+    sup.log(f"teleop packets, torque commands and the safety services authenticated with {path}")
+    return path
 
 
 def _two_host_processes(o: dict, sup: Supervisor, domain: str) -> list:
@@ -159,7 +181,7 @@ def _two_host_processes(o: dict, sup: Supervisor, domain: str) -> list:
             save_scenario(sup, o["scenario"], f"{o['bag_dir']}/{h}", session)
     sup.probe_prefix = hosts.prefix("relay")
     return two_host_processes(hosts, o["scenario"], mode=o["mode"], bag_dir=o["bag_dir"], session=session,
-                              record=o["record"], composed=o["composed"])
+                              record=o["record"], composed=o["composed"], key_file=_key_file(o, sup))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -91,10 +91,12 @@ def device_fit(scenario: str, device_yaml) -> list[str]:
     return out + ["-p", f"torque_limits:={f(p['torque_limits'][0])}", "-p", f"damping:={f(p['damping'][0])}"]
 
 
-def site_nodes(side: str, scenario: str, mode: str = "realtime", config_dir=CONFIG_DIR) -> list[Node]:
+def site_nodes(side: str, scenario: str, mode: str = "realtime", config_dir=CONFIG_DIR,
+               key_file: str | None = None) -> list[Node]:
     """Device, observer and controller of one site in /SIDE. The observer's model and estimator
-    are the scenario's estimators.SIDE entry; config/nodes/observer_SIDE.yaml is not passed."""
-    c, st = config_dir, _sim_time(mode)
+    are the scenario's estimators.SIDE entry; config/nodes/observer_SIDE.yaml is not passed.
+    ``key_file``: the session key file every one of them signs and checks with (auth_key_file)."""
+    c, st = config_dir, [*_sim_time(mode), *(["-p", f"auth_key_file:={key_file}"] if key_file else [])]
     return [
         ("device", ["--params-file", f"{c}/device_{side}.yaml", "-r", f"__ns:=/{side}",
                     *device_fit(scenario, f"{c}/device_{side}.yaml"), *st]),
@@ -158,13 +160,14 @@ def usable_cpus() -> int:
 
 def graph_processes(composition: str = "separate", scenario: str = "phantom_3dof_delayed", *,
                     mode: str = "realtime", bag_dir="bags", session: str | None = None,
-                    record: bool = True, max_steps: int | None = None, config_dir=CONFIG_DIR) -> list[Proc]:
+                    record: bool = True, max_steps: int | None = None, config_dir=CONFIG_DIR,
+                    key_file: str | None = None) -> list[Proc]:
     """The whole bilateral graph (run_all.sh): recorder (``record``), delay_relay, both sites and
     phantom_sim for both devices, in ``composition`` (:data:`COMPOSITIONS`), in start order."""
     if composition not in COMPOSITIONS:
         raise ValueError(f"graph composition {composition!r}: one of {', '.join(COMPOSITIONS)}")
     io = [*([recorder_node(bag_dir, session, mode)] if record else []), relay_node(scenario, mode, config_dir)]
-    sites = {side: site_nodes(side, scenario, mode, config_dir) for side in SIDES}
+    sites = {side: site_nodes(side, scenario, mode, config_dir, key_file) for side in SIDES}
     sim = sim_node(scenario, mode, record, max_steps, config_dir)
     if composition == "all":
         return [_composed("all", [*io, *sites["master"], *sites["slave"], sim])]
@@ -182,13 +185,14 @@ def graph_processes(composition: str = "separate", scenario: str = "phantom_3dof
 
 
 def site_processes(side: str, scenario: str = "phantom_3dof_delayed", *, mode: str = "realtime",
-                   composed: bool = False, sim: bool = False, config_dir=CONFIG_DIR) -> list[Proc]:
+                   composed: bool = False, sim: bool = False, config_dir=CONFIG_DIR,
+                   key_file: str | None = None) -> list[Proc]:
     """One site in /SIDE (run_SIDE.sh): device, observer, controller, one process each or
     (``composed``) one ``site`` process; ``sim``: this side's realtime phantom_sim too (started
     first, or in the composed process last)."""
     if side not in SIDES:
         raise ValueError(f"side {side!r}: one of {', '.join(SIDES)}")
-    nodes = site_nodes(side, scenario, mode, config_dir)
+    nodes = site_nodes(side, scenario, mode, config_dir, key_file)
     simn = [side_sim_node(side, scenario, mode, config_dir)] if sim else []
     if composed:
         return [_composed(f"{side}/site", [*nodes, *simn])]

@@ -182,11 +182,11 @@ class Hosts:
 
 def two_host_processes(hosts: Hosts, scenario: str, *, mode: str = "realtime", bag_dir="bags",
                        session: str | None = None, record: bool = True, composed: bool = False,
-                       config_dir=CONFIG_DIR) -> list[Proc]:
+                       config_dir=CONFIG_DIR, key_file: str | None = None) -> list[Proc]:
     """The graph of run_two_hosts.sh in ``hosts`` (see the module doc), in start order: the
     recorders, the relay, the master site, the slave site, the simulation last. ``composed``:
     each site in one ``site`` process (in realtime with its own simulated device, as
-    ``run_SIDE.sh --sim --composed``)."""
+    ``run_SIDE.sh --sim --composed``). ``key_file``: every site node signs and checks with it."""
     def inside(host: str, proc: Proc) -> Proc:
         return Proc(f"{host}:{proc.name}", proc.nodes, (*hosts.prefix(host), *proc.argv))
 
@@ -202,10 +202,11 @@ def two_host_processes(hosts: Hosts, scenario: str, *, mode: str = "realtime", b
     for side in ("master", "slave"):
         if composed:                          # realtime: this host's simulated device in it, last
             out += [inside(side, p) for p in site_processes(side, scenario, mode=mode, composed=True,
-                                                             sim=realtime, config_dir=config_dir)]
+                                                             sim=realtime, config_dir=config_dir,
+                                                             key_file=key_file)]
         else:
             out += [inside(side, _separate(f"{side}/{k}", (k, a)))
-                    for k, a in site_nodes(side, scenario, mode, config_dir)]
+                    for k, a in site_nodes(side, scenario, mode, config_dir, key_file)]
     if not realtime:
         kind, args = sim_node(scenario, mode, record, None, config_dir)
         # discovery across the links takes longer than on the loopback: with the 1 s of one host

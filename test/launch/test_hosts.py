@@ -3,9 +3,10 @@ namespaces of this machine joined by veth links (master - relay - slave), DDS ac
 
 - the namespaces hold their loopback and their veth ends only, are addressed inside only, and are
   removed however the run ends (also when the body raises);
-- lockstep across hosts: the session recorded on the relay host equals the offline runner bit
-  for bit (every estimate field, torque, state, encoder sample), the /clock and the step
-  handshake crossing the links; each host's bag holds what that host sees;
+- lockstep across hosts, authenticated (--key-file): the session recorded on the relay host
+  equals the offline runner bit for bit (every estimate field, torque, state, encoder sample),
+  the /clock and the step handshake crossing the links, every packet and command signed; each
+  host's bag holds what that host sees;
 - realtime across hosts with the master's link cut for 2 s in the middle: both controllers leave
   the coupling for their safe torque while it is down (the bags say when: the controllers'
   ``last_disengaged_at_s`` / ``last_engaged_at_s`` on /diagnostics), re-engage by themselves once
@@ -176,8 +177,12 @@ def _short_scenario(tmp_path, duration: float) -> Path:
 @needs_ns
 def test_lockstep_across_hosts_equals_the_offline_runner(tmp_path):
     scenario = _short_scenario(tmp_path, 0.5)
+    key_file = tmp_path / "session.key"             # authenticated across the hosts
+    key_file.write_bytes(os.urandom(32).hex().encode())
+    key_file.chmod(0o600)
     before = _ns_names()
-    proc = _launch(tmp_path, "--lockstep", "--scenario", str(scenario), "--duration", "300")
+    proc = _launch(tmp_path, "--lockstep", "--scenario", str(scenario), "--duration", "300",
+                   "--key-file", str(key_file))
     try:
         _wait_for(tmp_path, proc, "steps done", 240.0)
         time.sleep(3.0)                              # the last deliveries into the bags
@@ -208,6 +213,11 @@ def test_lockstep_across_hosts_equals_the_offline_runner(tmp_path):
             worst[f"{s}.{topic}"] = float(np.max(np.abs(got - a[key])))
     print("max |two hosts - offline|:", json.dumps(worst))
     assert all(v == 0.0 for v in worst.values()), {k: v for k, v in worst.items() if v}
+    # every packet crossed the hosts signed, every command was its controller's (none refused)
+    for s in SIDES:
+        assert all(len(m.mac) == 64 for m in msgs[f"/{s}/outbound"] + msgs[f"/{s}/inbound"]), s
+        assert all(m.header.frame_id.startswith("hmac-sha256:") for m in msgs[f"/{s}/torque_cmd"]), s
+    assert key_file.read_text() not in text            # the secret is never logged
     # each host recorded what it sees: the other site's chain stays on its own host
     seen = {h: set(_messages(tmp_path / "bags" / h / "s")) for h in ("master", "slave")}
     assert "/master/estimate" in seen["master"] and "/slave/estimate" not in seen["master"]

@@ -6,10 +6,11 @@ starting, saving and supervising are recorded, not done.
 
 data/scripts_commands.json was recorded from the bash scripts before they became wrappers
 (commit dfbebf9: _launch.sh's ``start``, ``supervise`` and ``save_scenario`` replaced by functions
-that print their arguments, nproc = 2); Deliberate change since: the device's joint_names are the model's physical joints
-(``[joint1,joint3]`` for the 2-DOF Phantom scenarios, the scripts said ``[joint1,joint2]``; issue
-13). data/bench_commands.json is the old
-``bench._graph_commands`` for each configuration (max_steps 3000)."""
+that print their arguments, nproc = 2); data/bench_commands.json is the old
+``bench._graph_commands`` for each configuration (max_steps 3000). Deliberate changes since, in
+both: the device's joint_names are the model's physical joints (``[joint1,joint3]`` for the
+2-DOF Phantom scenarios, the scripts said ``[joint1,joint2]``; issue 13), and run_all /
+run_master / run_slave's usage names ``--key-file FILE`` (issue 14)."""
 
 from __future__ import annotations
 
