@@ -3,10 +3,13 @@ namespaces of this machine joined by veth links (master - relay - slave), DDS ac
 
 - the namespaces hold their loopback and their veth ends only, are addressed inside only, and are
   removed however the run ends (also when the body raises);
-- lockstep across hosts, authenticated (--key-file): the session recorded on the relay host
-  equals the offline runner bit for bit (every estimate field, torque, state, encoder sample),
-  the /clock and the step handshake crossing the links, every packet and command signed; each
-  host's bag holds what that host sees;
+- lockstep across hosts, authenticated (--key-file), with a stranger on the relay host sending
+  plausible forgeries (an unsigned torque command to the slave device, an unsigned and a
+  wrongly signed packet and a replayed one to the slave controller; test/launch/stranger.py):
+  the session recorded on the relay host equals the offline runner bit for bit (every estimate
+  field, torque, state, encoder sample), the /clock and the step handshake crossing the links,
+  every packet and command signed, every forgery refused and counted; each host's bag holds what
+  that host sees;
 - realtime across hosts with the master's link cut for 2 s in the middle: both controllers leave
   the coupling for their safe torque while it is down (the bags say when: the controllers'
   ``last_disengaged_at_s`` / ``last_engaged_at_s`` on /diagnostics), re-engage by themselves once
@@ -176,18 +179,34 @@ def _short_scenario(tmp_path, duration: float) -> Path:
 
 @needs_ns
 def test_lockstep_across_hosts_equals_the_offline_runner(tmp_path):
-    scenario = _short_scenario(tmp_path, 0.5)
+    scenario = _short_scenario(tmp_path, 1.2)         # past t = 1 s: the nodes' 1 Hz diagnostics
     key_file = tmp_path / "session.key"             # authenticated across the hosts
     key_file.write_bytes(os.urandom(32).hex().encode())
     key_file.chmod(0o600)
     before = _ns_names()
     proc = _launch(tmp_path, "--lockstep", "--scenario", str(scenario), "--duration", "300",
                    "--key-file", str(key_file))
+    stranger = None
     try:
+        _wait_for(tmp_path, proc, "nodes up", 120.0)
+        # a stranger on the relay host (on the path between the sites, reaching both)
+        relay_ns = next(n for n in _ns_names() - before if n.endswith("_relay"))
+        env = dict(os.environ, ROS_DOMAIN_ID=str(60 + os.getpid() % 40))
+        env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)
+        stranger = subprocess.Popen(
+            ["ip", "netns", "exec", relay_ns, "env", *(f"{k}={v}" for k, v in Hosts(tag="x").env("relay").items()),
+             sys.executable, str(Path(__file__).parent / "stranger.py")],
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         _wait_for(tmp_path, proc, "steps done", 240.0)
         time.sleep(3.0)                              # the last deliveries into the bags
     finally:
+        if stranger is not None:
+            stranger.send_signal(signal.SIGINT)
+            out = stranger.communicate(timeout=30)[0]
         text = _stop(proc, tmp_path)
+    sent = dict(kv.split("=") for kv in out.split("stranger sent", 1)[1].split()) if "stranger sent" in out else {}
+    print("stranger:", sent or out[-2000:])
+    assert int(sent.get("torque_cmd", 0)) > 10 and int(sent.get("unsigned_packet", 0)) > 5, out[-2000:]
     assert "hosts removed" in text and _ns_names() == before
     assert "lockstep_timeout_s" not in text, "a step went without its torque"
     rates = [line for line in text.splitlines() if "steps/s" in line]
@@ -208,16 +227,35 @@ def test_lockstep_across_hosts_equals_the_offline_runner(tmp_path):
         a = off.loops[s].arrays
         for topic, key, get in (("hw/torque", "tau", "effort"), ("torque_cmd", "tau", "effort"),
                                 ("truth", "q", "position"), ("hw/encoder", "y", "position")):
-            got = np.array([getattr(m, get) for m in msgs[f"/{s}/{topic}"]])
+            ms = msgs[f"/{s}/{topic}"]
+            if topic == "torque_cmd":                # the controller's (signed), not the stranger's
+                ms = [m for m in ms if m.header.frame_id.startswith("hmac-sha256:")]
+            got = np.array([getattr(m, get) for m in ms])
             assert got.shape == a[key].shape, (s, topic)
             worst[f"{s}.{topic}"] = float(np.max(np.abs(got - a[key])))
     print("max |two hosts - offline|:", json.dumps(worst))
     assert all(v == 0.0 for v in worst.values()), {k: v for k, v in worst.items() if v}
     # every packet crossed the hosts signed, every command was its controller's (none refused)
     for s in SIDES:
-        assert all(len(m.mac) == 64 for m in msgs[f"/{s}/outbound"] + msgs[f"/{s}/inbound"]), s
-        assert all(m.header.frame_id.startswith("hmac-sha256:") for m in msgs[f"/{s}/torque_cmd"]), s
+        assert all(len(m.mac) == 64 for m in msgs[f"/{s}/outbound"]), s
+        genuine = [m for m in msgs[f"/{s}/torque_cmd"] if m.header.frame_id.startswith("hmac-sha256:")]
+        assert len(genuine) == N, s
+    forged = [m for m in msgs["/slave/torque_cmd"] if not m.header.frame_id]
+    # the recorder records the stranger too (it may miss the first, before it matched)
+    assert 0.9 * int(sent["torque_cmd"]) <= len(forged) <= int(sent["torque_cmd"])
+    assert not [m for m in msgs["/master/torque_cmd"] if not m.header.frame_id]
     assert key_file.read_text() not in text            # the secret is never logged
+    # the stranger's forgeries were each refused and counted where they landed (the slave host's
+    # bag holds the slave nodes' /diagnostics), and the session above stayed the runner's
+    slave = _messages(tmp_path / "bags" / "slave" / "s")
+    dev = _diag_values(slave, "/slave/device")[-1]
+    ctl = _diag_values(slave, "/slave/controller")[-1]
+    assert int(dev["commands_unauthenticated"]) > 0, dev
+    assert int(ctl["packets_unsigned"]) > 0 and int(ctl["packets_bad_mac"]) > 0, ctl
+    if int(sent.get("replay", 0)):
+        assert int(ctl["packets_rejected_out_of_order"]) > 0, ctl
+    print("refused on the slave host:", {k: dev[k] for k in ("commands_unauthenticated",)},
+          {k: ctl[k] for k in ("packets_unsigned", "packets_bad_mac", "packets_rejected_out_of_order")})
     # each host recorded what it sees: the other site's chain stays on its own host
     seen = {h: set(_messages(tmp_path / "bags" / h / "s")) for h in ("master", "slave")}
     assert "/master/estimate" in seen["master"] and "/slave/estimate" not in seen["master"]
