@@ -35,7 +35,8 @@ Metrics of a case (all from the runner's arrays; truth where it says so):
   T_f_hat (the control torque beyond the compensation), qd the true velocity; ``energy_created``
   = max(0, -min_t E) (J), the most the network gave out beyond what it took in, and
   ``energy_final`` = E(T);
-- ``force_rmse``: |force RMSE| per side (the estimator's te against the side's truth).
+- ``force_rmse``: |force RMSE| per side (the estimator's te against the side's truth);
+- ``channel_stats``: per direction the measured loss rate and delays and the stability bound taken.
 """
 
 from __future__ import annotations
@@ -312,6 +313,9 @@ def case_metrics(result) -> dict:
         "energy_final": float(E[-1]) if E.size else 0.0,
         "force_rmse": force,
         "stability_warnings": m.get("stability_warnings"),
+        "channel_stats": {d: {k: c.get(k) for k in ("loss_rate", "delay_mean", "delay_max",
+                                               "delay_bound_s")}
+                    for d, c in (m.get("channel") or {}).items()},
         "energy_series": {"t": t[::SERIES_EVERY].tolist(), "E": E[::SERIES_EVERY].tolist()},
     }
 

@@ -36,6 +36,11 @@ observed energy covers the step's output.
 T_c = g(q_hat) [+ T_f_hat] - K qd_hat + tau^0 - alpha qd_hat, tau^0 the P (and reflection)
 terms of the wrapped law.
 
+What is not observed: the gravity and friction compensation with the estimated model lies
+outside the two-port, so energy a wrong friction estimate injects is not seen by the PO (on the
+10x stiff wall of config/compare/stiff_wall.yaml this is what diverges with the IEAOB's moving
+slave friction estimate; ``compensate_friction: false`` stays stable).
+
 Stability checks (warnings): the sampled-data damping bound (K + alpha_max) dt / lambda_min(M)
 < 1; no delay bound is needed (the PC enforces passivity for any delay).
 """

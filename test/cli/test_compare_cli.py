@@ -69,6 +69,9 @@ def test_run_resume_table_and_plots(tmp_path, capsys):
     doc = json.loads((out / "table.json").read_text())
     assert [r["id"] for r in doc["cases"]] == [c.id for c in C.load_plan(f).cases]
     assert all(r["stable"] and r["seed"] == 3 for r in doc["cases"])
+    assert [r["channel"] for r in doc["cases"]] == ["ideal", "delayed", "ideal", "delayed"]
+    st = doc["cases"][1]["channel_stats"]["forward"]
+    assert st["delay_mean"] == pytest.approx(0.01) and st["loss_rate"] == 0.0
     assert (out / "compare.png").stat().st_size > 0 and (out / "energy.png").stat().st_size > 0
     # resume: an interrupted run left three cases; only the missing one runs again
     first = {p.name: p.read_text() for p in (out / "cases").glob("*.json")}
