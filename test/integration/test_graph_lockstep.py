@@ -42,8 +42,7 @@ from rclpy.parameter import Parameter
 from eaob_teleop.bag import BagReader
 from eaob_teleop.bag.schema import ESTIMATE_FIELDS
 from eaob_teleop.scenario import load_scenario
-from eaob_teleop.scenario import assemble as A
-from eaob_teleop.run import bilateral as B
+from lockstep_reference import offline_with_estimates
 
 SCENARIO = "thesis_5_4_3"
 DURATION = 0.5
@@ -60,27 +59,11 @@ def _ns(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def _offline(monkeypatch):
-    """run_bilateral on the same scenario, seed and duration; every Estimate each side returned."""
-    kept = {s: [] for s in SIDES}
-    real = A.build_side_estimator
-
-    def recording(cfg, side, model=None, kernel=None):
-        est, kind, params = real(cfg, side, model, kernel)
-        step = est.step
-
-        def step_and_keep(y, tau, dt):
-            e = step(y, tau, dt)
-            kept[side].append({a: np.array(getattr(e, a), dtype=float).ravel() for a in FIELDS.values()})
-            return e
-
-        est.step = step_and_keep
-        return est, kind, params
-
-    monkeypatch.setattr(A, "build_side_estimator", recording)
-    result = B.run_bilateral(load_scenario(SCENARIO, overrides=OVERRIDES), progress=False)
-    monkeypatch.setattr(A, "build_side_estimator", real)
-    return result, kept
+def _offline(monkeypatch=None):
+    """run_bilateral on the same scenario, seed and duration (this module's SCENARIO and
+    OVERRIDES, read at the call); every Estimate each side returned. ``monkeypatch``: unused
+    (the wrapping is undone by lockstep_reference itself; kept for callers that pass one)."""
+    return offline_with_estimates(load_scenario(SCENARIO, overrides=OVERRIDES))
 
 
 class Graph:
@@ -140,11 +123,7 @@ class Graph:
 def run(request, tmp_path_factory):
     """The graph run once as run_all.sh --lockstep runs it (``relay_tick``: phantom_sim releases
     sample k only on the relay's /relay/tick k) and once without that handshake (``free``)."""
-    mp = pytest.MonkeyPatch()
-    try:
-        offline, kept = _offline(mp)
-    finally:
-        mp.undo()
+    offline, kept = _offline()
     assert offline.stable, offline.failure
     N = len(offline.t)
     wait_relay = request.param

@@ -38,6 +38,9 @@ from eaob_teleop.launch.hosts import HOSTS, Hosts, can_make_namespaces, sweep_st
 from eaob_teleop.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "test" / "integration"))
+from lockstep_reference import offline_with_estimates  # noqa: E402
+
 OK, WHY = can_make_namespaces()
 needs_ns = pytest.mark.skipif(not OK, reason=f"no network namespaces here: {WHY}")
 SIDES = ("master", "slave")
@@ -142,33 +145,6 @@ def _messages(bag_dir) -> dict[str, list]:
     return out
 
 
-def _offline(cfg):
-    """run_bilateral on the scenario; every Estimate each side returned (as test_graph_lockstep)."""
-    from eaob_teleop.run import bilateral as B
-    from eaob_teleop.scenario import assemble as A
-
-    kept = {s: [] for s in SIDES}
-    real = A.build_side_estimator
-
-    def recording(cfg_, side, model=None, kernel=None):
-        est, kind, params = real(cfg_, side, model, kernel)
-        step = est.step
-
-        def step_and_keep(y, tau, dt):
-            e = step(y, tau, dt)
-            kept[side].append({a: np.array(getattr(e, a), dtype=float).ravel() for a in ESTIMATE_FIELDS.values()})
-            return e
-        est.step = step_and_keep
-        return est, kind, params
-
-    A.build_side_estimator = recording
-    try:
-        result = B.run_bilateral(cfg, progress=False)
-    finally:
-        A.build_side_estimator = real
-    return result, kept
-
-
 def _short_scenario(tmp_path, duration: float) -> Path:
     data = yaml.safe_load((ROOT / "config" / "scenarios" / "thesis_5_4_3.yaml").read_text())
     data["duration_s"] = duration
@@ -212,7 +188,7 @@ def test_lockstep_across_hosts_equals_the_offline_runner(tmp_path):
     rates = [line for line in text.splitlines() if "steps/s" in line]
     print("lockstep across hosts:", rates[-1] if rates else "(no progress line)")
     cfg = load_scenario(scenario)
-    off, kept = _offline(cfg)
+    off, kept = offline_with_estimates(cfg)
     N = len(off.t)
     msgs = _messages(tmp_path / "bags" / "relay" / "s")
     worst = {}

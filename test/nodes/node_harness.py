@@ -15,6 +15,7 @@ the test moves the clock past them."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from collections.abc import Callable
@@ -107,3 +108,34 @@ def domain_processes(domain: str, exclude: tuple[int, ...] = ()) -> list[int]:
         except OSError:
             pass
     return found
+
+
+@contextlib.contextmanager
+def whole_graph(scenario: str, bag_dir, probe_name: str = "_probe"):
+    """Every node of ``run_all.sh --composed all`` (the launcher's own arguments, built by the
+    ``site`` entry point's builder) in a private Context with a ``probe`` node, on one
+    EventsExecutor; yields ``(ex, probe, {fully qualified name: node}, fqs in start order)``."""
+    from eaob_teleop.launch import graph_processes
+    from eaob_teleop.nodes.runtime import make_executor
+    from eaob_teleop.nodes.site import build_site, parse_site_args
+
+    (_, fqs, argv), = graph_processes("all", scenario, bag_dir=str(bag_dir), session="s", max_steps=10)
+    _, specs = parse_site_args(argv[1:])
+    ctx = rclpy.Context()
+    rclpy.init(args=[], context=ctx)
+    nodes: list = []
+    probe = ex = None
+    try:
+        build_site(specs, nodes, context=ctx)
+        probe = rclpy.create_node(probe_name, context=ctx)
+        ex = make_executor("events", context=ctx)
+        for n in [*nodes, probe]:
+            ex.add_node(n)
+        yield ex, probe, {n.get_fully_qualified_name(): n for n in nodes}, list(fqs)
+    finally:
+        if ex is not None:
+            ex.shutdown()
+        for n in [probe, *reversed(nodes)]:
+            if n is not None:
+                n.destroy_node()
+        rclpy.try_shutdown(context=ctx)

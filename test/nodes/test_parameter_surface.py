@@ -17,10 +17,9 @@ import rclpy
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters
 from rclpy.parameter import Parameter, parameter_value_to_python
 
-from eaob_teleop.launch import graph_processes
-from eaob_teleop.nodes.runtime import make_executor
-from eaob_teleop.nodes.site import build_site, parse_site_args
 from eaob_teleop.scenario import assemble, load_scenario
+
+from node_harness import whole_graph
 
 ROOT = Path(__file__).resolve().parents[2]
 SIDES = ("master", "slave")
@@ -54,27 +53,9 @@ def _dump(ex, probe, fq: str) -> dict[str, tuple[object, object]]:
 @pytest.fixture(scope="module", params=["thesis_5_4_3", "thesis_5_4_3_nicosia"])
 def surface(request, tmp_path_factory):
     """Every node of the graph (``run_all.sh --composed all``'s arguments) and its parameters."""
-    scenario = request.param
-    (_, fqs, argv), = graph_processes("all", scenario, bag_dir=str(tmp_path_factory.mktemp("bag")),
-                                      session="s", max_steps=10, config_dir=ROOT / "config" / "nodes")
-    _, specs = parse_site_args(argv[1:])
-    ctx = rclpy.Context()
-    rclpy.init(args=[], context=ctx)
-    nodes: list = []
-    try:
-        build_site(specs, nodes, context=ctx)
-        probe = rclpy.create_node("_param_probe", context=ctx)
-        ex = make_executor("events", context=ctx)
-        for n in [*nodes, probe]:
-            ex.add_node(n)
+    with whole_graph(request.param, tmp_path_factory.mktemp("bag"), "_param_probe") as (ex, probe, _, fqs):
         out = {fq: _dump(ex, probe, fq) for fq in fqs}
-        ex.shutdown()
-        probe.destroy_node()
-    finally:
-        for n in reversed(nodes):
-            n.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-    return load_scenario(scenario), out
+    return load_scenario(request.param), out
 
 
 def _from_scenario(params, name, cfg):

@@ -92,14 +92,6 @@ def test_dump_then_params_file_and_load_reproduce_the_parameters(tmp_path):
         ctx.try_shutdown()
 
 
-def _cli_dump(ex, client, fq: str) -> dict:
-    """`ros2 param dump FQ` (ros2param/verb/dump.py): every listed name, its value by get_value."""
-    names = sorted(_spin_until(ex, client.list_parameters()).result.names)
-    values = _spin_until(ex, client.get_parameters(names)).values
-    return {fq: {"ros__parameters": {n: rclpy.parameter.parameter_value_to_python(v)
-                                     for n, v in zip(names, values)}}}
-
-
 def test_ros2_param_load_of_a_dump_works_for_every_node(tmp_path):
     """For every node of the graph: `ros2 param dump` to a file (yaml.dump, as ros2cli writes
     it, so Q = [1.0e-07, ...]), one tunable changed in the file, then `ros2 param load` of it
@@ -111,16 +103,8 @@ def test_ros2_param_load_of_a_dump_works_for_every_node(tmp_path):
     from rcl_interfaces.msg import ParameterType
     from rcl_interfaces.srv import DescribeParameters
 
-    from eaob_teleop.launch import graph_processes
-    from eaob_teleop.nodes.runtime import make_executor
-    from eaob_teleop.nodes.site import build_site, parse_site_args
+    from node_harness import whole_graph
 
-    (_, fqs, argv), = graph_processes("all", "thesis_5_4_3", bag_dir=str(tmp_path / "bag"), session="s",
-                                      max_steps=10)
-    _, specs = parse_site_args(argv[1:])
-    ctx = rclpy.Context()
-    rclpy.init(args=[], context=ctx)
-    nodes: list = []
     #: the tunable changed in each node's dump, and how the node shows it took effect
     changes = {
         "/slave/observer": ("Q", lambda v: [*v[:-1], 1.0e-05],
@@ -129,17 +113,11 @@ def test_ros2_param_load_of_a_dump_works_for_every_node(tmp_path):
                            lambda n: list(n.get_parameter("damping").value) == [0.01, 0.01]),
         "/slave/controller": ("max_packet_age_s", lambda v: 0.25, lambda n: n.law.max_age_s == 0.25),
     }
-    try:
-        build_site(specs, nodes, context=ctx)
-        by_name = {n.get_fully_qualified_name(): n for n in nodes}
-        h = rclpy.create_node("cli", context=ctx)
-        ex = make_executor("events", context=ctx)
-        for n in [*nodes, h]:
-            ex.add_node(n)
+    with whole_graph("thesis_5_4_3", tmp_path / "bag", "cli") as (ex, h, by_name, fqs):
         for fq in fqs:
             client = AsyncParameterClient(h, fq)
             assert client.wait_for_services(timeout_sec=10.0), fq
-            dump = _cli_dump(ex, client, fq)
+            dump = _dump(ex, client, fq)             # what `ros2 param dump FQ` writes
             params = dump[fq]["ros__parameters"]
             if fq in changes:
                 name, change, _ = changes[fq]
@@ -166,12 +144,6 @@ def test_ros2_param_load_of_a_dump_works_for_every_node(tmp_path):
             assert set(by) - read_only, fq                    # something writable was loaded
             if fq in changes:
                 assert changes[fq][2](by_name[fq]), fq
-        ex.shutdown()
-        h.destroy_node()
-    finally:
-        for n in reversed(nodes):
-            n.destroy_node()
-        rclpy.try_shutdown(context=ctx)
 
 
 def test_ros2_param_set_takes_exponent_text():
