@@ -443,7 +443,8 @@ def _kk(r) -> str:
     return f"{_f(r['k_felt'], '{:.3g}')} / {_f(r['k_env'], '{:.3g}')} = {_f(r['k_ratio'], '{:.2f}')}"
 
 
-COLUMNS = ("law", "observer", "channel", "stable", "max |q| (rad)", "position RMS free (mm)",
+#: the table's header (a pipe inside a cell is escaped)
+COLUMNS = ("law", "observer", "channel", "stable", r"max \|q\| (rad)", "position RMS free (mm)",
            "T_h - T_e RMS contact (N m)", "k_felt / k_env (N m/rad)", "energy created (J)",
            "E final (J)", "force RMSE master / slave (N m)")
 

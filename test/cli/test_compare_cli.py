@@ -66,6 +66,9 @@ def test_run_resume_table_and_plots(tmp_path, capsys):
     assert main([str(f), "--out", str(out), "--jobs", "2", "--progress", "never"]) == 0
     table = (out / "table.md").read_text()
     assert table.count("\n| ") == 6 and "fourch | base | ideal" in table
+    rows = [ln for ln in table.splitlines() if ln.startswith("| ")]
+    cells = [len(ln.replace("\\|", "").split("|")) for ln in rows]
+    assert len(set(cells)) == 1, cells             # every row has the header's columns
     doc = json.loads((out / "table.json").read_text())
     assert [r["id"] for r in doc["cases"]] == [c.id for c in C.load_plan(f).cases]
     assert all(r["stable"] and r["seed"] == 3 for r in doc["cases"])
