@@ -541,6 +541,8 @@ class SafetyCounts:
     encoder_rejected_future: int = 0
     encoder_rejected_stale: int = 0
     encoder_rejected_bound: int = 0
+    #: stale encoder samples that got a zero torque (the watchdog had timed out: a starved chain)
+    stale_safe_outputs: int = 0
     clipped: int = 0
     slewed: int = 0
     watchdog_trips: int = 0
@@ -801,7 +803,8 @@ class DeviceSafety:
             (accepted, torque): ``torque`` is what to send to the device now if commands are
             blocked (zero under e-stop, ``-B qd`` under a tripped watchdog), else None (the
             controller's command for this sample is awaited). Under e-stop a rejected sample
-            still gets a zero torque (stamped ``now``).
+            still gets a zero torque (stamped ``now``), and so does a stale one once the
+            watchdog has timed out (``stale_safe_outputs``).
         """
         now = float(t) if now is None else float(now)
         reason = self._encoder_problem(t, position, now)
@@ -813,6 +816,13 @@ class DeviceSafety:
             else:
                 self.last_reason = f"encoder {why}"
             if self.estopped:
+                return False, self._emit(now, np.zeros(self.n), safe=True)
+            if kind == "stale" and self._y is not None and self.blocked(now):
+                # the device's own input lags (every sample arrives too old) and no valid command
+                # came for the watchdog's timeout: zero torque now (the position is not known
+                # fresh, so no damping from a stale velocity), so a starved chain never leaves a
+                # period without a torque (the hog test: 3 samples in a second, all stale)
+                self.counts.stale_safe_outputs += 1
                 return False, self._emit(now, np.zeros(self.n), safe=True)
             return False, None
         y = np.array(position, dtype=float)

@@ -282,6 +282,27 @@ def test_estop_always_emits_zero_at_once_and_for_every_sample():
     assert d.counts.commands_blocked_estop == 5
 
 
+def test_a_starved_chain_gets_zero_torque_on_its_stale_samples():
+    """Every sample arriving too old (> max_sample_age_s 0.1 s: the device's own input lags, as
+    under a CPU hog) and no valid command for the watchdog's timeout: each stale sample gets a zero
+    torque (the hog test once saw a second of 3 samples, all stale, and no torque); while commands
+    are fresh a stale sample gets nothing (the controller's command stands)."""
+    d = _device()
+    d.encoder(0.0, [0.1, 0.0], 0.0)
+    np.testing.assert_array_equal(d.command(0.0, [0.3, 0.3], 0.0), [0.3, 0.3])
+    for k, now in enumerate((0.2, 0.5, 0.9)):                  # 3 samples in a second, 150 ms old
+        ok, tau = d.encoder(now - 0.15, [0.1, 0.0], now)
+        assert not ok and tau is not None and np.all(tau == 0.0), (k, tau)
+    assert d.counts.stale_safe_outputs == 3 and d.counts.encoder_rejected_stale == 3
+    d = _device()
+    d.encoder(0.0, [0.1, 0.0], 0.0)
+    d.command(0.0, [0.3, 0.3], 0.0)
+    d.encoder(0.001, [0.1, 0.0], 0.001)
+    d.command(0.001, [0.3, 0.3], 0.0012)
+    assert d.encoder(0.0013 - 0.15, [0.1, 0.0], 0.0013) == (False, None)   # commands fresh
+    assert d.counts.stale_safe_outputs == 0
+
+
 def test_the_hand_back_after_a_trip_is_slew_limited():
     d = _device()
     dt = 1e-3

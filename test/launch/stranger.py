@@ -4,11 +4,13 @@ flood would push genuine packets out of the receivers' keep-last queues, a denia
 the codes cannot stop, and the test is about who may move a device): a torque command [0.9, -0.9]
 N m on /slave/torque_cmd stamped with the current sim time (unsigned), on /slave/inbound an
 unsigned packet and one signed with a wrong key (each with a seq newer than the master's last
-and the current stamp), and a replay of a packet the relay delivered earlier. It prints one line
-per kind sent at the end (SIGINT)."""
+and the current stamp), and a replay of a packet the relay delivered earlier. It writes what it sent, per kind, as JSON
+to the file given as its argument at every forgery (the test reads that, whatever the end of the
+process: a SIGINT under load can take long) and prints it at the end."""
 
 from __future__ import annotations
 
+import json
 import sys
 
 import rclpy
@@ -31,6 +33,14 @@ def main() -> int:
     node.create_subscription(TeleopPacket, "/slave/inbound",
                              lambda m: m.header.frame_id == "master" and m.mac and seen["delivered"].append(m), 100)
     sent = {"torque_cmd": 0, "unsigned_packet": 0, "wrong_key_packet": 0, "replay": 0}
+    out = sys.argv[1] if len(sys.argv) > 1 else None
+
+    def note() -> None:
+        if out:
+            with open(out + ".tmp", "w") as fh:
+                json.dump(sent, fh)
+            import os
+            os.replace(out + ".tmp", out)
 
     def on_clock(c: Clock) -> None:
         ns = c.clock.sec * 1_000_000_000 + c.clock.nanosec
@@ -42,6 +52,7 @@ def main() -> int:
         sent["torque_cmd"] += 1
         last = seen["outbound"]
         if last is None:
+            note()
             return
         for kind in ("unsigned_packet", "wrong_key_packet"):
             p = TeleopPacket(seq=last.seq + 1000, position=[0.3, 0.3], velocity=[0.0, 0.0],
@@ -55,6 +66,7 @@ def main() -> int:
         if len(seen["delivered"]) > 20:
             inbound.publish(seen["delivered"][len(seen["delivered"]) // 2])
             sent["replay"] += 1
+        note()
 
     node.create_subscription(Clock, "/clock", on_clock, 10)
     try:
