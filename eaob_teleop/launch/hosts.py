@@ -133,14 +133,14 @@ class Hosts:
                 _ip("netns", "add", self.ns(h))
                 self.made.append(self.ns(h))
                 _ip("-n", self.ns(h), "link", "set", "lo", "up")
-            for metric, (a, b) in enumerate(self.links):
+            for i, (a, b) in enumerate(self.links):
                 da, db = self.dev(a, b), self.dev(b, a)
                 _ip("link", "add", da, "netns", self.ns(a), "type", "veth", "peer", "name", db,
                     "netns", self.ns(b))
                 for h, d, peer in ((a, da, b), (b, db, a)):
                     _ip("-n", self.ns(h), "addr", "add", f"{self.address(h, peer)}/24", "dev", d)
                     _ip("-n", self.ns(h), "link", "set", d, "up")
-                    _ip("-n", self.ns(h), "route", "add", "224.0.0.0/4", "dev", d, "metric", str(100 + metric))
+                    _ip("-n", self.ns(h), "route", "add", "224.0.0.0/4", "dev", d, "metric", str(100 + i))
         except BaseException:
             self.remove()
             raise
@@ -169,10 +169,16 @@ class Hosts:
         return ["ip", "netns", "exec", self.ns(host), "env", *(f"{k}={v}" for k, v in self.env(host).items())]
 
     def set_link(self, a: str, b: str, up: bool) -> None:
-        """Bring the link between ``a`` and ``b`` down (a cut cable) or up again."""
+        """Bring the link between ``a`` and ``b`` down (a cut cable) or up again. A link going
+        down takes its routes with it; the kernel restores the link's own prefix route when it
+        comes up, not the multicast route added here (DDS discovery), so that one is put back."""
         state = "up" if up else "down"
+        metric = str(100 + self._link(a, b))
         for h, peer in ((a, b), (b, a)):
             _ip("-n", self.ns(h), "link", "set", self.dev(h, peer), state)
+            if up:
+                _ip("-n", self.ns(h), "route", "replace", "224.0.0.0/4", "dev", self.dev(h, peer),
+                    "metric", metric)
 
     def interfaces(self, host: str) -> list[str]:
         """The interface names in ``host`` (lo and its veth ends)."""

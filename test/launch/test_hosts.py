@@ -66,6 +66,14 @@ def test_hosts_are_namespaces_joined_by_veth_links_only():
         assert "10.231.0.2/24" in addrs and "10.231.1.1/24" in addrs
         assert subprocess.run(["ip", "-o", "link"], capture_output=True, text=True).stdout == root_links
         assert h.env("master") == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+        # a cut and restored link gets its multicast route back (going down removed it)
+        routes = lambda: subprocess.run(["ip", "-n", h.ns("master"), "route"], capture_output=True,  # noqa: E731
+                                        text=True).stdout
+        assert f"224.0.0.0/4 dev {h.dev('master', 'relay')}" in routes()
+        h.set_link("master", "relay", up=False)
+        assert "224.0.0.0/4" not in routes()
+        h.set_link("master", "relay", up=True)
+        assert f"224.0.0.0/4 dev {h.dev('master', 'relay')}" in routes()
     assert _ns_names() == before
     # removed when the body raises too
     with pytest.raises(RuntimeError):
@@ -257,7 +265,7 @@ def test_realtime_across_hosts_survives_a_cut_link(tmp_path):
     """The master's link down for 2 s in the middle of a realtime session (composed sites)."""
     scenario = _short_scenario(tmp_path, 600.0)
     before = _ns_names()
-    proc = _launch(tmp_path, "--realtime", "--composed", "--scenario", str(scenario), "--duration", "14")
+    proc = _launch(tmp_path, "--realtime", "--composed", "--scenario", str(scenario), "--duration", "18")
     cut = {}
     try:
         _wait_for(tmp_path, proc, "nodes up", 120.0)
