@@ -95,16 +95,13 @@ from ..safety import BOUND_DEFAULTS, InputGate, PacketGate, PhysicalBounds, make
 from .runtime import (accept_cli_values, callback_error_values, declare_auth_key, declare_from_scenario,
                       declare_input_depth, graph_health, guarded, lock_use_sim_time, now_ns,
                       publish_diagnostics, run_node, SkipCounter)
+from .runtime import stamp_ns as _ns
 
 __all__ = ["ControllerNode", "main", "estimate_from_msg", "READY_QOS"]
 
 #: same QoS as the device's ``ready`` publisher (late joiners get the last value)
 READY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-def _ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def estimate_from_msg(msg: EstimateMsg) -> Estimate:
@@ -306,7 +303,7 @@ class ControllerNode(Node):
     def _on_ready_signed(self, msg: ReadyMsg) -> None:
         """The device's signed readiness: its code (network/auth.py ``ready_mac``, this side's role)
         right and its stamp newer than the last accepted one and within 5 s of the wall clock."""
-        ns = msg.stamp.sec * 1_000_000_000 + msg.stamp.nanosec
+        ns = _ns(msg.stamp)
         why = (None if verify_ready(self._key, msg.mac, self.role, ns, msg.ready)
                else "wrong authentication code")
         why = why or self._ready_guard.problem(ns, time.time_ns())

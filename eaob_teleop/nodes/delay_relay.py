@@ -69,6 +69,7 @@ from ..safety import (MAX_EPOCH, PhysicalBounds, check_fields, prepare_bounds, s
                       stamp_problem)
 from .runtime import (accept_cli_values, callback_error_values, graph_health, guarded,
                       lock_use_sim_time, now_ns, publish_diagnostics, run_node)
+from .runtime import stamp_ns as _ns
 
 __all__ = ["DelayRelayNode", "main", "DIRECTIONS"]
 
@@ -82,10 +83,6 @@ DIRECTIONS = {
 #: the packet's arrays and the physical bound each one has
 _PACKET_KINDS = {"position": "position", "velocity": "velocity", "acceleration": "acceleration",
                  "torque": "torque"}
-
-
-def _ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 class DelayRelayNode(Node):

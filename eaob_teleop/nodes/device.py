@@ -84,7 +84,7 @@ from ..network.auth import ready_mac, verify_command
 from ..safety import DeviceSafety, HardwareLimits
 from .runtime import (accept_cli_values, callback_error_values, declare_auth_key, declare_input_depth,
                       graph_health, guarded, guarded_service, lock_use_sim_time, publish_diagnostics,
-                      run_node, safety_service, SkipCounter)
+                      run_node, safety_service, SkipCounter, stamp_ns)
 
 __all__ = ["DeviceNode", "main", "READY_QOS", "stamp_s"]
 
@@ -95,7 +95,7 @@ READY_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 
 def stamp_s(stamp) -> float:
     """builtin_interfaces/Time -> seconds (float)."""
-    return (stamp.sec * 1_000_000_000 + stamp.nanosec) / 1e9
+    return stamp_ns(stamp) / 1e9
 
 
 #: hardware maxima and stamp checks: read-only parameters (name -> (default, description));
@@ -272,7 +272,7 @@ class DeviceNode(Node):
     def _on_torque_cmd(self, msg: JointState) -> None:
         if self._key is not None:                 # only this side's controller's commands
             why = verify_command(self._key, msg.header.frame_id, self.role,
-                                 msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec,
+                                 stamp_ns(msg.header.stamp),
                                  msg.name, msg.effort)
             if why is not None:                   # ignored (counted): the plant never sees it
                 self.commands_unauthenticated += 1

@@ -67,7 +67,7 @@ from ..safety import BOUND_DEFAULTS, InputGate, PhysicalBounds
 from .runtime import (accept_cli_values, callback_error_values, declare_auth_key, declare_from_scenario,
                       declare_input_depth, graph_health, guarded, guarded_service,
                       lock_use_sim_time, now_ns, publish_diagnostics, run_node, safety_service,
-                      SkipCounter)
+                      SkipCounter, stamp_ns)
 
 __all__ = ["ObserverNode", "main"]
 
@@ -362,8 +362,8 @@ class ObserverNode(Node):
 
     @guarded
     def _on_joint_states(self, msg: JointState) -> None:
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        ok, dt = self.gate.check(stamp_ns, now_ns(self), position=msg.position, effort=msg.effort)
+        ok, dt = self.gate.check(stamp_ns(msg.header.stamp), now_ns(self), position=msg.position,
+                                 effort=msg.effort)
         if not ok:
             return
         if dt is None:                       # first sample (or after a gap): re-initialize

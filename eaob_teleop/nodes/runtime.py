@@ -196,6 +196,11 @@ def lock_use_sim_time(node) -> None:
     node.add_on_set_parameters_callback(_validate)
 
 
+def stamp_ns(stamp) -> int:
+    """builtin_interfaces/Time -> integer ns (exact: no float on the way)."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
 def now_ns(node) -> int:
     """The node's clock (ns): system time, or /clock under ``use_sim_time``."""
     return node.get_clock().now().nanoseconds
@@ -445,10 +450,10 @@ def safety_service(node, name: str, action, key: bytes | None) -> None:
 
     @guarded_service
     def signed(self, request, response):
-        stamp_ns = request.stamp.sec * 1_000_000_000 + request.stamp.nanosec
-        if not verify_request(key, request.mac, fq, stamp_ns):
+        ns = stamp_ns(request.stamp)
+        if not verify_request(key, request.mac, fq, ns):
             return refuse(response, "wrong authentication code")
-        why = guard.problem(stamp_ns, time.time_ns())
+        why = guard.problem(ns, time.time_ns())
         if why is not None:
             return refuse(response, why)
         response.success, response.message = True, action()
