@@ -82,9 +82,9 @@ from eaob_teleop_msgs.msg import Ready as ReadyMsg
 
 from ..network.auth import ready_mac, verify_command
 from ..safety import DeviceSafety, HardwareLimits
-from .runtime import (accept_cli_values, callback_error_values, declare_auth_key, declare_input_depth,
-                      graph_health, guarded, guarded_service, lock_use_sim_time, publish_diagnostics,
-                      run_node, safety_service, SkipCounter, stamp_ns)
+from .runtime import (accept_cli_values, auth_refusal_values, callback_error_values, declare_auth_key,
+                      declare_input_depth, graph_health, guarded, guarded_service, lock_use_sim_time,
+                      publish_diagnostics, run_node, safety_service, SkipCounter, stamp_ns)
 
 __all__ = ["DeviceNode", "main", "READY_QOS", "stamp_s"]
 
@@ -340,8 +340,7 @@ class DeviceNode(Node):
                   "commands_unauthenticated": self.commands_unauthenticated,
                   "last_unauthenticated": self.last_unauthenticated,
                   "authenticated": self._key is not None,
-                  **{f"auth_refused_{k}": v for k, v in getattr(self, "auth_refused", {}).items()},
-                  "last_auth_refusal": getattr(self, "last_auth_refusal", ""),
+                  **auth_refusal_values(self),
                   "resuming": s.resuming, "outputs_last_period": new_outputs,
                   "encoder_messages_last_period": new_samples, **s.counts.as_dict(),
                   "last_rejection": s.last_reason, **graph, **callback_error_values(self)}

@@ -64,8 +64,8 @@ from ..estimation.covariance import as_covariance, as_vector
 from ..estimation.ieaob import IEAOB
 from ..models import make_model
 from ..safety import BOUND_DEFAULTS, InputGate, PhysicalBounds
-from .runtime import (accept_cli_values, callback_error_values, declare_auth_key, declare_from_scenario,
-                      declare_input_depth, graph_health, guarded, guarded_service,
+from .runtime import (accept_cli_values, auth_refusal_values, callback_error_values, declare_auth_key,
+                      declare_from_scenario, declare_input_depth, graph_health, guarded,
                       lock_use_sim_time, now_ns, publish_diagnostics, run_node, safety_service,
                       SkipCounter, stamp_ns)
 
@@ -436,7 +436,8 @@ class ObserverNode(Node):
                   **{f"resets_{k}": v for k, v in sorted(self.resets.items())},
                   "last_reset_cause": self.last_reset_cause,
                   "last_rejection": self.gate.rejected.last_reason,
-                  **self.gate.rejected.as_dict(), **graph, **callback_error_values(self)}
+                  **self.gate.rejected.as_dict(), **graph, **callback_error_values(self),
+                  **auth_refusal_values(self)}
         if self._last is not None:
             values["nis"] = round(float(self._last.nis), 6)
         publish_diagnostics(self, self.diag_pub, status, values)

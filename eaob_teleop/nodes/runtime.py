@@ -407,6 +407,16 @@ def declare_auth_key(node, what: str) -> bytes | None:
     return key
 
 
+def auth_refusal_values(node) -> dict:
+    """The refusals of :func:`safety_service` (``auth_refused_<NAME>`` and the last one), for
+    /diagnostics; empty for a node without safety services."""
+    refused = node.__dict__.get("auth_refused", {})
+    if not refused:
+        return {}
+    return {**{f"auth_refused_{k}": v for k, v in refused.items()},
+            "last_auth_refusal": node.__dict__.get("last_auth_refusal", "")}
+
+
 def safety_service(node, name: str, action, key: bytes | None) -> None:
     """Offer the safety service ``~/NAME`` (std_srvs/Trigger), whose ``action()`` returns the
     response message. With a session key a stranger must not operate it: the Trigger then only

@@ -21,7 +21,7 @@ from eaob_teleop.network.auth import ready_mac, request_mac
 from eaob_teleop.nodes.controller import READY_QOS, ControllerNode
 from eaob_teleop.nodes.device import DeviceNode
 from eaob_teleop.nodes.observer import ObserverNode
-from eaob_teleop.nodes.runtime import make_executor
+from eaob_teleop.nodes.runtime import auth_refusal_values, make_executor
 from eaob_teleop_msgs.msg import Ready
 from eaob_teleop_msgs.srv import AuthTrigger
 
@@ -121,6 +121,7 @@ def test_a_stranger_cannot_reset_the_observer(side):
     assert not r.success and "reset_auth" in r.message
     r = call(AuthTrigger, "/slave/observer/reset_auth", _signed(WRONG, "/slave/observer/reset_auth", time.time_ns()))
     assert not r.success and obs.auth_refused["reset"] == 2
+    assert auth_refusal_values(obs)["auth_refused_reset"] == 2           # what /diagnostics carries
     r = call(AuthTrigger, "/slave/observer/reset_auth",
              _signed(side["key"], "/slave/observer/reset_auth", time.time_ns()))
     assert r.success and r.message == "observer reset to x0, P0"
