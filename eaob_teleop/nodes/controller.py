@@ -311,10 +311,13 @@ class ControllerNode(Node):
             self.counts["ready_rejected"] += 1
             self.last_ready_rejection = f"ready_signed: {why}"
             return
-        self._on_ready(msg)
+        self._set_ready(msg.ready)
 
-    def _on_ready(self, msg) -> None:
-        self._ready = bool(msg.ready if isinstance(msg, ReadyMsg) else msg.data)
+    def _on_ready(self, msg: Bool) -> None:
+        self._set_ready(msg.data)
+
+    def _set_ready(self, ready: bool) -> None:
+        self._ready = bool(ready)
         self._was_ready = self._was_ready or self._ready
 
     @guarded
