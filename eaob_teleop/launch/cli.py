@@ -122,7 +122,7 @@ def _processes(script: str, o: dict, sup: Supervisor) -> list:
                 f"ROS_DOMAIN_ID={domain}")
         session = None
         if o["record"]:
-            session = o["session"] or datetime.datetime.now(datetime.timezone.utc).strftime("session_%Y%m%d_%H%M%S")
+            session = _session(o)
             save_scenario(sup, o["scenario"], o["bag_dir"], session)
         return graph_processes(o["composition"], o["scenario"], mode=o["mode"], bag_dir=o["bag_dir"],
                                session=session, record=o["record"], key_file=_key_file(o, sup))
@@ -140,6 +140,11 @@ def _processes(script: str, o: dict, sup: Supervisor) -> list:
     if script == "run_two_hosts":
         return _two_host_processes(o, sup, domain)
     return recorder_processes(o["bag_dir"], o["session"] or None, mode=o["mode"])
+
+
+def _session(o: dict) -> str:
+    """--session, else session_<UTC time> (the recorder's default too)."""
+    return o["session"] or datetime.datetime.now(datetime.timezone.utc).strftime("session_%Y%m%d_%H%M%S")
 
 
 def _key_file(o: dict, sup: Supervisor) -> str | None:
@@ -176,7 +181,7 @@ def _two_host_processes(o: dict, sup: Supervisor, domain: str) -> list:
             + f"; scenario {o['scenario']}, {o['mode']}, duration {o['duration']} s, ROS_DOMAIN_ID={domain}")
     session = None
     if o["record"]:
-        session = o["session"] or datetime.datetime.now(datetime.timezone.utc).strftime("session_%Y%m%d_%H%M%S")
+        session = _session(o)
         for h in hosts.hosts:
             save_scenario(sup, o["scenario"], f"{o['bag_dir']}/{h}", session)
     sup.probe_prefix = hosts.prefix("relay")
