@@ -290,14 +290,18 @@ def test_realtime_across_hosts_survives_a_cut_link(tmp_path):
         assert len(q) > 100 and np.all(np.isfinite(q)) and np.max(np.abs(q)) < 3.2, side
         ctl = _diag_values(msgs, f"/{side}/controller")
         assert ctl, side
-        last = ctl[-1]
-        lost_at = float(last["last_disengaged_at_s"])
-        back_at = float(last["last_engaged_at_s"])
+        # the first report that saw the cut's disengagement, and the first that saw the coupling
+        # come back after it (the last report may already see the other site stopping at the
+        # session's end, a later disengagement of its own)
+        lost = next(v for v in ctl if float(v["last_disengaged_at_s"]) > cut["down"])
+        lost_at = float(lost["last_disengaged_at_s"])
+        back = next((v for v in ctl if float(v["last_engaged_at_s"]) > lost_at), None)
+        assert back is not None, (side, "never re-engaged after the cut", ctl[-1])
+        back_at = float(back["last_engaged_at_s"])
         print(side, "disengaged at", lost_at - cut["down"], "s after the cut; re-engaged",
               back_at - cut["up"], "s after the link came back")
         assert cut["down"] < lost_at < cut["up"] + 1.0, (side, lost_at, cut)
-        assert back_at > lost_at and int(last["disengagements"]) >= 1
-        assert last["engaged"] == "True" or back_at > cut["up"], side
+        assert back_at > cut["up"] and int(lost["disengagements"]) >= 1, (side, back_at, cut)
     relay = _messages(tmp_path / "bags" / "relay" / "s")
     dirs = {m.direction for m in relay["/relay/stats"]}
     assert len(dirs) == 2 and all(m.sent >= m.delivered for m in relay["/relay/stats"])
