@@ -272,11 +272,15 @@ def test_realtime_across_hosts_survives_a_cut_link(tmp_path):
         time.sleep(5.0)
         tag = next(n for n in _ns_names() - before if n.endswith("_relay"))[: -len("_relay")]
         h = Hosts(tag=tag)
+        # each end of the cut is stamped before its `ip` calls begin: the link changes state
+        # somewhere inside set_link (four `ip` calls, tens of ms under load), never before it
         cut["down"] = time.time()
         h.set_link("master", "relay", up=False)
+        cut["down_done"] = time.time()
         time.sleep(2.0)
-        h.set_link("master", "relay", up=True)
         cut["up"] = time.time()
+        h.set_link("master", "relay", up=True)
+        cut["up_done"] = time.time()
         proc.wait(timeout=120.0)
     finally:
         text = _stop(proc, tmp_path)
