@@ -102,7 +102,8 @@ def site_nodes(side: str, scenario: str, mode: str = "realtime", config_dir=CONF
                     *device_fit(scenario, f"{c}/device_{side}.yaml"), *st]),
         ("observer", ["-r", f"__ns:=/{side}", "-p", f"role:={side}", "-p", f"scenario:={scenario}", *st]),
         ("controller", ["--params-file", f"{c}/controller_{side}.yaml", "-r", f"__ns:=/{side}",
-                        "-p", f"scenario:={scenario}", *st]),
+                        "-p", f"scenario:={scenario}", *st,
+                        *(["-p", "lockstep_wait_relay:=true"] if mode == "lockstep" else [])]),
     ]
 
 
@@ -119,7 +120,7 @@ def sim_node(scenario: str, mode: str = "realtime", record: bool = True, max_ste
     steps = [] if max_steps is None else ["-p", f"max_steps:={int(max_steps)}"]
     return ("phantom_sim", ["--params-file", f"{config_dir}/phantom_sim.yaml", "-p", f"scenario:={scenario}",
                             "-p", f"mode:={mode}", *steps, "-p", "realtime_wait_graph:=true",
-                            "-p", "lockstep_wait_graph:=true", "-p", "lockstep_wait_relay:=true",
+                            "-p", "lockstep_wait_graph:=true",
                             "-p", f"lockstep_wait_recorder:={'true' if record else 'false'}"])
 
 

@@ -28,6 +28,13 @@ Topics (relative, so ``-r __ns:=/master`` places them):
   packet that is unsigned or wrongly signed is refused before the packet gate
   (``packets_unsigned``, ``packets_bad_mac``), a replayed one is not newer (the gate's
   ``out_of_order``). Without a key nothing is signed or checked, said once in the log.
+- sub ``/relay/tick`` (rosgraph_msgs/Clock), lockstep with ``lockstep_wait_relay`` only (what
+  run_all.sh sets): estimate k is answered once the relay's tick k has come, i.e. after the
+  relay published every packet due at t_k (see delay_relay). The relay's forward then runs beside
+  the encoder -> device -> observer chain instead of before it (phantom_sim no longer holds the
+  sample for the tick: two sequential hops fewer per step); a tick ahead of the node clock by more
+  than ``future_tolerance_s`` is refused (``relay_ticks_rejected``), a missing one waited for
+  ``relay_tick_timeout_s`` of wall time (``relay_tick_timeouts``).
 - pub ``torque_cmd`` (sensor_msgs/JointState: ``effort`` = T_c saturated to ``output_torque_limit``, ``header.stamp`` = the estimate's
   stamp, which is what the device and the lockstep simulator match on).
 - pub ``outbound`` (eaob_teleop_msgs/TeleopPacket): ``seq`` = ``make_seq(epoch, k)``: the
@@ -76,10 +83,12 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
@@ -190,6 +199,7 @@ class ControllerNode(Node):
         for name, v in sp.items():
             if not math.isfinite(v) or v <= 0.0:
                 raise ValueError(f"{name}: expected a finite value > 0, got {v!r}")
+        self._future_tol_ns = int(sp["future_tolerance_s"] * 1e9)
         self.declare_parameter("output_torque_limit", 0.0, ParameterDescriptor(
             description="|T_c,i| is saturated to this (N m, every joint) before it is sent; at "
                         "most the device's max_torque_limits, which rejects a command beyond it "
@@ -200,6 +210,16 @@ class ControllerNode(Node):
         self._out_limit = lim if lim > 0.0 else math.inf
         self.law.engage_ramp_s = sp["engage_ramp_s"]
         self.law.engage_max_step = sp["engage_max_step"]
+        self.declare_parameter("lockstep_wait_relay", False, ParameterDescriptor(
+            description="lockstep: answer estimate k only once the delay_relay's /relay/tick k has "
+                        "come (it follows the relay's deliveries due at t_k), so the packets of "
+                        "step k are in before its torque; a tick that does not come within "
+                        "relay_tick_timeout_s (wall) is counted (relay_tick_timeouts) and the "
+                        "estimate answered without it", **ro))
+        self.declare_parameter("relay_tick_timeout_s", 0.25, ParameterDescriptor(
+            description="lockstep_wait_relay: wall time to wait for the relay's tick (s); below "
+                        "phantom_sim's lockstep_timeout_s, so a step is answered before the "
+                        "simulator gives up on it", **ro))
         self.add_on_set_parameters_callback(self._validate)
         self.add_post_set_parameters_callback(self._apply)
         lock_use_sim_time(self)
@@ -233,7 +253,8 @@ class ControllerNode(Node):
                        "stale_steps": 0, "link_lost_steps": 0, "unhealthy_estimates": 0,
                        "packets_sent": 0, "packets_withheld": 0, "late_deliveries": 0,
                        "non_finite_torque": 0, "torques_saturated": 0,
-                       "packets_unsigned": 0, "packets_bad_mac": 0, "ready_rejected": 0}
+                       "packets_unsigned": 0, "packets_bad_mac": 0, "ready_rejected": 0,
+                       "relay_tick_waits": 0, "relay_tick_timeouts": 0, "relay_ticks_rejected": 0}
         self.last_ready_rejection = ""
         self._last_est_ns: int | None = None
         self._epoch: int | None = None   # this start's session: from its first estimate's time
@@ -260,6 +281,18 @@ class ControllerNode(Node):
         else:                               # only the device's signed word (a stranger's Bool is moot)
             self._ready_guard = RequestGuard()
             self.create_subscription(ReadyMsg, "ready_signed", self._on_ready_signed, READY_QOS)
+        # lockstep: the relay's newest tick (ns), and the estimate that waits for its tick
+        self._tick_ns = -1
+        self._waiting: tuple[EstimateMsg, int, int] | None = None    # (msg, stamp ns, wall ns)
+        self._tick_gate = self._lockstep and bool(self.get_parameter("lockstep_wait_relay").value)
+        if self._tick_gate:
+            tmo = float(self.get_parameter("relay_tick_timeout_s").value)
+            if not math.isfinite(tmo) or tmo <= 0.0:
+                raise ValueError(f"relay_tick_timeout_s: expected a finite value > 0, got {tmo!r}")
+            self._tick_timeout_ns = int(tmo * 1e9)
+            self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+            self.create_subscription(ClockMsg, "/relay/tick", self._on_relay_tick, 10)
+            self.create_timer(min(0.05, tmo / 5), self._check_tick_timeout, clock=self._wall)
         self.create_timer(1.0, self._publish_diagnostics)
 
     # --- parameters -------------------------------------------------------------------
@@ -387,6 +420,45 @@ class ControllerNode(Node):
                                     viscous=msg.viscous, coulomb=msg.coulomb)
         if not ok:
             return                                    # no command: the device's watchdog acts
+        if self._tick_gate and self._tick_ns < ns:    # the relay's deliveries of t_k not yet in
+            if self._waiting is not None:             # an older one still waits: answer it first
+                self.counts["relay_tick_timeouts"] += 1
+                self._answer(*self._waiting[:2])
+            self.counts["relay_tick_waits"] += 1
+            self._waiting = (msg, ns, self._wall.now().nanoseconds)
+            return
+        self._answer(msg, ns)
+
+    @guarded
+    def _on_relay_tick(self, msg: ClockMsg) -> None:
+        """The relay has delivered every packet due at the tick's time: the estimate of that
+        step (or an older one) waiting for it is answered now. A tick ahead of this node's clock
+        by more than ``future_tolerance_s`` is nobody's (the relay ticks on /clock): ignored,
+        counted, so a stranger cannot hold the gate open for later steps."""
+        t = _ns(msg.clock)
+        if t > now_ns(self) + self._future_tol_ns:
+            self.counts["relay_ticks_rejected"] += 1
+            return
+        self._tick_ns = max(self._tick_ns, t)
+        w = self._waiting
+        if w is not None and w[1] <= self._tick_ns:
+            self._waiting = None
+            self._answer(w[0], w[1])
+
+    @guarded
+    def _check_tick_timeout(self) -> None:
+        w = self._waiting
+        if w is not None and self._wall.now().nanoseconds - w[2] > self._tick_timeout_ns:
+            self._waiting = None
+            self.counts["relay_tick_timeouts"] += 1
+            self.get_logger().warning(
+                f"no /relay/tick for t_k = {w[1] / 1e9:.6f} s within relay_tick_timeout_s; "
+                "answering the estimate without it (counted: relay_tick_timeouts)",
+                throttle_duration_sec=5.0)
+            self._answer(w[0], w[1])
+
+    def _answer(self, msg: EstimateMsg, ns: int) -> None:
+        """Estimate ``msg`` (stamp ``ns``, through the gate): packet out, law, torque out."""
         self.counts["estimates"] += 1
         self._drain_inbound()                         # the whole delivered burst, then answer
         self._last_est_ns = ns

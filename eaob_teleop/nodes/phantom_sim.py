@@ -221,7 +221,10 @@ class PhantomSimNode(Node):
                         "controller holds them before estimate k arrives, as in the offline runner "
                         "(without it the relay races the encoder -> device -> observer chain when "
                         "they run in separate processes); a missing tick is waited for "
-                        "lockstep_timeout_s, then counted (relay_tick_timeouts) and the sample goes out",
+                        "lockstep_timeout_s, then counted (relay_tick_timeouts) and the sample goes out. "
+                        "run_all.sh has the controllers wait for the tick instead (their "
+                        "lockstep_wait_relay: the same order, two sequential hops fewer per step); "
+                        "either way step 0 waits until the relay is up",
             **ro))
         self.declare_parameter("realtime_wait_graph", False, ParameterDescriptor(
             description="realtime: publish the first sample only once the graph is up, as lockstep "
@@ -491,7 +494,11 @@ class PhantomSimNode(Node):
         if not all(self.enc_pub[s].get_subscription_count() > 0
                    and self.count_publishers(self._subs[s].topic_name) > 0 for s in self.sides):
             return False
-        if self._wait_relay and self.count_publishers("/relay/tick") == 0:
+        # the relay is up when the sample waits for its tick, or when anyone else does (the
+        # controllers' lockstep_wait_relay; the recorder's subscription does not count)
+        if self.count_publishers("/relay/tick") == 0 and (
+                self._wait_relay or any(i.node_name != "recorder"
+                                        for i in self.get_subscriptions_info_by_topic("/relay/tick"))):
             return False
         if not self.get_parameter("lockstep_wait_graph").value:
             return True

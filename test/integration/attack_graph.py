@@ -91,7 +91,7 @@ class AttackGraph:
             self.controller[s] = self.make_controller(s)
         self.sim = PhantomSimNode(context=c, parameter_overrides=self.P(**{
             **self.scen, "role": "both", "mode": "lockstep", "lockstep_timeout_s": lockstep_timeout_s,
-            "lockstep_start_delay_s": 0.5, "lockstep_wait_relay": True}))
+            "lockstep_start_delay_s": 0.5}))
         self.stranger = rclpy.create_node("stranger", context=c)
         self.pub = {}
         for s in SIDES:
@@ -101,6 +101,7 @@ class AttackGraph:
                                ("outbound", TeleopPacket)):
                 self.pub[f"/{s}/{topic}"] = self.stranger.create_publisher(cls, f"/{s}/{topic}", 10)
         self.pub["/clock"] = self.stranger.create_publisher(Clock, "/clock", 10)
+        self.pub["/relay/tick"] = self.stranger.create_publisher(Clock, "/relay/tick", 10)
         self.hw = {s: [] for s in SIDES}          # every hw/torque the plants were sent
         for s in SIDES:
             self.stranger.create_subscription(JointState, f"/{s}/hw/torque", self.hw[s].append, 100)
@@ -117,7 +118,7 @@ class AttackGraph:
 
     def make_controller(self, side: str) -> ControllerNode:
         return ControllerNode(context=self.ctx, namespace=f"/{side}", parameter_overrides=self.P(
-            role=side, **self.scen, use_sim_time=True, **self.auth))
+            role=side, **self.scen, use_sim_time=True, lockstep_wait_relay=True, **self.auth))
 
     # --- running --------------------------------------------------------------------------
     def spin_until(self, cond, timeout: float, what: str) -> None:

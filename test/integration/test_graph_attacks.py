@@ -18,7 +18,9 @@ import numpy as np
 import pytest
 from std_srvs.srv import Trigger
 
-from attack_graph import DT_NS, LIMIT, SIDES, AttackGraph, ns_of, offline
+from rosgraph_msgs.msg import Clock
+
+from attack_graph import DT_NS, LIMIT, SIDES, AttackGraph, ns_of, offline, stamp
 
 BIG = 1e300
 FUTURE = 1_000_000 * 1_000_000_000          # +1e6 s
@@ -67,6 +69,8 @@ ATTACKS = {
     # controller: absurd inertial parameters and friction coefficients in an estimate
     272: lambda g: g.estimate("slave", _t(272), theta=[BIG] * 8),
     275: lambda g: g.estimate("master", _t(275), coulomb=[BIG, 0.0]),
+    # controllers: a relay tick far ahead (it would open their lockstep gate for every later step)
+    278: lambda g: g.pub["/relay/tick"].publish(Clock(clock=stamp(_t(278) + FUTURE))),
 }
 DURATION = 0.35
 
@@ -161,6 +165,15 @@ def test_bad_packets_are_rejected_and_the_real_sender_is_not_locked_out(gates):
                    if p.header.frame_id != "stranger"]
         assert c[s]["packet_sessions"] == 0 and gates["last_counter"][s] == max(genuine)
         assert c[s]["packets_rejected_out_of_order"] == 0
+
+
+def test_a_future_relay_tick_is_refused_by_both_controllers(gates):
+    """Each controller answered every step on the relay's own tick (none timed out; in one
+    process the tick is usually in before the estimate), the stranger's one refused."""
+    for s in SIDES:
+        c = gates["controller"][s]
+        assert c["relay_ticks_rejected"] == 1 and c["relay_tick_timeouts"] == 0, (s, c)
+        assert c["relay_tick_waits"] <= gates["N"] == c["torques"]
 
 
 def test_the_relay_drops_future_stamps_and_wild_seqs(gates):

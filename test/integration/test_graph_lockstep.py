@@ -69,7 +69,7 @@ def _offline(monkeypatch=None):
 class Graph:
     """Every node of scripts/run_all.sh --lockstep in one process and one executor."""
 
-    def __init__(self, bag_dir, **sim_params) -> None:
+    def __init__(self, bag_dir, controller_params: dict | None = None, **sim_params) -> None:
         from eaob_teleop.nodes.controller import ControllerNode
         from eaob_teleop.nodes.delay_relay import DelayRelayNode
         from eaob_teleop.nodes.device import DeviceNode
@@ -95,7 +95,7 @@ class Graph:
             self.observer[s] = ObserverNode(context=c, namespace=ns, parameter_overrides=P(
                 role=s, **scen, **sim_time))
             self.controller[s] = ControllerNode(context=c, namespace=ns, parameter_overrides=P(
-                role=s, **scen, **sim_time))
+                role=s, **scen, **sim_time, **(controller_params or {})))
         self.sim = PhantomSimNode(context=c, parameter_overrides=P(**{
             **scen, "role": "both", "mode": "lockstep", "lockstep_timeout_s": 10.0,
             "lockstep_start_delay_s": 1.0, **sim_params}))
@@ -119,15 +119,18 @@ class Graph:
         self.ctx.try_shutdown()
 
 
-@pytest.fixture(scope="module", params=[False, True], ids=["free", "relay_tick"])
+@pytest.fixture(scope="module", params=["free", "sim_waits", "controllers_wait"])
 def run(request, tmp_path_factory):
-    """The graph run once as run_all.sh --lockstep runs it (``relay_tick``: phantom_sim releases
-    sample k only on the relay's /relay/tick k) and once without that handshake (``free``)."""
+    """The graph run once as run_all.sh --lockstep runs it (``controllers_wait``: each controller
+    answers estimate k only after the relay's /relay/tick k), once with the simulator holding
+    sample k for that tick instead (``sim_waits``, phantom_sim's lockstep_wait_relay) and once
+    without either handshake (``free``)."""
     offline, kept = _offline()
     assert offline.stable, offline.failure
     N = len(offline.t)
-    wait_relay = request.param
-    g = Graph(tmp_path_factory.mktemp("bags"), lockstep_wait_relay=wait_relay)
+    wait_relay = request.param != "free"
+    g = Graph(tmp_path_factory.mktemp("bags"), lockstep_wait_relay=request.param == "sim_waits",
+              controller_params=dict(lockstep_wait_relay=request.param == "controllers_wait"))
     try:
         expected = {f"/{s}/{t}" for s in SIDES for t in PER_STEP + ("inbound",)} | {
             "/clock", "/diagnostics", "/relay/stats"}  # /relay/tick comes with the relay's first tick
@@ -165,6 +168,7 @@ def run(request, tmp_path_factory):
     counts = bag.counts() if callable(bag.counts) else bag.counts
     bag.close()
     return dict(offline=offline, kept=kept, N=N, msgs=msgs, counts=counts, wait_relay=wait_relay,
+                gate=request.param,
                 **state)
 
 
@@ -258,7 +262,12 @@ def test_no_lockstep_timeouts_and_nothing_rejected(run):
     for k in ("torque_late", "torque_early", "torque_duplicate", "torque_rejected"):
         assert sim[k] == 0, (k, sim[k])
     for s in SIDES:
-        assert run["controller"][s]["late_deliveries"] == 0
+        c = run["controller"][s]
+        assert c["late_deliveries"] == 0
+        # with the controllers' handshake every tick came in time, none was refused
+        assert c["relay_tick_timeouts"] == c["relay_ticks_rejected"] == 0
+        if run["gate"] != "controllers_wait":
+            assert c["relay_tick_waits"] == 0
         assert run["pkt_rejected"][s] == (0, 0, 0)
         assert run["observer_rejected"][s] == 0
         assert not run["tripped"][s]

@@ -9,8 +9,10 @@ data/scripts_commands.json was recorded from the bash scripts before they became
 that print their arguments, nproc = 2); data/bench_commands.json is the old
 ``bench._graph_commands`` for each configuration (max_steps 3000). Deliberate changes since, in
 both: the device's joint_names are the model's physical joints (``[joint1,joint3]`` for the
-2-DOF Phantom scenarios, the scripts said ``[joint1,joint2]``; issue 13), and run_all /
-run_master / run_slave's usage names ``--key-file FILE`` (issue 14)."""
+2-DOF Phantom scenarios, the scripts said ``[joint1,joint2]``; issue 13), run_all /
+run_master / run_slave's usage names ``--key-file FILE`` (issue 14), and in lockstep the
+controllers wait for the relay's tick instead of phantom_sim (``lockstep_wait_relay:=true``
+moved from phantom_sim's argv to each lockstep controller's; realtime issue)."""
 
 from __future__ import annotations
 
@@ -74,9 +76,9 @@ BENCH = json.loads((DATA / "bench_commands.json").read_text().replace("{ROOT}", 
 
 @pytest.mark.parametrize("key", sorted(BENCH))
 def test_the_benchmark_graph_is_the_scripts_graph(key, monkeypatch):
-    """The old benchmark's commands, but for ``lockstep_wait_relay:=true`` (run_all.sh's; it
-    only acts in lockstep) and the order of ``max_steps``: run_all.sh --realtime --bag-dir BAG
-    --session graph with max_steps."""
+    """The old benchmark's commands, but for ``lockstep_wait_relay:=true`` (phantom_sim had it
+    there, where it only acts in lockstep; it has moved to the lockstep controllers) and the
+    order of ``max_steps``: run_all.sh --realtime --bag-dir BAG --session graph with max_steps."""
     monkeypatch.setattr(graph, "usable_cpus", lambda: 2)
     config, scenario = key.split()
     got = graph_processes(config, scenario, bag_dir="/BAG", session="graph", max_steps=3000)

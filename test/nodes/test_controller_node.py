@@ -498,3 +498,61 @@ def test_max_packet_age_and_parameters():
         assert age.floating_point_range[0].to_value == link.floating_point_range[0].to_value == 5.0
     finally:
         h.close()
+
+
+def test_lockstep_wait_relay_answers_an_estimate_only_on_its_relay_tick():
+    """``lockstep_wait_relay``: estimate k gets no torque (and sends no packet) until the relay's
+    /relay/tick k; a packet the relay delivered before that tick is the one the law uses; a
+    tick far ahead of the clock is refused; without any tick the estimate is answered after
+    relay_tick_timeout_s of wall time, counted."""
+    from rosgraph_msgs.msg import Clock
+
+    h = Harness(lockstep_wait_relay=True, relay_tick_timeout_s=0.5)
+    try:
+        tick_pub = h.h.create_publisher(Clock, "/relay/tick", 10)
+        h.spin_until(lambda: tick_pub.get_subscription_count() > 0)
+
+        def tick(ns):
+            m = Clock()
+            _stamp(m.clock, ns)
+            tick_pub.publish(m)
+
+        law = reference_law("slave")
+        h.ready(True)
+        c = h.node.counts
+        e0 = core_estimate(0)
+        h.clock(1 * MS)
+        h.est_pub.publish(h.estimate_msg(0, e0, stamp_ns=1 * MS))
+        h.spin_until(lambda: c["relay_tick_waits"] == 1)
+        h.settle()
+        assert h.torques == [] and h.out == []               # held for the relay's tick
+        d = remote_data(3)                                    # delivered at t_1, before its tick
+        h.packet(0, 1 * MS, d)
+        tick(1 * MS)
+        h.spin_until(lambda: len(h.torques) == 1 and len(h.out) == 1)
+        ref = law.torque(e0, _remote(d, 0.0), 1e-3)
+        np.testing.assert_allclose(h.torques[0].effort, ref, rtol=0, atol=1e-12)
+        assert h.node.engaged
+        # the step's tick in first (the usual order in one process): answered at once
+        tick(2 * MS)
+        h.clock(2 * MS)
+        e1 = core_estimate(1)
+        h.spin_until(lambda: h.node._tick_ns == 2 * MS)
+        waits = c["relay_tick_waits"]
+        h.est_pub.publish(h.estimate_msg(1, e1, stamp_ns=2 * MS))
+        h.spin_until(lambda: len(h.torques) == 2)
+        assert c["relay_tick_waits"] == waits                  # answered at once
+        # a stranger's tick far ahead: refused, the gate stays shut for the next step
+        tick(10_000 * MS)
+        h.spin_until(lambda: c["relay_ticks_rejected"] == 1)
+        assert h.node._tick_ns == 2 * MS
+        # no tick at all: answered after the timeout, counted
+        h.clock(3 * MS)
+        h.est_pub.publish(h.estimate_msg(2, core_estimate(2), stamp_ns=3 * MS))
+        h.spin_until(lambda: c["relay_tick_waits"] == waits + 1)
+        assert len(h.torques) == 2
+        h.spin_until(lambda: len(h.torques) == 3, timeout=5.0)
+        assert c["relay_tick_timeouts"] == 1
+        assert c["torques"] == c["estimates"] == 3
+    finally:
+        h.close()
