@@ -34,11 +34,14 @@ Delivery time is the node clock (``use_sim_time:=true``: /clock):
   relay forwards every packet with arrival ``<= t_k`` (and nothing when a packet comes in), so
   which packets a controller sees does not depend on process timing: **at step k (estimate
   stamped t_k) a controller sees exactly the packets sent at steps j <= k - 1 whose channel
-  arrival t_j + d_j (FIFO-held) is <= t_k**. The simulator publishes /clock t_k before the
-  encoder samples of step k, and the relay's forward is one hop against the three of
-  encoder -> device -> observer -> controller, so the deliveries of tick k are in before the
-  controller answers step k; one that came too late is counted by the controller
-  (``late_deliveries``: its ``header.stamp`` is not newer than the estimate it already answered).
+  arrival t_j + d_j (FIFO-held) is <= t_k**. After the deliveries of tick k the relay publishes
+  ``/relay/tick`` k, and each controller (``lockstep_wait_relay``, what run_all.sh sets)
+  answers estimate k only once that tick is in, so the deliveries of tick k come before the
+  controller answers step k while the relay's forward runs beside the encoder -> device ->
+  observer chain (phantom_sim can instead hold sample k for the tick, its own
+  ``lockstep_wait_relay``: the same order, two sequential hops more per step); a delivery that
+  came too late is counted by the controller (``late_deliveries``: its ``header.stamp`` is not
+  newer than the estimate it already answered).
   This equals the offline runner (which reads ``Channel.latest(t_k)`` after sending packet k)
   whenever every delay is at least one period dt, as in every bilateral scenario file; a zero
   delay is seen one period later in the graph than offline (packet k is read at step k + 1).
@@ -164,8 +167,8 @@ class DelayRelayNode(Node):
         self.ticks = 0
         if self.lockstep:
             self.create_subscription(ClockMsg, "/clock", self._on_clock, 10)
-            # after the deliveries of each tick: phantom_sim (lockstep_wait_relay) releases
-            # sample k only on this, so the packets due at t_k are ahead of estimate k
+            # after the deliveries of each tick: the controllers (or phantom_sim) wait for it
+            # (their lockstep_wait_relay), so the packets due at t_k are ahead of answer k
             self.tick_pub = self.create_publisher(ClockMsg, "/relay/tick", 10)
         else:
             self.create_timer(1.0 / self.get_parameter("delivery_rate_hz").value, self._on_timer)
