@@ -1,6 +1,8 @@
-"""``eaob-bench [observer|scenario|graph|budget|all] [--json FILE]``: the DESIGN "Performance"
-figures (``all`` = observer, scenario, graph); ``budget``: the graph's CPU per control period by
-component, every node in one process (:func:`eaob_teleop.bench.bench_graph_budget`). Prints each
+"""``eaob-bench [observer|scenario|graph|budget|lockstep|all] [--json FILE]``: the DESIGN
+"Performance" figures (``all`` = observer, scenario, graph); ``budget``: the graph's CPU per
+control period by component, every node in one process (:func:`eaob_teleop.bench.bench_graph_budget`);
+``lockstep``: the lockstep graph's steps per second, CPU per step per process and (``--check-equal``)
+its bag against the offline runner, bit for bit (:mod:`eaob_teleop.bench.lockstep`). Prints each
 result (and the path that ran: kernel, baseline, configuration) and writes them as JSON."""
 
 from __future__ import annotations
@@ -9,6 +11,8 @@ import argparse
 import json
 import os
 import sys
+
+import numpy as np
 
 from .. import bench
 
@@ -75,18 +79,81 @@ def _print_budget(r: dict) -> None:
           f"raw subscription {r['hop_raw_us']:.1f} us")
 
 
+def _fmt(v, spec: str) -> str:
+    return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else format(v, spec)
+
+
+def _print_lockstep(r: dict) -> None:
+    """One column per configuration; the CPU per process below."""
+    cs = [c for c in r["configs"] if c in r]
+    print(f"lockstep ({r['scenario']}, {r['steps']} steps; {r['cpus']} CPUs ({r['usable_cpus']} usable), "
+          f"{r['cpu_model']}; compiled paths: {', '.join(f'{k} {v}' for k, v in r['native'].items())}; "
+          f"commit {r['commit'] or '?'}; load {r['loadavg_1min_start']:.2f} -> {r['loadavg_1min_end']:.2f}):")
+    rows = [("steps done", lambda v: f"{v['steps']} of {v['steps_wanted']}"),
+            ("wall s (step 0 to last)", lambda v: _fmt(v["wall_s"], ".2f")),
+            ("steps/s", lambda v: _fmt(v["steps_per_s"], ".1f")),
+            ("realtime factor", lambda v: _fmt(v["realtime_factor"], ".3f")),
+            ("phantom_sim's last progress line", lambda v: _fmt(v["sim_progress_steps_per_s"], ".0f")
+             + (" steps/s" if v["sim_progress_steps_per_s"] is not None else "")),
+            ("CPU % of a core, sum", lambda v: _fmt(sum(v["cpu_percent"].values()), ".0f")),
+            ("CPU us per step, sum", lambda v: _fmt(v["cpu_us_per_step_sum"], ".0f")),
+            ("lockstep timeouts", lambda v: str(v["lockstep_timeouts"])),
+            ("relay tick timeouts", lambda v: str(v["relay_tick_timeouts"])),
+            ("recorded missing", lambda v: str(sum(v["recorded_missing"].values()))),
+            ("load 1 min start / end", lambda v: f"{v['loadavg_1min_start']:.2f} / {v['loadavg_1min_end']:.2f}"),
+            ("startup s (to step 0)", lambda v: _fmt(v["startup_s"], ".1f"))]
+    if all("bit_identical" in r[c] for c in cs):
+        rows += [("equal to offline, bit for bit", lambda v: str(v["bit_identical"])),
+                 ("max |graph - offline|", lambda v: _fmt(max(v["equal_max_abs_diff"].values()), ".3g"))]
+    w = max(len(n) for n, _ in rows)
+    cols = [max(12, len(c)) for c in cs]
+    print("  " + " " * w + "  " + "  ".join(f"{c:>{n}s}" for c, n in zip(cs, cols)))
+    for name, f in rows:
+        print(f"  {name:{w}s}  " + "  ".join(f"{f(r[c]):>{n}s}" for c, n in zip(cs, cols)))
+    print(f"  (target: >= {r[cs[0]]['target_steps_per_s']:g} steps/s with separate processes; reported, "
+          "not asserted; timeouts must be 0)" if cs else "")
+    for c in cs:
+        v = r[c]
+        print(f"  {c}: CPU per process, % of a core / us per step: "
+              + ", ".join(f"{k} {_fmt(p, '.0f')} / {_fmt(v['cpu_us_per_step'][k], '.0f')}"
+                          for k, p in v["cpu_percent"].items()))
+        if "equal_max_abs_diff" in v and not v["bit_identical"]:
+            bad = {t: d for t, d in v["equal_max_abs_diff"].items() if d != 0.0}
+            print(f"  {c}: differs from the offline runner: "
+                  + ", ".join(f"{t} {d:.3g}" for t, d in bad.items())
+                  + ("" if all(v["equal_stamps"].values()) else "; stamps differ")
+                  + ("" if all(g == o for g, o in v["equal_samples"].values()) else "; counts differ"))
+        bad_exit = {k: e for k, e in v["exit_codes"].items() if e}
+        if bad_exit:
+            print(f"  {c}: processes that did not exit cleanly: {bad_exit}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="eaob-bench",
         description="Measure the observer's step time, the offline runner's speed and the node "
                     "graph's figures (DESIGN \"Performance\").",
     )
-    parser.add_argument("which", nargs="?", default="all", choices=["observer", "scenario", "graph", "budget", "all"],
+    parser.add_argument("which", nargs="?", default="all",
+                        choices=["observer", "scenario", "graph", "budget", "lockstep", "all"],
                         help="all = observer, scenario and graph; budget: the graph's CPU per "
                              "control period by component, every node in one process "
-                             "(--seconds, --graph-scenario)")
+                             "(--seconds, --graph-scenario); lockstep: the graph of "
+                             "scripts/run_all.sh SCENARIO --lockstep [--composed sites|all] with "
+                             "phantom_sim's max_steps = --steps, recorded to a temporary bag: per "
+                             "--config (default separate) the steps done, the wall time from step "
+                             "0 to the last step (receipt of /clock), steps per second and realtime "
+                             "factor (simulated s per wall s), CPU per process (%% of a core and us "
+                             "per step, from /proc), the 1-minute load at start and end, the CPU "
+                             "model and count, the compiled paths, phantom_sim's lockstep and relay "
+                             "tick timeouts (0 on a healthy run); --check-equal: the bag's torques, "
+                             "estimates, states and encoder samples against the offline runner "
+                             "(max |difference| per topic; 0.0 = bit for bit). Speed is reported, "
+                             "never judged (options: --steps, --config, --graph-scenario, "
+                             "--domain-id, --keep, --json, --check-equal)")
     parser.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
-    parser.add_argument("--steps", type=int, default=4000, help="observer: steps per round")
+    parser.add_argument("--steps", type=int, default=4000,
+                        help="observer: steps per round; lockstep: steps phantom_sim takes (its max_steps)")
     parser.add_argument("--rounds", type=int, default=3, help="observer: interleaved rounds")
     parser.add_argument("--scenario", default="phantom_3dof_delayed", help="scenario: the bilateral file")
     parser.add_argument("--sim-s", type=float, default=4.0, help="scenario: simulated seconds")
@@ -99,17 +166,22 @@ def main(argv: list[str] | None = None) -> int:
                         help="scenario: one more instrumented run, us per step per component")
     parser.add_argument("--seconds", type=float, default=10.0, help="graph: realtime seconds at 1/dt")
     parser.add_argument("--graph-scenario", default="thesis_5_4_3",
-                        help="graph: a bilateral scenario stable in realtime")
+                        help="graph, budget, lockstep: a bilateral scenario (graph: stable in realtime)")
     parser.add_argument("--domain-id", type=int, default=None,
-                        help="graph: ROS_DOMAIN_ID of the benchmarked graph (default: the environment's)")
-    parser.add_argument("--keep", metavar="DIR", help="graph: keep the bag and the nodes' log in DIR/CONFIG")
-    parser.add_argument("--config", default="both", metavar="CONFIG",
-                        help="graph: separate (one process per node), composed (one `site` "
+                        help="graph, lockstep: ROS_DOMAIN_ID of the benchmarked graph (default: the environment's)")
+    parser.add_argument("--keep", metavar="DIR",
+                        help="graph, lockstep: keep the bag and the nodes' log in DIR/CONFIG")
+    parser.add_argument("--check-equal", action="store_true",
+                        help="lockstep: compare the recorded /SIDE/hw/torque, torque_cmd, estimate, truth "
+                             "and hw/encoder with the offline runner on the same scenario and steps")
+    parser.add_argument("--config", default=None, metavar="CONFIG",
+                        help="graph, lockstep: separate (one process per node; the lockstep default), "
+                             "composed (one `site` "
                              "process per side; run_all.sh --composed), all (every node in ONE "
                              "process on one EventsExecutor; run_all.sh --composed all), split "
                              "(phantom_sim + both sites in one process pinned to CPU 0, recorder + "
                              "relay in one pinned to CPU 1; run_all.sh --composed split), both "
-                             "(separate then composed; the default), every (all four), or a "
+                             "(separate then composed; the graph default), every (all four), or a "
                              "comma-separated list, run one after the other")
     parser.add_argument("--rates", metavar="HZ,...",
                         help="graph: run every --config at each of these control rates (the "
@@ -118,10 +190,17 @@ def main(argv: list[str] | None = None) -> int:
                              "the realtime targets (realtime factor >= 0.99, p99 sensor-to-torque "
                              "<= one period per side, < 1 %% late periods, 0 recorded lost, stable)")
     args = parser.parse_args(argv)
+    config_given = args.config is not None
+    if not config_given:
+        args.config = "separate" if args.which == "lockstep" else "both"
     try:
         bench.graph_configs(args.config)
     except ValueError as exc:
         parser.error(f"--config: {exc}")
+    if args.check_equal and args.which != "lockstep":
+        parser.error("--check-equal: only with `eaob-bench lockstep`")
+    if args.which == "lockstep" and args.steps < 2:
+        parser.error(f"--steps: {args.steps}: expected at least 2 with lockstep")
     rates = None
     if args.rates is not None:
         if args.which != "graph":
@@ -130,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
             rates = bench.parse_rates(args.rates)
         except ValueError as exc:
             parser.error(f"--rates: {exc}")
-        if "--config" not in (argv if argv is not None else sys.argv[1:]):
+        if not config_given:
             args.config = "composed"
 
     result: dict = {}
@@ -154,6 +233,15 @@ def main(argv: list[str] | None = None) -> int:
             for c in bench.GRAPH_CONFIGS:
                 if c in r:
                     _print_graph(r[c])
+            continue
+        if name == "lockstep":
+            from ..bench.lockstep import bench_lockstep
+
+            r = bench_lockstep(args.steps, args.graph_scenario, config=args.config, domain_id=args.domain_id,
+                               keep_dir=args.keep, check_equal=args.check_equal,
+                               log=lambda m: print(f"[lockstep] {m}", file=sys.stderr))
+            result["lockstep"] = r
+            _print_lockstep(r)
             continue
         if name == "budget":
             r = bench.bench_graph_budget(args.seconds, args.graph_scenario,
