@@ -27,7 +27,12 @@ coerces what it can (``int(2.0)``, ``str(x)``) or raises its error naming the fi
 field name, a value out of range, a wrong type); a value out of range for its field (a negative
 uint64, an int32 ``sec`` beyond 2**31) goes the same way.
 
-Findings: docs/findings/bag.md#cdr
+The nodes' hot path (raw subscriptions, payloads published as bytes) has its own strict reader
+and fixed-layout writers at the end (:func:`decode_joint_state`, :class:`JointStateEncoder`,
+:class:`EstimateEncoder`): the reader refuses any payload that is not a whole message of its type
+(:class:`MalformedCdrError`), the writers write :func:`encode`'s bytes.
+
+Findings: docs/findings/bag.md#cdr, docs/findings/bag.md#hot-path
 """
 
 from __future__ import annotations
@@ -37,8 +42,11 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import EaobError
+
 __all__ = ["LAYOUTS", "NESTED", "encode", "decode", "fast_encoder", "layout_matches",
-           "encode_columns", "dicts_from_columns"]
+           "encode_columns", "dicts_from_columns", "MalformedCdrError", "decode_joint_state",
+           "JointStateView", "JointStateEncoder", "EstimateEncoder", "ESTIMATE_VECTORS"]
 
 HEADER = "std_msgs/Header"
 TIME = "builtin_interfaces/Time"
@@ -510,3 +518,239 @@ def decode(type_name: str, data: bytes) -> _Msg | None:
     if o > len(data):
         return None
     return _Msg(**out)
+
+
+# ----------------------------------------------------------------- hot path of the nodes (raw)
+#
+# What a node on serialized messages needs: a strict decoder of a payload a subscription took
+# raw (anything on the topic, a stranger's included, must be refused with a reason, never
+# raise anything else) and encoders of the messages a node publishes as bytes, one struct call
+# per message. The bytes are :func:`encode`'s (zero padding); rclpy's own serializer on this
+# host writes the same bytes except the alignment padding, which Fast-CDR leaves as it found
+# it in memory (docs/findings/bag.md#hot-path), so no reader looks at those bytes.
+
+
+class MalformedCdrError(EaobError, ValueError):
+    """A payload that is not a CDR_LE message of the expected type: the reason in words."""
+
+
+class Stamp:
+    """builtin_interfaces/Time as decoded: ``sec``, ``nanosec``."""
+
+    __slots__ = ("sec", "nanosec")
+
+    def __init__(self, sec: int, nanosec: int) -> None:
+        self.sec, self.nanosec = sec, nanosec
+
+
+class Header:
+    """std_msgs/Header as decoded: ``stamp`` (:class:`Stamp`), ``frame_id``."""
+
+    __slots__ = ("stamp", "frame_id")
+
+    def __init__(self, stamp: Stamp, frame_id: str) -> None:
+        self.stamp, self.frame_id = stamp, frame_id
+
+
+class JointStateView:
+    """sensor_msgs/JointState as decoded: ``header``, ``name`` (list of str), ``position``,
+    ``velocity``, ``effort`` (tuples of float)."""
+
+    __slots__ = ("header", "name", "position", "velocity", "effort")
+
+    def __init__(self, header: Header, name: list, position: tuple, velocity: tuple,
+                 effort: tuple) -> None:
+        self.header, self.name = header, name
+        self.position, self.velocity, self.effort = position, velocity, effort
+
+
+_HEAD = struct.Struct("<iII")                    # stamp sec, nanosec, frame_id length
+_U32_AT = struct.Struct("<I").unpack_from
+_F64_UNPACK: dict[int, Any] = {}                 # k -> Struct("<kd").unpack_from
+
+
+def _f64_unpack(k: int):
+    f = _F64_UNPACK.get(k)
+    if f is None:
+        if len(_F64_UNPACK) > 256:               # a stranger's many lengths: bounded
+            _F64_UNPACK.clear()
+        f = _F64_UNPACK[k] = struct.Struct(f"<{k}d").unpack_from
+    return f
+
+
+def _string_at(data: bytes, o: int, k: int, what: str) -> str:
+    """The string of ``k`` bytes (its NUL included) at ``o``, as rclpy's message classes give
+    it: the bytes up to the first NUL, UTF-8 with invalid bytes replaced."""
+    if k == 0 or o + k > len(data):
+        raise MalformedCdrError(f"{what}: {'no terminating NUL' if k == 0 else 'truncated'} "
+                                f"(length {k} at byte {o} of {len(data)})")
+    if data[o + k - 1] != 0:
+        raise MalformedCdrError(f"{what}: no terminating NUL (length {k} at byte {o})")
+    b = data[o:o + k - 1]
+    if 0 in b:                                   # rclpy reads up to the first NUL
+        b = b[:b.index(0)]
+    return b.decode("utf-8", "replace")
+
+
+def decode_joint_state(data: bytes) -> JointStateView:
+    """One sensor_msgs/JointState payload (a raw subscription's ``bytes``) decoded.
+
+    Refused with :class:`MalformedCdrError` (the reason in words; no other exception): an
+    encapsulation other than CDR_LE (big-endian, XCDR2, garbage), a payload that ends before the
+    message does (a count or a string length running past it included), a string without its
+    terminating NUL. Bytes after the message are ignored, as Fast-CDR's reader ignores them
+    (``rclpy.serialization.serialize_message`` here returns some after the message). Strings
+    read as rclpy's messages read them (up to the first NUL, invalid UTF-8 replaced); float64
+    values as they are (NaN / inf included: the node's gates judge them)."""
+    n = len(data)
+    if n < 16:
+        raise MalformedCdrError(f"{n} bytes: shorter than a JointState")
+    if data[0] != 0 or data[1] != 1:
+        raise MalformedCdrError(f"encapsulation {bytes(data[:2]).hex()}: expected 0001 (CDR_LE)")
+    o = 4
+    try:
+        sec, nanosec, k = _HEAD.unpack_from(data, 4)
+        frame_id = _string_at(data, 16, k, "header.frame_id")
+        o = 16 + k
+        o += -o % 4                              # 4 | offset 4 of the payload's start
+        (count,) = _U32_AT(data, o)
+        o += 4
+        if count > (n - o) // 5:                 # every string takes >= 5 bytes
+            raise MalformedCdrError(f"name: {count} strings do not fit in {n - o} bytes")
+        names = []
+        for i in range(count):
+            o += -o % 4
+            (k,) = _U32_AT(data, o)
+            names.append(_string_at(data, o + 4, k, f"name[{i}]"))
+            o += 4 + k
+        arrays = []
+        for what in ("position", "velocity", "effort"):
+            o += -o % 4
+            (k,) = _U32_AT(data, o)
+            o += 4
+            if k == 0:
+                arrays.append(())
+                continue
+            o += (4 - o) % 8                     # float64: 8-aligned relative to byte 4
+            if k > (n - o) // 8:
+                raise MalformedCdrError(f"{what}: {k} values do not fit in {n - o} bytes")
+            arrays.append(_f64_unpack(k)(data, o))
+            o += 8 * k
+    except struct.error as exc:                  # a count or length cut off by the end
+        raise MalformedCdrError(f"truncated after byte {o} of {n}: {exc}") from None
+    return JointStateView(Header(Stamp(sec, nanosec), frame_id), names, *arrays)
+
+
+def _string_block(s: str) -> bytes:
+    b = s.encode("utf-8")
+    return _U32(len(b) + 1) + b + b"\x00"
+
+
+class _Packer:
+    """One ``struct.Struct`` per layout key (the lengths that move the alignment), built on first
+    use and kept (bounded: cleared past 64 keys)."""
+
+    def __init__(self) -> None:
+        self._cache: dict[tuple, struct.Struct] = {}
+
+    def get(self, key: tuple, build) -> struct.Struct:
+        s = self._cache.get(key)
+        if s is None:
+            if len(self._cache) > 64:
+                self._cache.clear()
+            s = self._cache[key] = struct.Struct(build())
+        return s
+
+
+def _f64s_format(o: int, lengths) -> tuple[str, int]:
+    """The struct format of consecutive float64[] fields of ``lengths`` starting at payload offset
+    ``o`` (alignment to 4, count, alignment to 8 when not empty, values), and the offset after."""
+    fmt = []
+    for k in lengths:
+        fmt.append(f"{-o % 4}xI")
+        o += -o % 4 + 4
+        if k:
+            fmt.append(f"{-o % 8}x{k}d")
+            o += -o % 8 + 8 * k
+    return "".join(fmt), o
+
+
+class JointStateEncoder:
+    """sensor_msgs/JointState payloads with a fixed ``name`` list, as :func:`encode` writes them
+    (zero padding): ``encode(sec, nanosec, frame_id, position, velocity, effort) -> bytes``.
+
+    ``sec`` / ``nanosec``: the header stamp (int32 / uint32, else ``struct.error``); ``frame_id``
+    a str; the three arrays any sequences of reals (lists, tuples; empty = absent). One
+    ``struct`` call per message; the layout is built once per (frame_id length, array lengths)."""
+
+    def __init__(self, names=()) -> None:
+        names = list(names)
+        if any(type(s) is not str for s in names):
+            raise TypeError(f"names: expected strings, got {names!r}")
+        self.names = tuple(names)
+        self._names = {}                         # payload offset % 4 -> the string[] bytes
+        for start in range(4):
+            parts, o = [_PAD[-start % 4], _U32(len(names))], start + -start % 4 + 4
+            for s in names:
+                b = _PAD[-o % 4] + _string_block(s)
+                parts.append(b)
+                o += len(b)
+            self._names[start] = b"".join(parts)
+        self._packer = _Packer()
+
+    def _format(self, lf: int, kp: int, kv: int, ke: int) -> str:
+        o = 8 + 4 + lf + 1                       # after stamp, frame_id
+        names = self._names[o % 4]
+        tail, _ = _f64s_format(o + len(names), (kp, kv, ke))
+        return f"<4siII{lf + 1}s{len(names)}s{tail}"
+
+    def encode(self, sec: int, nanosec: int, frame_id: str, position=(), velocity=(),
+               effort=()) -> bytes:
+        fb = frame_id.encode("utf-8")
+        lf, kp, kv, ke = len(fb), len(position), len(velocity), len(effort)
+        s = self._packer.get((lf, kp, kv, ke), lambda: self._format(lf, kp, kv, ke))
+        o = (8 + 4 + lf + 1) % 4
+        return s.pack(_ENCAPSULATION, sec, nanosec, lf + 1, fb, self._names[o], kp, *position,
+                      kv, *velocity, ke, *effort)
+
+
+#: eaob_teleop_msgs/Estimate's float64[] fields in .msg order (:meth:`EstimateEncoder.encode`)
+ESTIMATE_VECTORS = _ESTIMATE_VECTORS
+
+
+class EstimateEncoder:
+    """eaob_teleop_msgs/Estimate payloads with fixed ``estimator`` and ``role`` strings, as
+    :func:`encode` writes them: ``encode(sec, nanosec, frame_id, vectors, nis, contact, healthy)
+    -> bytes``, ``vectors`` the 11 float64[] fields in :data:`ESTIMATE_VECTORS` order (sequences
+    of reals), ``nis`` a real, ``contact`` / ``healthy`` bools. One ``struct`` call per message."""
+
+    def __init__(self, estimator: str = "", role: str = "") -> None:
+        if type(estimator) is not str or type(role) is not str:
+            raise TypeError("estimator, role: expected strings")
+        self.estimator, self.role = estimator, role
+        self._e, self._r = estimator.encode("utf-8"), role.encode("utf-8")
+        self._packer = _Packer()
+
+    def _format(self, lf: int, lengths: tuple) -> str:
+        o = 8 + 4 + lf + 1
+        fmt = [f"<4siII{lf + 1}s"]
+        for b in (self._e, self._r):
+            fmt.append(f"{-o % 4}xI{len(b) + 1}s")
+            o += -o % 4 + 4 + len(b) + 1
+        tail, o = _f64s_format(o, lengths)
+        return "".join(fmt) + tail + f"{-o % 8}xd??"
+
+    def encode(self, sec: int, nanosec: int, frame_id: str, vectors, nis: float, contact: bool,
+               healthy: bool) -> bytes:
+        if len(vectors) != len(ESTIMATE_VECTORS):
+            raise ValueError(f"vectors: expected {len(ESTIMATE_VECTORS)} sequences, got {len(vectors)}")
+        fb = frame_id.encode("utf-8")
+        lengths = tuple(map(len, vectors))
+        s = self._packer.get((len(fb), lengths), lambda: self._format(len(fb), lengths))
+        args = [_ENCAPSULATION, sec, nanosec, len(fb) + 1, fb, len(self._e) + 1, self._e,
+                len(self._r) + 1, self._r]
+        for v in vectors:
+            args.append(len(v))
+            args.extend(v)
+        args += (nis, bool(contact), bool(healthy))
+        return s.pack(*args)

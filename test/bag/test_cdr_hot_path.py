@@ -1,0 +1,301 @@
+"""eaob_teleop.bag.cdr, the nodes' hot path: JointStateEncoder / EstimateEncoder and
+decode_joint_state against rclpy's own serializer and the DDS wire.
+
+What "the same message" means here, as measured on this host (docs/findings/bag.md#hot-path):
+rclpy's serializer (Fast-CDR) leaves the alignment padding bytes as it found them in memory (a
+byte of an earlier message shows up there), and ``serialize_message`` returns a few bytes more
+than the message (its buffer's estimated size). So the encoders are checked byte for byte against
+``cdr.encode`` (zero padding, itself the generic mcap_ros2 serializer's bytes: test_cdr.py), and
+against rclpy on every byte that is not padding: the padding positions come from the independent
+layout walk below, not from the code under test; the length against what rclpy puts on the wire
+(a raw subscription in this process). ``deserialize_message`` of the encoders' bytes must give the
+message back bit for bit (NaN payloads included), and decode_joint_state of rclpy's bytes too.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import random
+import struct
+import time
+
+import pytest
+import rclpy
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+
+from eaob_teleop.bag import cdr
+from eaob_teleop_msgs.msg import Estimate
+
+JS = "sensor_msgs/msg/JointState"
+EST = "eaob_teleop_msgs/msg/Estimate"
+#: NaN with a sign and a payload, NaN, infinities, -0.0, a subnormal, the largest double
+ODD = [struct.unpack("<d", b"\x01\x00\x00\x00\x00\x00\xf8\xff")[0], math.nan, math.inf, -math.inf,
+       -0.0, 5e-324, 1.7976931348623157e308]
+NAMES = ["", "j", "joint1", "joint_2a", "ü", "日本語", "Δq", "\x7f", "a" * 37]
+
+
+def _floats(rng: random.Random) -> list[float]:
+    return [rng.choice(ODD) if rng.random() < 0.3 else rng.uniform(-1e3, 1e3)
+            for _ in range(rng.choice((0, 0, 1, 2, 3, 6)))]
+
+
+def _frame_id(rng: random.Random) -> str:
+    return rng.choice(["", "a", "ab", "abc", "abcd", "world", "ü" * rng.randint(1, 5),
+                       "x" * rng.randint(0, 300), "cmd:" + "0123456789abcdef" * 4])
+
+
+def _stamp(rng: random.Random) -> tuple[int, int]:
+    return rng.choice([(0, 0), (2**31 - 1, 2**32 - 1), (-2**31, 0),
+                       (rng.randint(-2**31, 2**31 - 1), rng.randint(0, 10**9 - 1))])
+
+
+def _joint_states(n: int, seed: int = 12):
+    rng = random.Random(seed)
+    for _ in range(n):
+        m = JointState()
+        m.header.stamp.sec, m.header.stamp.nanosec = _stamp(rng)
+        m.header.frame_id = _frame_id(rng)
+        m.name = [rng.choice(NAMES) for _ in range(rng.choice((0, 1, 2, 3)))]
+        m.position, m.velocity, m.effort = _floats(rng), _floats(rng), _floats(rng)
+        yield m
+
+
+def _estimates(n: int, seed: int = 13):
+    rng = random.Random(seed)
+    for _ in range(n):
+        m = Estimate()
+        m.header.stamp.sec, m.header.stamp.nanosec = _stamp(rng)
+        m.header.frame_id = _frame_id(rng)
+        m.estimator = rng.choice(["", "ieaob", "rtob", "kfso_dob", "ü"])
+        m.role = rng.choice(["", "master", "slave", "arm"])
+        for f in cdr.ESTIMATE_VECTORS:
+            setattr(m, f, _floats(rng))
+        m.nis = rng.choice(ODD + [rng.random()])
+        m.contact, m.healthy = rng.random() < 0.5, rng.random() < 0.5
+        yield m
+
+
+def _js_bytes(m: JointState) -> bytes:
+    h = m.header
+    return cdr.JointStateEncoder(m.name).encode(h.stamp.sec, h.stamp.nanosec, h.frame_id,
+                                                list(m.position), list(m.velocity), list(m.effort))
+
+
+def _est_bytes(m: Estimate) -> bytes:
+    h = m.header
+    return cdr.EstimateEncoder(m.estimator, m.role).encode(
+        h.stamp.sec, h.stamp.nanosec, h.frame_id, [list(getattr(m, f)) for f in cdr.ESTIMATE_VECTORS],
+        m.nis, m.contact, m.healthy)
+
+
+def _js_dict(m: JointState) -> dict:
+    h = m.header
+    return {"header": {"stamp": {"sec": h.stamp.sec, "nanosec": h.stamp.nanosec}, "frame_id": h.frame_id},
+            "name": list(m.name), "position": list(m.position), "velocity": list(m.velocity),
+            "effort": list(m.effort)}
+
+
+def _est_dict(m: Estimate) -> dict:
+    h = m.header
+    d = {"header": {"stamp": {"sec": h.stamp.sec, "nanosec": h.stamp.nanosec}, "frame_id": h.frame_id},
+         "estimator": m.estimator, "role": m.role, "nis": m.nis, "contact": m.contact,
+         "healthy": m.healthy}
+    d.update({f: list(getattr(m, f)) for f in cdr.ESTIMATE_VECTORS})
+    return d
+
+
+# -- an independent walk of the XCDR1 layout: which payload bytes are alignment padding --------
+
+class _Walk:
+    def __init__(self) -> None:
+        self.o, self.pad = 4, set()             # absolute offsets; alignment relative to byte 4
+
+    def align(self, n: int) -> None:
+        while (self.o - 4) % n:
+            self.pad.add(self.o)
+            self.o += 1
+
+    def string(self, s: str) -> None:
+        self.align(4)
+        self.o += 4 + len(s.encode("utf-8")) + 1
+
+    def f64s(self, v) -> None:
+        self.align(4)
+        self.o += 4
+        if len(v):
+            self.align(8)
+            self.o += 8 * len(v)
+
+
+def _padding_js(m: JointState) -> tuple[set, int]:
+    w = _Walk()
+    w.o += 8                                    # stamp
+    w.string(m.header.frame_id)
+    w.align(4)
+    w.o += 4
+    for s in m.name:
+        w.string(s)
+    for v in (m.position, m.velocity, m.effort):
+        w.f64s(v)
+    return w.pad, w.o
+
+
+def _padding_est(m: Estimate) -> tuple[set, int]:
+    w = _Walk()
+    w.o += 8
+    for s in (m.header.frame_id, m.estimator, m.role):
+        w.string(s)
+    for f in cdr.ESTIMATE_VECTORS:
+        w.f64s(getattr(m, f))
+    w.align(8)
+    w.o += 8 + 2                                # nis, contact, healthy
+    return w.pad, w.o
+
+
+def _bits(v) -> list[bytes]:
+    return [struct.pack("<d", x) for x in v]
+
+
+def _same_js(a, b) -> None:
+    assert (a.header.stamp.sec, a.header.stamp.nanosec, a.header.frame_id) == \
+        (b.header.stamp.sec, b.header.stamp.nanosec, b.header.frame_id)
+    assert list(a.name) == list(b.name)
+    for f in ("position", "velocity", "effort"):
+        assert _bits(getattr(a, f)) == _bits(getattr(b, f)), f
+
+
+def _same_est(a, b) -> None:
+    assert (a.header.stamp.sec, a.header.stamp.nanosec, a.header.frame_id, a.estimator, a.role,
+            a.contact, a.healthy) == (b.header.stamp.sec, b.header.stamp.nanosec,
+                                      b.header.frame_id, b.estimator, b.role, b.contact, b.healthy)
+    assert _bits([a.nis]) == _bits([b.nis])
+    for f in cdr.ESTIMATE_VECTORS:
+        assert _bits(getattr(a, f)) == _bits(getattr(b, f)), f
+
+
+def _same_but_padding(ours: bytes, theirs: bytes, pad: set) -> None:
+    assert len(theirs) >= len(ours)
+    assert all(ours[i] == 0 for i in pad)
+    diff = [i for i in range(len(ours)) if i not in pad and ours[i] != theirs[i]]
+    assert diff == [], f"bytes {diff[:8]} differ (ours {ours.hex()}, rclpy {theirs.hex()})"
+
+
+@pytest.mark.parametrize("kind", ["JointState", "Estimate"])
+def test_the_encoders_write_rclpys_message_with_zero_padding(kind):
+    gen, mine, ref, walk, same, typ, name = {
+        "JointState": (_joint_states, _js_bytes, _js_dict, _padding_js, _same_js, JointState, JS),
+        "Estimate": (_estimates, _est_bytes, _est_dict, _padding_est, _same_est, Estimate, EST),
+    }[kind]
+    for m in gen(400):
+        ours = mine(m)
+        assert ours == cdr.encode(name, ref(m))            # = the generic serializer (test_cdr.py)
+        pad, end = walk(m)
+        assert len(ours) == end
+        _same_but_padding(ours, serialize_message(m), pad)
+        same(deserialize_message(ours, typ), m)
+
+
+def test_decode_joint_state_reads_rclpys_bytes_as_rclpy_does():
+    for m in _joint_states(400, seed=21):
+        d = cdr.decode_joint_state(serialize_message(m))   # trailing bytes included
+        _same_js(d, m)
+        assert type(d.position) is tuple and type(d.name) is list
+
+
+def test_strings_read_as_rclpy_reads_them():
+    """An embedded NUL ends the string, invalid UTF-8 is replaced: as rclpy's message classes."""
+    enc = cdr.JointStateEncoder(["a"])
+    good = enc.encode(1, 2, "abcd", [1.0], [], [])
+    for frame in (b"ab\x00d", b"\xff\xfeab", b"\x00\x00\x00\x00", b"\xc3(zz"):
+        data = good[:16] + frame + good[20:]
+        _same_js(cdr.decode_joint_state(data), deserialize_message(data, JointState))
+
+
+def _refused(data) -> str:
+    with pytest.raises(cdr.MalformedCdrError) as exc:
+        cdr.decode_joint_state(data)
+    return str(exc.value)
+
+
+def test_malformed_payloads_are_refused_with_a_reason_and_nothing_else():
+    rng = random.Random(5)
+    for m in _joint_states(60, seed=31):
+        data = _js_bytes(m)
+        for cut in range(len(data)):                        # every truncation
+            _refused(data[:cut])
+        assert "encapsulation" in _refused(b"\x00\x00" + data[2:])          # big-endian
+        assert "encapsulation" in _refused(b"\x00\x07" + data[2:])          # XCDR2 / garbage
+        for _ in range(30):                                 # flipped bytes: decoded or refused
+            b = bytearray(data)
+            for _ in range(rng.randint(1, 4)):
+                b[rng.randrange(4, len(b))] = rng.randrange(256)
+            try:
+                cdr.decode_joint_state(bytes(b))
+            except cdr.MalformedCdrError:
+                pass
+    for _ in range(2000):                                   # garbage after a CDR_LE header
+        try:
+            cdr.decode_joint_state(b"\x00\x01\x00\x00" + rng.randbytes(rng.randint(0, 200)))
+        except cdr.MalformedCdrError:
+            pass
+    huge = b"\x00\x01\x00\x00" + bytes(8) + struct.pack("<I", 1) + b"\x00" + bytes(3)
+    assert "do not fit" in _refused(huge + struct.pack("<I", 2**32 - 1))   # names
+    assert "do not fit" in _refused(huge + bytes(4) + struct.pack("<I", 2**31) + bytes(8))
+    assert "NUL" in _refused(b"\x00\x01\x00\x00" + bytes(8) + struct.pack("<I", 2) + b"ab" + bytes(16))
+    assert "NUL" in _refused(b"\x00\x01\x00\x00" + bytes(8) + struct.pack("<I", 0) + bytes(16))
+
+
+def test_encoder_input_it_cannot_write_raises():
+    enc = cdr.JointStateEncoder(["a"])
+    with pytest.raises(struct.error):
+        enc.encode(2**31, 0, "", [], [], [])
+    with pytest.raises(struct.error):
+        enc.encode(0, 0, "", ["x"], [], [])
+    with pytest.raises(TypeError):
+        cdr.JointStateEncoder([1])
+    with pytest.raises(ValueError):
+        cdr.EstimateEncoder("e", "r").encode(0, 0, "", [[]] * 10, 0.0, False, True)
+
+
+def test_on_the_wire_the_bytes_are_rclpys_and_read_back_as_the_message():
+    """What rclpy publishes for a message object (taken raw) has the encoders' length and bytes
+    but the padding; the encoders' bytes published arrive as that message at a typed subscriber."""
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    try:
+        node = rclpy.create_node("cdr_wire", context=ctx)
+        ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        cases = [(JointState, "/cdr_wire/js", list(_joint_states(40, seed=41)), _js_bytes, _padding_js,
+                  _same_js),
+                 (Estimate, "/cdr_wire/est", list(_estimates(40, seed=42)), _est_bytes, _padding_est,
+                  _same_est)]
+        for typ, topic, msgs, mine, walk, same in cases:
+            raw, typed = [], []
+            pub = node.create_publisher(typ, topic, 100)
+            node.create_subscription(typ, topic, raw.append, 100, raw=True)
+            node.create_subscription(typ, topic, typed.append, 100)
+            t_end = time.monotonic() + 10
+            while pub.get_subscription_count() < 2:
+                ex.spin_once(timeout_sec=0.02)
+                assert time.monotonic() < t_end
+            for m in msgs:
+                pub.publish(m)                              # rclpy serializes
+                pub.publish(mine(m))                        # ours, as bytes
+            while len(raw) < 2 * len(msgs) or len(typed) < 2 * len(msgs):
+                ex.spin_once(timeout_sec=0.02)
+                assert time.monotonic() < t_end
+            for i, m in enumerate(msgs):
+                theirs, ours = raw[2 * i], raw[2 * i + 1]
+                pad, end = walk(m)
+                assert len(theirs) == len(ours) == end
+                assert ours == mine(m)
+                _same_but_padding(ours, theirs, pad)
+                same(typed[2 * i + 1], m)
+                same(typed[2 * i], typed[2 * i + 1])
+        ex.shutdown()
+        node.destroy_node()
+    finally:
+        ctx.try_shutdown()
