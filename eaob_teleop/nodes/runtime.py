@@ -276,21 +276,44 @@ class SkipCounter:
     """The samples a latest-wins subscription never took: the gaps of the publisher's
     ``publication_sequence_number`` (rclpy's message info) between the samples it did take.
     One publisher per topic is assumed (a second one is reported by :func:`graph_health`); a
-    number that goes back (a restarted publisher) starts the count afresh."""
+    number that goes back (a restarted publisher) starts the count afresh.
+
+    A raw subscription (:meth:`subscribe` with ``decode``) also counts the payloads its decoder
+    refused: ``malformed``, and the last one in words in ``last_malformed``."""
 
     def __init__(self) -> None:
         self.skipped = 0
+        self.malformed = 0
+        self.last_malformed = ""
         self._last: int | None = None
 
-    def subscribe(self, node, msg_type, topic: str, callback, depth: int):
-        """``node.create_subscription`` whose callback gets the message only, counting skips."""
+    def subscribe(self, node, msg_type, topic: str, callback, depth: int, *, decode=None):
+        """``node.create_subscription`` whose callback gets the message only, counting skips.
+
+        ``decode`` (``bytes -> message``, raising ``ValueError`` for a payload it refuses, e.g.
+        :func:`eaob_teleop.bag.cdr.decode_joint_state`): the subscription is raw (rclpy hands
+        over the serialized payload and does not deserialize it; the topic's type is still
+        ``msg_type``) and ``callback`` gets ``decode(payload)``. A payload the decoder refuses,
+        or on which it fails in any other way, is counted (``malformed``, ``last_malformed``
+        names the topic and the reason) and ``callback`` is not called: bytes from anyone on
+        the topic never raise out of the subscription. Skips are counted either way (the
+        message info comes with raw payloads too, in both executors' forms)."""
+        raw = decode is not None
+
         def on_message(msg, info=None):
             if info is None and type(msg) is tuple:   # the EventsExecutor's one (msg, info) argument
                 msg, info = msg
             self.note(info)
+            if raw:
+                try:
+                    msg = decode(msg)
+                except Exception as exc:  # noqa: BLE001 - a stranger's bytes are a count, never a crash
+                    self.malformed += 1
+                    self.last_malformed = f"{topic}: {exc if isinstance(exc, ValueError) else repr(exc)}"
+                    return None
             return callback(msg)
 
-        sub = node.create_subscription(msg_type, topic, on_message, depth)
+        sub = node.create_subscription(msg_type, topic, on_message, depth, raw=raw)
         with_message_info(sub)
         return sub
 
