@@ -49,6 +49,13 @@ Topics (relative, so ``-r __ns:=/master`` places them):
   readiness also goes out signed on ``ready_signed`` (eaob_teleop_msgs/Ready), which a controller
   with the key takes instead of ``ready``. ``~/estop`` stays open: stopping is the safe direction.
 
+Serialized messages: ``hw/encoder`` and ``torque_cmd`` are taken raw and decoded by
+:func:`eaob_teleop.bag.cdr.decode_joint_state`; ``joint_states`` and ``hw/torque`` go out as CDR
+bytes (:class:`eaob_teleop.bag.cdr.JointStateEncoder`), the same messages rclpy would write (the
+wire types are unchanged). A payload that is not a JointState (truncated, big-endian, garbage) is
+a counted rejection (``rejected_malformed`` on /diagnostics, ``last_malformed`` the reason): no
+torque, no ``joint_states``, no callback error.
+
 Time: the watchdog runs on the node clock at each arrival (``use_sim_time:=true`` in lockstep:
 the simulator's /clock), never on message stamps; stamps are checked against that clock.
 ``use_sim_time`` cannot be changed on a running node.
@@ -80,6 +87,7 @@ from std_srvs.srv import Trigger
 
 from eaob_teleop_msgs.msg import Ready as ReadyMsg
 
+from ..bag.cdr import JointStateEncoder, decode_joint_state
 from ..network.auth import ready_mac, verify_command
 from ..safety import DeviceSafety, HardwareLimits
 from .runtime import (accept_cli_values, auth_refusal_values, callback_error_values, declare_auth_key,
@@ -182,9 +190,11 @@ class DeviceNode(Node):
         self.input_depth = declare_input_depth(self)
         # what the latest-wins inputs never took: encoder samples, commands
         self.skips = {"hw/encoder": SkipCounter(), "torque_cmd": SkipCounter()}
-        self.skips["hw/encoder"].subscribe(self, JointState, "hw/encoder", self._on_encoder, self.input_depth)
+        # raw: the payloads are decoded here (decode_joint_state), a malformed one is counted
+        self.skips["hw/encoder"].subscribe(self, JointState, "hw/encoder", self._on_encoder,
+                                           self.input_depth, decode=decode_joint_state)
         self.skips["torque_cmd"].subscribe(self, JointState, "torque_cmd", self._on_torque_cmd,
-                                           self.input_depth)
+                                           self.input_depth, decode=decode_joint_state)
         self.create_service(Trigger, "~/estop", self._on_estop)
         # stopping stays open to anyone (the safe direction); releasing needs the key when set
         safety_service(self, "clear_estop", self._clear_estop, self._key)
@@ -192,11 +202,8 @@ class DeviceNode(Node):
                                  self.create_publisher(ReadyMsg, "ready_signed", READY_QOS))
         self._ready_stamp_ns = 0
         self.create_timer(1.0, self._publish_diagnostics)
-        # one outgoing message per topic, refilled each time (publish() copies it out at once)
-        self._js_msg = JointState()
-        self._js_msg.name = self.joint_names
-        self._tq_msg = JointState()
-        self._tq_msg.name = self.joint_names
+        # joint_states and hw/torque go out as CDR bytes: name = joint_names, no velocity
+        self._encoder = JointStateEncoder(self.joint_names)
         self._ready = None
         self._samples = 0                               # hw/encoder messages received
         self._seen = {"samples": 0, "outputs": 0}      # at the last diagnostics
@@ -238,19 +245,21 @@ class DeviceNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds / 1e9
 
-    def _torque_msg(self, stamp, tau: np.ndarray) -> JointState:
-        out = self._tq_msg
-        out.header.stamp = stamp
-        out.effort = tau.tolist()
-        return out
+    def _send_torque(self, sec: int, nanosec: int, tau: np.ndarray) -> None:
+        """``hw/torque`` stamped ``sec`` / ``nanosec``, ``effort`` = ``tau``."""
+        self.torque_pub.publish(self._encoder.encode(sec, nanosec, "", (), (), tau.tolist()))
 
     def _publish_torque(self, t: float, tau: np.ndarray) -> None:
-        stamp = JointState().header.stamp
-        stamp.sec, stamp.nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
-        self.torque_pub.publish(self._torque_msg(stamp, tau))
+        self._send_torque(*divmod(int(round(t * 1e9)), 1_000_000_000), tau)
+
+    @property
+    def rejected_malformed(self) -> int:
+        """Payloads on ``hw/encoder`` / ``torque_cmd`` that were no JointState."""
+        return sum(c.malformed for c in self.skips.values())
 
     @guarded
-    def _on_encoder(self, msg: JointState) -> None:
+    def _on_encoder(self, msg) -> None:
+        """``msg``: a decoded hw/encoder JointState (:class:`~eaob_teleop.bag.cdr.JointStateView`)."""
         self._samples += 1
         applied = self.safety.applied.tolist()   # held over the interval ending at this sample
         now = self._now()
@@ -259,17 +268,16 @@ class DeviceNode(Node):
             if tau is not None:                  # e-stop: zero torque for every sample, always
                 self._publish_torque(now, tau)
             return
-        js = self._js_msg
-        js.header = msg.header
-        js.position = msg.position
-        js.effort = applied
-        self.js_pub.publish(js)
+        h = msg.header
+        self.js_pub.publish(self._encoder.encode(h.stamp.sec, h.stamp.nanosec, h.frame_id,
+                                                 msg.position, (), applied))
         if tau is not None:                      # blocked: e-stop zero or watchdog damping
-            self.torque_pub.publish(self._torque_msg(msg.header.stamp, tau))
+            self._send_torque(h.stamp.sec, h.stamp.nanosec, tau)
         self._publish_ready()
 
     @guarded
-    def _on_torque_cmd(self, msg: JointState) -> None:
+    def _on_torque_cmd(self, msg) -> None:
+        """``msg``: a decoded torque_cmd JointState (:class:`~eaob_teleop.bag.cdr.JointStateView`)."""
         if self._key is not None:                 # only this side's controller's commands
             why = verify_command(self._key, msg.header.frame_id, self.role,
                                  stamp_ns(msg.header.stamp),
@@ -280,7 +288,7 @@ class DeviceNode(Node):
                 return
         tau = self.safety.command(stamp_s(msg.header.stamp), msg.effort, self._now())
         if tau is not None:
-            self.torque_pub.publish(self._torque_msg(msg.header.stamp, tau))
+            self._send_torque(msg.header.stamp.sec, msg.header.stamp.nanosec, tau)
 
     @guarded_service
     def _on_estop(self, request, response):
@@ -338,6 +346,9 @@ class DeviceNode(Node):
                   "skipped_samples": self.skips["hw/encoder"].skipped,
                   "skipped_commands": self.skips["torque_cmd"].skipped, "input_depth": self.input_depth,
                   "commands_unauthenticated": self.commands_unauthenticated,
+                  "rejected_malformed": self.rejected_malformed,
+                  "last_malformed": "; ".join(c.last_malformed for c in self.skips.values()
+                                              if c.last_malformed),
                   "last_unauthenticated": self.last_unauthenticated,
                   "authenticated": self._key is not None,
                   **auth_refusal_values(self),

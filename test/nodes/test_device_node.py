@@ -362,6 +362,82 @@ def test_a_failing_callback_is_counted_and_the_node_keeps_running(harness):
     assert _values(harness.diagnostics())["callback_errors"] == "1"
 
 
+#: payloads on the device's raw inputs that are no JointState: empty, truncated, big-endian,
+#: XCDR2, a count running past the end, random bytes
+def _garbage() -> list[bytes]:
+    from rclpy.serialization import serialize_message
+
+    msg = JointState()
+    _stamp(msg, 0)
+    msg.position, msg.effort = [0.1, 0.2], [0.1, 0.2]
+    good = serialize_message(msg)
+    return [b"", b"\x00\x01\x00\x00", good[:20], good[:-20], b"\x00\x00" + good[2:],
+            b"\x00\x07" + good[2:], good[:16] + b"\xff\xff\xff\x7f" + good[20:],
+            bytes(range(256)), b"\x00\x01\x00\x00" + b"\xff" * 64]
+
+
+def test_malformed_payloads_are_counted_rejections_never_a_torque(harness):
+    """Bytes from a stranger on hw/encoder / torque_cmd that are no JointState: counted
+    (rejected_malformed, the reason in last_malformed), no torque, no joint_states, no callback
+    error; the genuine messages after them are served as before."""
+    harness.encoder(0, [0.1, 0.2])
+    stranger = rclpy.create_node("stranger", context=harness.ctx)
+    try:
+        enc = stranger.create_publisher(JointState, "/slave/hw/encoder", 10)
+        cmd = stranger.create_publisher(JointState, "/slave/torque_cmd", 10)
+        harness.spin_until(lambda: enc.get_subscription_count() > 0 and cmd.get_subscription_count() > 0)
+        garbage = _garbage()
+        n_torque, n_js = len(harness.torque), len(harness.js)
+        for data in garbage:
+            enc.publish(data)
+            cmd.publish(data)
+        harness.spin_until(lambda: harness.node.rejected_malformed == 2 * len(garbage))
+        harness.settle(10)
+        assert len(harness.torque) == n_torque and len(harness.js) == n_js
+        assert harness.node.__dict__.get("callback_errors", {}) == {}
+        skips = harness.node.skips
+        assert skips["hw/encoder"].malformed == skips["torque_cmd"].malformed == len(garbage)
+        assert "encapsulation" in skips["torque_cmd"].last_malformed or \
+            "truncated" in skips["torque_cmd"].last_malformed
+        assert list(harness.command(0, [0.3, -0.2]).effort) == [0.3, -0.2]
+        assert list(harness.encoder(1, [0.1, 0.2]).effort) == [0.3, -0.2]
+        values = _values(harness.diagnostics())
+        assert values["rejected_malformed"] == str(2 * len(garbage))
+        assert values["last_malformed"].startswith("hw/encoder: ")
+        assert "torque_cmd: " in values["last_malformed"] and values["callback_errors"] == "0"
+        c = harness.node.safety.counts
+        assert c.encoder_rejected == 0 and c.commands_rejected_size == 0
+    finally:
+        stranger.destroy_node()
+
+
+def test_the_outputs_are_the_joint_states_rclpy_would_write(harness):
+    """joint_states and hw/torque go out as bytes: a raw subscriber gets what the JointState
+    the node used to fill serializes to (rclpy's bytes but the alignment padding, which rclpy
+    does not write: test/bag/test_cdr_hot_path.py), the typed one that message."""
+    from rclpy.serialization import deserialize_message
+
+    from eaob_teleop.bag import cdr
+
+    raw: list[bytes] = []
+    harness.h.create_subscription(JointState, "/slave/joint_states", raw.append, 10, raw=True)
+    harness.h.create_subscription(JointState, "/slave/hw/torque", raw.append, 10, raw=True)
+    harness.spin_until(lambda: harness.node.js_pub.get_subscription_count() > 1
+                       and harness.node.torque_pub.get_subscription_count() > 1)
+    js = harness.encoder(0, [0.1, -0.25])
+    out = harness.command(0, [0.3, -0.2])
+    harness.spin_until(lambda: len(raw) == 2)
+    want = [{"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""}, "name": ["j1", "j2"],
+             "position": [0.1, -0.25], "velocity": [], "effort": [0.0, 0.0]},
+            {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""}, "name": ["j1", "j2"],
+             "position": [], "velocity": [], "effort": [0.3, -0.2]}]
+    assert raw == [cdr.encode("sensor_msgs/msg/JointState", w) for w in want]
+    for data, typed in zip(raw, (js, out)):
+        m = deserialize_message(data, JointState)
+        assert (list(m.name), list(m.position), list(m.velocity), list(m.effort)) == \
+            (list(typed.name), list(typed.position), list(typed.velocity), list(typed.effort))
+
+
 def test_future_and_stale_stamps_are_rejected_counted_and_the_next_genuine_ones_applied(harness):
     far = 10**6 * 10**9                                          # +1e6 s
     harness.encoder(0, [0.0, 0.0])
