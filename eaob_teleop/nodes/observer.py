@@ -19,6 +19,12 @@ Topics (relative, so ``-r __ns:=/master`` places them):
   refuses and ``~/reset_auth`` (eaob_teleop_msgs/srv/AuthTrigger, a request signed with the session
   key) resets instead (runtime.safety_service), so a stranger on the domain cannot.
 
+Serialized messages: ``joint_states`` is taken raw and decoded by
+:func:`eaob_teleop.bag.cdr.decode_joint_state`, ``estimate`` goes out as CDR bytes
+(:class:`eaob_teleop.bag.cdr.EstimateEncoder`), the same message rclpy would write (the wire types
+are unchanged). A payload that is not a JointState (truncated, big-endian, garbage) is a counted
+rejection (``rejected_malformed`` on /diagnostics, ``last_malformed`` the reason).
+
 Recovery: a step that raises, or an estimate that is non-finite, flagged unhealthy by the filter,
 or diverged (a position beyond the bounds, |qd| above ``max_velocity``) resets the estimator by
 itself (counted per cause, logged, ``last_reset_cause`` on /diagnostics); nothing is published for
@@ -58,6 +64,7 @@ from sensor_msgs.msg import JointState
 
 from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 
+from ..bag.cdr import EstimateEncoder, decode_joint_state
 from ..scenario import assemble, load_scenario
 from ..errors import NUMERIC_ERRORS
 from ..estimation.covariance import as_covariance, as_vector
@@ -161,14 +168,13 @@ class ObserverNode(Node):
         self.last_reset_cause = ""
         self._invalid_left = 0                 # > 0: healthy steps still needed after a reset
         self.pub = self.create_publisher(EstimateMsg, "estimate", 10)
-        # one outgoing Estimate, refilled every step (publish() copies it out at once)
-        self._out = EstimateMsg()
-        self._out.estimator = getattr(self.est, "name", "") or ""
-        self._out.role = self.role
+        # estimate goes out as CDR bytes, estimator and role fixed
+        self._encoder = EstimateEncoder(getattr(self.est, "name", "") or "", self.role)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.input_depth = declare_input_depth(self)
         self.skips = SkipCounter()             # samples the latest-wins input never took
-        self.skips.subscribe(self, JointState, "joint_states", self._on_joint_states, self.input_depth)
+        self.skips.subscribe(self, JointState, "joint_states", self._on_joint_states, self.input_depth,
+                             decode=decode_joint_state)   # raw: a malformed payload is counted
         self._key = declare_auth_key(self, "~/reset requests")
         safety_service(self, "reset", self._reset, self._key)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -361,7 +367,8 @@ class ObserverNode(Node):
         return self._invalid_left == 0
 
     @guarded
-    def _on_joint_states(self, msg: JointState) -> None:
+    def _on_joint_states(self, msg) -> None:
+        """``msg``: a decoded joint_states JointState (:class:`~eaob_teleop.bag.cdr.JointStateView`)."""
         ok, dt = self.gate.check(stamp_ns(msg.header.stamp), now_ns(self), position=msg.position,
                                  effort=msg.effort)
         if not ok:
@@ -389,23 +396,14 @@ class ObserverNode(Node):
         if not valid:
             self._invalid_left -= 1          # one more healthy step since the reset
         self._last = e
-        out = self._out
-        out.header = msg.header
-        out.position = e.q.tolist()
-        out.velocity = e.qd.tolist()
-        out.acceleration = e.qdd.tolist()
-        out.external_torque = e.te.tolist()
-        out.external_torque_derivatives = e.te_derivs.ravel().tolist()
-        out.friction_torque = e.tf.tolist()
-        out.theta = np.asarray(e.theta).tolist()
-        out.viscous = np.asarray(e.vv).tolist()
-        out.coulomb = np.asarray(e.vc).tolist()
-        out.covariance_diagonal = e.p_diag.tolist()
-        out.innovation = np.asarray(e.innovation).tolist()
-        out.nis = float(e.nis)
-        out.contact = bool(e.contact)
-        out.healthy = bool(e.healthy) and valid
-        self.pub.publish(out)
+        h = msg.header
+        vectors = (e.q.tolist(), e.qd.tolist(), e.qdd.tolist(), e.te.tolist(),   # ESTIMATE_VECTORS
+                   e.te_derivs.ravel().tolist(), e.tf.tolist(), np.asarray(e.theta).tolist(),
+                   np.asarray(e.vv).tolist(), np.asarray(e.vc).tolist(), e.p_diag.tolist(),
+                   np.asarray(e.innovation).tolist())
+        self.pub.publish(self._encoder.encode(h.stamp.sec, h.stamp.nanosec, h.frame_id, vectors,
+                                              float(e.nis), bool(e.contact),
+                                              bool(e.healthy) and valid))
 
     @guarded
     def _publish_diagnostics(self) -> None:
@@ -429,6 +427,8 @@ class ObserverNode(Node):
         values = {"steps": getattr(self.est, "k", self.gate.accepted), "accepted": self.gate.accepted,
                   "kernel": getattr(self.est, "kernel", None),
                   "skipped_samples": self.skips.skipped, "input_depth": self.input_depth,
+                  "rejected_malformed": self.skips.malformed,
+                  "last_malformed": self.skips.last_malformed,
                   "scenario": self.cfg.name if self.cfg is not None else "",
                   "estimator_errors": self.estimator_errors,
                   "estimates_valid": self.estimates_valid,

@@ -410,3 +410,32 @@ def test_realtime_latest_wins_skipped_samples_counted_and_stepped_with_their_tru
 def test_lockstep_keeps_every_sample(harness):
     sub = next(s for s in harness.node.subscriptions if s.topic_name == "/slave/joint_states")
     assert sub.qos_profile.depth == 10 and harness.node.input_depth == 10
+
+
+def test_malformed_joint_states_are_counted_rejections(harness):
+    """Bytes on joint_states that are no JointState (truncated, big-endian, garbage): counted on
+    /diagnostics (rejected_malformed, last_malformed), no estimate, no callback error, the filter
+    untouched; the genuine samples after them step as before."""
+    from rclpy.serialization import serialize_message
+
+    harness.send(0)
+    msg = JointState()
+    msg.position, msg.effort = list(Y[1]), list(TAU[1])
+    good = serialize_message(msg)
+    garbage = [b"", good[:30], b"\x00\x00" + good[2:], bytes(range(200)),
+               b"\x00\x01\x00\x00" + b"\xff" * 40]
+    raw = harness.h.create_publisher(JointState, "/slave/joint_states", 10)
+    harness.spin_until(lambda: raw.get_subscription_count() > 0)
+    for data in garbage:
+        raw.publish(data)
+    harness.spin_until(lambda: harness.node.skips.malformed == len(garbage))
+    harness.settle(10)
+    assert len(harness.got) == 1 and harness.node.gate.accepted == 1
+    assert harness.node.__dict__.get("callback_errors", {}) == {}
+    harness.send(1)
+    ref = reference()
+    ref.step(Y[0], TAU[0], 0.0)
+    _same(harness.got[-1], ref, ref.step(Y[1], TAU[1], 1e-3))
+    values = harness.diagnostics()
+    assert values["rejected_malformed"] == str(len(garbage))
+    assert values["last_malformed"].startswith("joint_states: ") and values["callback_errors"] == "0"
