@@ -40,6 +40,13 @@ path, with no argument parsing of our own beyond splitting at ``--node``. Tokens
 ``--node`` are the process's global ROS arguments (e.g. ``--ros-args --log-level warn``): they
 apply to every node, as the global arguments of any process do.
 
+Sim time (lockstep: every node but phantom_sim has ``use_sim_time``): one ``/clock``
+subscription for the whole process instead of one per node (:func:`share_sim_time`): the first
+node on sim time keeps its rclpy TimeSource, which then sets every other such node's clock on each
+/clock, and theirs drop their subscriptions. Every clock of the process reads the same time from
+the same message, one delivery per step instead of one per node (a composed site: 3 -> 1; the
+whole graph: 8 -> 1; the relay's and the recorder's own /clock subscriptions stay).
+
 Spinning and stopping are :func:`eaob_teleop.nodes.runtime.run_nodes` (the stop handling of every
 node's ``main``): an EventsExecutor driven by a ``spin_once(timeout_sec=0.1)`` loop (not
 ``spin()``: see Findings); SIGINT / SIGTERM shut the context down,
@@ -55,7 +62,7 @@ import sys
 
 from .runtime import run_nodes
 
-__all__ = ["KINDS", "parse_site_args", "parse_cpus", "build_site", "main"]
+__all__ = ["KINDS", "parse_site_args", "parse_cpus", "build_site", "share_sim_time", "main"]
 
 
 def _kinds():
@@ -126,7 +133,31 @@ def build_site(specs, nodes: list, context=None) -> list:
     classes = _kinds()
     for kind, args in specs:
         nodes.append(classes[kind](context=context, cli_args=["--ros-args", *args]))
+    share_sim_time(nodes)
     return nodes
+
+
+def share_sim_time(nodes: list) -> int:
+    """Drive the clocks of every node of ``nodes`` that runs on sim time from ONE /clock
+    subscription: the first such node's TimeSource gets each /clock and sets every other one's
+    clock with it (rclpy ``TimeSource.attach_clock``), and the others' TimeSources drop their
+    subscriptions (``detach_node``). ``use_sim_time`` is read-only on these nodes
+    (runtime.lock_use_sim_time), so no later parameter change can re-subscribe or stop one of
+    them. Returns how many /clock subscriptions were dropped (0 with fewer than two such nodes,
+    or when this rclpy has no ``Node._time_source``: then every node keeps its own)."""
+    sim = [n for n in nodes if n.has_parameter("use_sim_time") and n.get_parameter("use_sim_time").value]
+    host = getattr(sim[0], "_time_source", None) if sim else None
+    if len(sim) < 2 or host is None:
+        return 0
+    dropped = 0
+    for n in sim[1:]:
+        ts = getattr(n, "_time_source", None)
+        if ts is None:
+            continue
+        ts.detach_node()                       # its /clock subscription destroyed
+        host.attach_clock(n.get_clock())       # set by the host's from now on
+        dropped += 1
+    return dropped
 
 
 def main(args=None) -> None:

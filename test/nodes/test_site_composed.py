@@ -201,3 +201,43 @@ def test_run_nodes_events_stops_on_sigint_and_destroys_every_node():
     assert len(made) == 2 and sorted(destroyed) == ["a", "b"]
     assert not rclpy.ok()
     assert signal.getsignal(signal.SIGINT) is before
+
+
+def test_a_lockstep_site_shares_one_clock_subscription():
+    """In lockstep (use_sim_time) the site's three nodes take /clock through one subscription,
+    and every one of their clocks follows each /clock published."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+
+    a = {k: [*v, "-p", "use_sim_time:=true"] for k, v in script_args("master").items()}
+    _, specs = parse_site_args(["--node", "device", *a["device"], "--node", "observer", *a["observer"],
+                                "--node", "controller", *a["controller"]])
+    ctx = rclpy.Context()
+    rclpy.init(args=[], context=ctx)
+    nodes: list = []
+    try:
+        build_site(specs, nodes, context=ctx)
+        probe = rclpy.create_node("clock_probe", context=ctx)
+        nodes.append(probe)
+        ex = SingleThreadedExecutor(context=ctx)
+        for n in nodes:
+            ex.add_node(n)
+        site_nodes = nodes[:3]
+        subs = [n for n in site_nodes if n._time_source._clock_sub is not None]
+        assert len(subs) == 1, "one /clock subscription for the site"
+        assert sum(1 for i in probe.get_subscriptions_info_by_topic("/clock")
+                   if i.node_name in ("device", "observer", "controller")) <= 1
+        pub = probe.create_publisher(Clock, "/clock", 10)
+        for t_ns in (5_000_000, 7_000_000):
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
+            t_end = time.monotonic() + 10.0
+            while any(n.get_clock().now().nanoseconds != t_ns for n in site_nodes):
+                pub.publish(msg)
+                ex.spin_once(timeout_sec=0.05)
+                assert time.monotonic() < t_end, [n.get_clock().now().nanoseconds for n in site_nodes]
+        ex.shutdown()
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown(context=ctx)
