@@ -3,7 +3,10 @@
 # recorded, and its metrics.
 #   bash scripts/demo.sh [SCENARIO] [OUT_DIR]
 # SCENARIO (default thesis_5_4_3, the 2-DOF Phantom pair of thesis 5.4.3) bilateral:
-#   1. the node graph in lockstep (scripts/run_all.sh SCENARIO --lockstep), recorded to
+#   1. the node graph in lockstep (scripts/run_all.sh SCENARIO --lockstep --composed all: every
+#      node in one process, the fastest lockstep configuration here, equal to the runner bit for
+#      bit like the others; DEMO_COMPOSED=separate|sites runs it as separate processes or one
+#      process per site instead), recorded to
 #      bags/demo_<SCENARIO>_<UTC time>/ (rosbag2 layout, MCAP); stopped once phantom_sim has
 #      simulated the scenario's duration (the lockstep graph reproduces the offline runner
 #      bit-identically on thesis_5_4_3);
@@ -31,7 +34,14 @@ if [[ "$KIND" == bilateral ]]; then
     echo "[demo] $SCENARIO: the node graph in lockstep, recorded to $BAG/ (log: $LOG)"
     # the graph stops by itself after DEMO_MAX_S of wall time at most; normally once the
     # simulator logs that the scenario's steps are done
-    bash scripts/run_all.sh "$SCENARIO" --lockstep --duration "${DEMO_MAX_S:-900}" \
+    COMPOSED="${DEMO_COMPOSED:-all}"
+    case "$COMPOSED" in
+        separate) COMPOSE=() ;;
+        sites|all) COMPOSE=(--composed "$COMPOSED") ;;
+        *) echo "[demo] DEMO_COMPOSED=$COMPOSED: expected separate, sites or all" >&2; exit 2 ;;
+    esac
+    echo "[demo] graph: ${COMPOSED} (DEMO_COMPOSED=separate|sites|all)"
+    bash scripts/run_all.sh "$SCENARIO" --lockstep "${COMPOSE[@]}" --duration "${DEMO_MAX_S:-900}" \
         --session "$SESSION" > "$LOG" 2>&1 &
     GRAPH=$!
     trap 'kill -TERM "$GRAPH" 2> /dev/null || true; wait "$GRAPH" 2> /dev/null || true; exit 130' INT TERM
