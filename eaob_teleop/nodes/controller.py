@@ -216,7 +216,7 @@ class ControllerNode(Node):
                         "step k are in before its torque; a tick that does not come within "
                         "relay_tick_timeout_s (wall) is counted (relay_tick_timeouts) and the "
                         "estimate answered without it", **ro))
-        self.declare_parameter("relay_tick_timeout_s", 0.25, ParameterDescriptor(
+        self.declare_parameter("relay_tick_timeout_s", 0.5, ParameterDescriptor(
             description="lockstep_wait_relay: wall time to wait for the relay's tick (s); below "
                         "phantom_sim's lockstep_timeout_s, so a step is answered before the "
                         "simulator gives up on it", **ro))

@@ -166,7 +166,7 @@ class DelayRelayNode(Node):
         self.base_ns = 0 if self.lockstep else self.get_clock().now().nanoseconds
         self.ticks = 0
         if self.lockstep:
-            self.create_subscription(ClockMsg, "/clock", self._on_clock, 10)
+            self._subscribe_clock()
             # after the deliveries of each tick: the controllers (or phantom_sim) wait for it
             # (their lockstep_wait_relay), so the packets due at t_k are ahead of answer k
             self.tick_pub = self.create_publisher(ClockMsg, "/relay/tick", 10)
@@ -222,6 +222,25 @@ class DelayRelayNode(Node):
                 pub.publish(m)
                 count += 1
         return count
+
+    def _subscribe_clock(self) -> None:
+        """Lockstep: one /clock subscription sets the node clock and then delivers (rclpy's
+        TimeSource would take every /clock through a second one of its own: one delivery more
+        per step, and no order between the clock update and the deliveries). Without access to
+        the TimeSource (another rclpy) the relay subscribes beside it, as before."""
+        ts = getattr(self, "_time_source", None)
+        own = getattr(ts, "_clock_sub", None)
+        if own is None:
+            self.create_subscription(ClockMsg, "/clock", self._on_clock, 10)
+            return
+        self.destroy_subscription(own)
+        ts._clock_sub = None
+
+        def on_clock(msg: ClockMsg) -> None:
+            ts.clock_callback(msg)                  # the node clock reads t_k, then its deliveries
+            self._on_clock(msg)
+
+        self.create_subscription(ClockMsg, "/clock", on_clock, 10)
 
     @guarded
     def _on_clock(self, msg: ClockMsg) -> None:

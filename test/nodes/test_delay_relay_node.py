@@ -129,6 +129,11 @@ def test_constant_delay_on_a_manual_clock_and_fifo():
         stats = h.node.channels["master_to_slave"].stats
         assert (stats.sent, stats.delivered, stats.dropped, stats.in_flight) == (6, 6, 0, 0)
         assert stats.delay_min == pytest.approx(0.005, abs=1e-9)
+        # one /clock subscription sets the node clock and delivers (no second one of rclpy's
+        # TimeSource): the clock reads the last tick, set before that tick's deliveries
+        subs = [i for i in h.node.get_subscriptions_info_by_topic("/clock") if i.node_name == "delay_relay"]
+        assert len(subs) == 1, subs
+        assert h.node.get_clock().now().nanoseconds == 21 * MS
     finally:
         h.close()
 
