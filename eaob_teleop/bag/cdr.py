@@ -46,7 +46,8 @@ from ..errors import EaobError
 
 __all__ = ["LAYOUTS", "NESTED", "encode", "decode", "fast_encoder", "layout_matches",
            "encode_columns", "dicts_from_columns", "MalformedCdrError", "decode_joint_state",
-           "JointStateView", "JointStateEncoder", "EstimateEncoder", "ESTIMATE_VECTORS"]
+           "JointStateView", "JointStateEncoder", "EstimateEncoder", "ESTIMATE_VECTORS",
+           "EstimateView", "decode_estimate"]
 
 HEADER = "std_msgs/Header"
 TIME = "builtin_interfaces/Time"
@@ -639,6 +640,69 @@ def decode_joint_state(data: bytes) -> JointStateView:
     except struct.error as exc:                  # a count or length cut off by the end
         raise MalformedCdrError(f"truncated after byte {o} of {n}: {exc}") from None
     return JointStateView(Header(Stamp(sec, nanosec), frame_id), names, *arrays)
+
+
+class EstimateView:
+    """eaob_teleop_msgs/Estimate as decoded: ``header``, ``estimator``, ``role``, the float64[]
+    fields of :data:`ESTIMATE_VECTORS` (tuples of float), ``nis``, ``contact``, ``healthy``."""
+
+    __slots__ = ("header", "estimator", "role", *_ESTIMATE_VECTORS, "nis", "contact", "healthy")
+
+    def __init__(self, header: Header, estimator: str, role: str, vectors, nis: float,
+                 contact: bool, healthy: bool) -> None:
+        self.header, self.estimator, self.role = header, estimator, role
+        for name, v in zip(_ESTIMATE_VECTORS, vectors):
+            setattr(self, name, v)
+        self.nis, self.contact, self.healthy = nis, contact, healthy
+
+
+_F64_AT = struct.Struct("<d").unpack_from
+
+
+def decode_estimate(data: bytes) -> EstimateView:
+    """One eaob_teleop_msgs/Estimate payload (a raw subscription's ``bytes``) decoded, refused
+    as :func:`decode_joint_state` refuses (:class:`MalformedCdrError` with the reason: not
+    CDR_LE, truncated, a count or string length past the end, a string without its NUL); the
+    two bools read as rclpy reads them (any nonzero byte is true)."""
+    n = len(data)
+    if n < 16:
+        raise MalformedCdrError(f"{n} bytes: shorter than an Estimate")
+    if data[0] != 0 or data[1] != 1:
+        raise MalformedCdrError(f"encapsulation {bytes(data[:2]).hex()}: expected 0001 (CDR_LE)")
+    o = 4
+    try:
+        sec, nanosec, k = _HEAD.unpack_from(data, 4)
+        frame_id = _string_at(data, 16, k, "header.frame_id")
+        o = 16 + k
+        texts = []
+        for what in ("estimator", "role"):
+            o += -o % 4
+            (k,) = _U32_AT(data, o)
+            texts.append(_string_at(data, o + 4, k, what))
+            o += 4 + k
+        vectors = []
+        for what in _ESTIMATE_VECTORS:
+            o += -o % 4
+            (k,) = _U32_AT(data, o)
+            o += 4
+            if k == 0:
+                vectors.append(())
+                continue
+            o += (4 - o) % 8                     # float64: 8-aligned relative to byte 4
+            if k > (n - o) // 8:
+                raise MalformedCdrError(f"{what}: {k} values do not fit in {n - o} bytes")
+            vectors.append(_f64_unpack(k)(data, o))
+            o += 8 * k
+        o += (4 - o) % 8
+        (nis,) = _F64_AT(data, o)
+        o += 8
+        if o + 2 > n:
+            raise MalformedCdrError(f"contact, healthy: truncated at byte {o} of {n}")
+        contact, healthy = data[o] != 0, data[o + 1] != 0
+    except struct.error as exc:                  # a count or length cut off by the end
+        raise MalformedCdrError(f"truncated after byte {o} of {n}: {exc}") from None
+    return EstimateView(Header(Stamp(sec, nanosec), frame_id), texts[0], texts[1], vectors, nis,
+                        contact, healthy)
 
 
 def _string_block(s: str) -> bytes:

@@ -299,3 +299,35 @@ def test_on_the_wire_the_bytes_are_rclpys_and_read_back_as_the_message():
         node.destroy_node()
     finally:
         ctx.try_shutdown()
+
+
+def test_decode_estimate_reads_rclpys_bytes_as_rclpy_does():
+    for m in _estimates(400, seed=41):
+        d = cdr.decode_estimate(serialize_message(m))        # trailing bytes included
+        _same_est(d, m)
+        assert type(d.position) is tuple and type(d.healthy) is bool
+
+
+def test_malformed_estimates_are_refused_with_a_reason_and_nothing_else():
+    rng = random.Random(6)
+    for m in _estimates(40, seed=42):
+        data = _est_bytes(m)
+        for cut in range(len(data)):                        # every truncation
+            with pytest.raises(cdr.MalformedCdrError):
+                cdr.decode_estimate(data[:cut])
+        for head in (b"\x00\x00", b"\x00\x07"):             # big-endian, XCDR2 / garbage
+            with pytest.raises(cdr.MalformedCdrError, match="encapsulation"):
+                cdr.decode_estimate(head + data[2:])
+        for _ in range(30):                                 # flipped bytes: decoded or refused
+            b = bytearray(data)
+            for _ in range(rng.randint(1, 4)):
+                b[rng.randrange(4, len(b))] = rng.randrange(256)
+            try:
+                cdr.decode_estimate(bytes(b))
+            except cdr.MalformedCdrError:
+                pass
+    for _ in range(2000):                                   # garbage after a CDR_LE header
+        try:
+            cdr.decode_estimate(b"\x00\x01\x00\x00" + rng.randbytes(rng.randint(0, 300)))
+        except cdr.MalformedCdrError:
+            pass
