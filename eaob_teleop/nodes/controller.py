@@ -16,6 +16,9 @@ Topics (relative, so ``-r __ns:=/master`` places them):
   than ``future_tolerance_s`` or older than ``max_estimate_age_s``, not newer than the last.
   ``healthy = false``: the law's safe torque (counted ``unhealthy_estimates``; "waiting for a
   healthy estimate").
+  Taken raw and decoded by :func:`eaob_teleop.bag.cdr.decode_estimate`: a payload that is no
+  Estimate (truncated, big-endian, garbage) is counted (``estimates_malformed``,
+  ``last_malformed_estimate``), never answered.
 - sub ``inbound`` (eaob_teleop_msgs/TeleopPacket): the other side's packets as the relay (or a
   real network) delivers them. Rejected (counted, never used): a wrong size, NaN/inf, out of
   bounds, a send stamp ahead of the clock or not newer than the last accepted, a seq without a
@@ -35,7 +38,7 @@ Topics (relative, so ``-r __ns:=/master`` places them):
   sample for the tick: two sequential hops fewer per step); a tick ahead of the node clock by more
   than ``future_tolerance_s`` is refused (``relay_ticks_rejected``), a missing one waited for
   ``relay_tick_timeout_s`` of wall time (``relay_tick_timeouts``).
-- pub ``torque_cmd`` (sensor_msgs/JointState: ``effort`` = T_c saturated to ``output_torque_limit``, ``header.stamp`` = the estimate's
+- pub ``torque_cmd`` (sensor_msgs/JointState, sent as CDR bytes: ``effort`` = T_c saturated to ``output_torque_limit``, ``header.stamp`` = the estimate's
   stamp, which is what the device and the lockstep simulator match on).
 - pub ``outbound`` (eaob_teleop_msgs/TeleopPacket): ``seq`` = ``make_seq(epoch, k)``: the
   counter k = 0, 1, 2, ... per estimate under a per-start session epoch (the first estimate's
@@ -96,6 +99,7 @@ from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 from eaob_teleop_msgs.msg import Ready as ReadyMsg
 from eaob_teleop_msgs.msg import TeleopPacket
 
+from ..bag.cdr import JointStateEncoder, decode_estimate
 from ..scenario import assemble, load_scenario
 from ..control import ENGAGE_RAMP_S, RemoteSample
 from ..estimation.base import Estimate
@@ -267,14 +271,18 @@ class ControllerNode(Node):
         # one outgoing message per topic, refilled every estimate (publish() copies it out at once)
         self._pkt = TeleopPacket()
         self._pkt.header.frame_id = self.role
-        self._cmd = JointState()
-        self._cmd.name = list(self.model.joint_names)   # the physical joints, as the device's
+        # torque_cmd goes out as CDR bytes (bag.cdr.JointStateEncoder): the physical joints, as
+        # the device's, and effort only
+        self._cmd_names = list(self.model.joint_names)
+        self._cmd_encoder = JointStateEncoder(self._cmd_names)
         self.torque_pub = self.create_publisher(JointState, "torque_cmd", 10)
         self.out_pub = self.create_publisher(TeleopPacket, "outbound", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.input_depth = declare_input_depth(self)
         self.skips = SkipCounter()                # estimates the latest-wins input never took
-        self.skips.subscribe(self, EstimateMsg, "estimate", self._on_estimate, self.input_depth)
+        # raw: decoded here (bag.cdr.decode_estimate), a payload that is no Estimate is counted
+        self.skips.subscribe(self, EstimateMsg, "estimate", self._on_estimate, self.input_depth,
+                             decode=decode_estimate)
         self._inbound_sub = self.create_subscription(TeleopPacket, "inbound", self._on_inbound, 10)
         if self._key is None:
             self.create_subscription(Bool, "ready", self._on_ready, READY_QOS)
@@ -514,14 +522,13 @@ class ControllerNode(Node):
         if np.any(np.abs(tau) > lim):                 # actuator saturation, counted
             tau = np.clip(tau, -lim, lim)
             self.counts["torques_saturated"] += 1
-        cmd = self._cmd
-        cmd.header.stamp = msg.header.stamp
-        cmd.effort = np.asarray(tau, dtype=float).tolist()
+        effort = np.asarray(tau, dtype=float).tolist()
         # with a session key the device takes only its own controller's commands: the code rides
         # in frame_id (a JointState has no other free field; network/auth.py)
-        cmd.header.frame_id = (msg.header.frame_id if self._key is None
-                               else command_tag(self._key, self.role, ns, cmd.name, cmd.effort))
-        self.torque_pub.publish(cmd)
+        frame_id = (msg.header.frame_id if self._key is None
+                    else command_tag(self._key, self.role, ns, self._cmd_names, effort))
+        st = msg.header.stamp
+        self.torque_pub.publish(self._cmd_encoder.encode(st.sec, st.nanosec, frame_id, (), (), effort))
         self.counts["torques"] += 1
 
     # --- diagnostics ------------------------------------------------------------------
@@ -560,6 +567,8 @@ class ControllerNode(Node):
         values = {"engaged": self.engaged, "blend": round(self.law.blend, 4),
                   "last_engaged_at_s": self._engaged_at, "last_disengaged_at_s": self._disengaged_at,
                   "skipped_samples": self.skips.skipped, "input_depth": self.input_depth,
+                  "estimates_malformed": self.skips.malformed,
+                  "last_malformed_estimate": self.skips.last_malformed,
                   "device_ready": self._ready, **self.counts, **self.pkt_gate.counts(),
                   **{"estimates_" + k: v for k, v in self.est_gate.rejected.as_dict().items()},
                   "session_epoch": -1 if self._epoch is None else self._epoch,

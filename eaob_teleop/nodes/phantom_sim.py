@@ -28,6 +28,11 @@ Topics (relative; with ``role: both`` the node runs in the root namespace and pr
   the wrong size, with NaN/inf or beyond ``max_torque`` (the simulated actuators' physical maximum)
   is rejected and counted (zero / the last good one is applied); in realtime also one stamped
   more than 5 ms ahead of the system clock (``torque_future``).
+- Serialized messages: ``hw/torque`` is taken raw and decoded by
+  :func:`eaob_teleop.bag.cdr.decode_joint_state` (a payload that is no JointState is counted,
+  ``torque_malformed`` / ``last_torque_malformed``, and never applied); ``hw/encoder`` and
+  ``truth`` go out as CDR bytes (:class:`eaob_teleop.bag.cdr.JointStateEncoder`), the messages
+  rclpy would write (the wire types are unchanged).
 - pub ``/clock`` (rosgraph_msgs/Clock), lockstep only.
 - pub ``/diagnostics`` (diagnostic_msgs/DiagnosticArray), 1 Hz wall time: the counters; in
   realtime also the sensor-to-torque latency of every ``hw/torque`` that reaches the simulator
@@ -90,10 +95,11 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
+from ..bag.cdr import JointStateEncoder, decode_joint_state
 from ..scenario import Scenario, assemble, load_scenario
 from ..safety import stamp_problem
-from .runtime import (accept_cli_values, callback_error_values, declare_from_scenario, guarded,
-                      publish_diagnostics, run_node)
+from .runtime import (SkipCounter, accept_cli_values, callback_error_values, declare_from_scenario,
+                      guarded, publish_diagnostics, run_node)
 
 __all__ = ["PhantomSimNode", "SimDevice", "build_devices", "latency_summary", "wall_lag", "progress_line", "main", "SIDES"]
 
@@ -307,13 +313,14 @@ class PhantomSimNode(Node):
         prefix = {s: (f"{s}/" if self.role == "both" else "") for s in self.sides}
         self.enc_pub = {s: self.create_publisher(JointState, f"{prefix[s]}hw/encoder", 10) for s in self.sides}
         self.truth_pub = {s: self.create_publisher(JointState, f"{prefix[s]}truth", 10) for s in self.sides}
-        self._subs = {s: self.create_subscription(JointState, f"{prefix[s]}hw/torque",
-                                                  lambda m, s=s: self._on_torque(s, m), 10)
+        # hw/torque taken raw (decode_joint_state; a payload that is no JointState is counted in
+        # torque_malformed, never applied), hw/encoder and truth published as CDR bytes
+        self._torque_in = {s: SkipCounter() for s in self.sides}
+        self._subs = {s: self._torque_in[s].subscribe(self, JointState, f"{prefix[s]}hw/torque",
+                                                      lambda m, s=s: self._on_torque(s, m), 10,
+                                                      decode=decode_joint_state)
                       for s in self.sides}
-        # one outgoing message per topic, refilled every sample (publish() copies it out at once):
-        # no per-sample message construction in the 1 kHz path
-        self._enc_msg = {s: self._joint_msg() for s in self.sides}
-        self._truth_msg = {s: self._joint_msg() for s in self.sides}
+        self._encoder = JointStateEncoder(self.joint_names)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.clock_pub = self.create_publisher(ClockMsg, "/clock", 10) if self.mode == "lockstep" else None
         self._wait_relay = self.mode == "lockstep" and bool(self.get_parameter("lockstep_wait_relay").value)
@@ -331,11 +338,6 @@ class PhantomSimNode(Node):
         self.create_timer(1.0, self._publish_diagnostics, clock=self._wall)
 
     # --- common -----------------------------------------------------------------------
-    def _joint_msg(self) -> JointState:
-        msg = JointState()
-        msg.name = self.joint_names
-        return msg
-
     def _check(self, msg: JointState) -> np.ndarray | None:
         """The torque of ``msg``, or None (counted, the reason in ``last_torque_rejection``):
         the wrong size, NaN/inf, beyond ``max_torque``; the reason names the index and value."""
@@ -369,23 +371,19 @@ class PhantomSimNode(Node):
         # is queued before the truth work; the noise is drawn per side in the same order as ever
         tk = self._t(k)
         sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        enc = self._encoder.encode
         for s in self.sides:
-            enc = self._enc_msg[s]
-            enc.header.stamp.sec, enc.header.stamp.nanosec = sec, nsec
-            enc.position = self.devices[s].measure().tolist()
-            self.enc_pub[s].publish(enc)
+            self.enc_pub[s].publish(enc(sec, nsec, "", self.devices[s].measure().tolist()))
         for s in self.sides:
             q, qd, te = self.devices[s].truth(tk)
-            tr = self._truth_msg[s]
-            tr.header.stamp.sec, tr.header.stamp.nanosec = sec, nsec
-            tr.position, tr.velocity, tr.effort = q.tolist(), qd.tolist(), te.tolist()
-            self.truth_pub[s].publish(tr)
+            self.truth_pub[s].publish(enc(sec, nsec, "", q.tolist(), qd.tolist(), te.tolist()))
             self.published[s] += 1
         self.k = k
         self.counts["steps"] = k + 1
 
     @guarded
-    def _on_torque(self, side: str, msg: JointState) -> None:
+    def _on_torque(self, side: str, msg) -> None:
+        """``msg``: a decoded hw/torque JointState (:class:`~eaob_teleop.bag.cdr.JointStateView`)."""
         if self.mode == "realtime":
             # sensor-to-torque latency: now (system clock, what the encoder stamps are) minus the
             # stamp, which the device copies from the encoder sample it answers
@@ -601,7 +599,11 @@ class PhantomSimNode(Node):
             status.message = f"{timeouts} lockstep timeouts, {self.counts['torque_rejected']} torques rejected"
         else:
             status.level, status.message = DiagnosticStatus.OK, "ok"
+        malformed = {s: c.malformed for s, c in self._torque_in.items()}
         values = {"t_s": round(self._t(max(self.k, 0)), 9), "finished": self.finished, **self.counts,
+                  "torque_malformed": sum(malformed.values()),
+                  "last_torque_malformed": next((c.last_malformed for c in self._torque_in.values()
+                                                 if c.last_malformed), ""),
                   "last_torque_rejection": self.last_torque_rejection, **callback_error_values(self)}
         if self.mode == "realtime":
             lag, factor = wall_lag(self._first_tick_ns, self._wall.now().nanoseconds, self.k, self.dt)

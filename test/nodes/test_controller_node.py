@@ -556,3 +556,26 @@ def test_lockstep_wait_relay_answers_an_estimate_only_on_its_relay_tick():
         assert c["torques"] == c["estimates"] == 3
     finally:
         h.close()
+
+
+def test_malformed_estimate_payloads_are_counted_and_never_answered(harness):
+    """Bytes on ``estimate`` that are no Estimate (the subscription is raw): counted
+    (estimates_malformed, the reason in last_malformed_estimate), no torque, no packet, no
+    callback error; a genuine estimate after them is answered."""
+    from rclpy.serialization import serialize_message
+
+    good = serialize_message(harness.estimate_msg(0, core_estimate(0)))
+    garbage = [b"", b"\x00\x01\x00\x00", good[:30], good[:-40], b"\x00\x00" + good[2:],
+               b"\x00\x07" + good[2:], bytes(range(256)), b"\x00\x01\x00\x00" + b"\xff" * 80]
+    harness.ready(True)
+    harness.clock(1 * MS)
+    for data in garbage:
+        harness.est_pub.publish(data)
+    harness.spin_until(lambda: harness.node.skips.malformed == len(garbage))
+    harness.settle()
+    assert harness.torques == [] and harness.out == []
+    assert not getattr(harness.node, "callback_errors", {})
+    harness.estimate(0, core_estimate(0))                    # the chain still answers
+    values = _values(harness.diagnostics())
+    assert values["estimates_malformed"] == str(len(garbage))
+    assert values["last_malformed_estimate"].startswith("estimate: ")

@@ -384,3 +384,31 @@ def test_realtime_rejects_a_torque_stamped_ahead_of_the_clock(scenario_file):
     finally:
         sim.destroy_node()
         ctx.try_shutdown()
+
+
+def test_malformed_torque_payloads_are_counted_and_never_applied(scenario_file):
+    """Bytes on hw/torque that are no JointState (the subscription is raw): counted per side
+    (torque_malformed on /diagnostics, the reason in last_torque_malformed), nothing applied,
+    no callback error; the lockstep run goes on with the genuine torques, equal to the plant."""
+    N = 40
+    h = Harness({"scenario": str(scenario_file), "role": "both", "mode": "lockstep", "seed": 11,
+                 "max_steps": N, "lockstep_timeout_s": 5.0})
+    try:
+        h.spin_until(lambda: len(h.enc["slave"]) >= 5)
+        garbage = [b"", b"\x00\x01\x00\x00", b"\x00\x00" + bytes(30), bytes(range(256))]
+        for data in garbage:
+            h.pub["slave"].publish(data)
+        h.spin_until(lambda: h.sim.finished)
+        assert h.sim._torque_in["slave"].malformed == len(garbage)
+        assert h.sim._torque_in["master"].malformed == 0
+        assert not getattr(h.sim, "callback_errors", {})
+        assert h.sim.counts["torque_rejected"] == 0
+        _check_against_offline(h, load_scenario(scenario_file), 11, N)
+        h.diag.clear()
+        h.spin_until(lambda: any(st.name == "/phantom_sim" for d in h.diag for st in d.status))
+        st = next(st for d in h.diag for st in d.status if st.name == "/phantom_sim")
+        values = {kv.key: kv.value for kv in st.values}
+        assert values["torque_malformed"] == str(len(garbage))
+        assert values["last_torque_malformed"].startswith("slave/hw/torque: ")
+    finally:
+        h.close()
