@@ -593,6 +593,37 @@ def _string_at(data: bytes, o: int, k: int, what: str) -> str:
     return b.decode("utf-8", "replace")
 
 
+def _open_payload(data: bytes, what: str) -> tuple[int, int, str, int]:
+    """The checked start of a payload whose message begins with a std_msgs/Header: (sec,
+    nanosec, frame_id, the offset after it); refused as the decoders below say."""
+    n = len(data)
+    if n < 16:
+        raise MalformedCdrError(f"{n} bytes: shorter than {what}")
+    if data[0] != 0 or data[1] != 1:
+        raise MalformedCdrError(f"encapsulation {bytes(data[:2]).hex()}: expected 0001 (CDR_LE)")
+    sec, nanosec, k = _HEAD.unpack_from(data, 4)
+    return sec, nanosec, _string_at(data, 16, k, "header.frame_id"), 16 + k
+
+
+def _f64s_at(data: bytes, o: int, names, out: list) -> int:
+    """The consecutive float64[] fields ``names`` from payload offset ``o`` appended to ``out``
+    (tuples; () when empty); returns the offset after them. A count past the end is refused."""
+    n = len(data)
+    for what in names:
+        o += -o % 4
+        (k,) = _U32_AT(data, o)
+        o += 4
+        if k == 0:
+            out.append(())
+            continue
+        o += (4 - o) % 8                         # float64: 8-aligned relative to byte 4
+        if k > (n - o) // 8:
+            raise MalformedCdrError(f"{what}: {k} values do not fit in {n - o} bytes")
+        out.append(_f64_unpack(k)(data, o))
+        o += 8 * k
+    return o
+
+
 def decode_joint_state(data: bytes) -> JointStateView:
     """One sensor_msgs/JointState payload (a raw subscription's ``bytes``) decoded.
 
@@ -604,15 +635,8 @@ def decode_joint_state(data: bytes) -> JointStateView:
     read as rclpy's messages read them (up to the first NUL, invalid UTF-8 replaced); float64
     values as they are (NaN / inf included: the node's gates judge them)."""
     n = len(data)
-    if n < 16:
-        raise MalformedCdrError(f"{n} bytes: shorter than a JointState")
-    if data[0] != 0 or data[1] != 1:
-        raise MalformedCdrError(f"encapsulation {bytes(data[:2]).hex()}: expected 0001 (CDR_LE)")
-    o = 4
+    sec, nanosec, frame_id, o = _open_payload(data, "a JointState")
     try:
-        sec, nanosec, k = _HEAD.unpack_from(data, 4)
-        frame_id = _string_at(data, 16, k, "header.frame_id")
-        o = 16 + k
         o += -o % 4                              # 4 | offset 4 of the payload's start
         (count,) = _U32_AT(data, o)
         o += 4
@@ -624,19 +648,8 @@ def decode_joint_state(data: bytes) -> JointStateView:
             (k,) = _U32_AT(data, o)
             names.append(_string_at(data, o + 4, k, f"name[{i}]"))
             o += 4 + k
-        arrays = []
-        for what in ("position", "velocity", "effort"):
-            o += -o % 4
-            (k,) = _U32_AT(data, o)
-            o += 4
-            if k == 0:
-                arrays.append(())
-                continue
-            o += (4 - o) % 8                     # float64: 8-aligned relative to byte 4
-            if k > (n - o) // 8:
-                raise MalformedCdrError(f"{what}: {k} values do not fit in {n - o} bytes")
-            arrays.append(_f64_unpack(k)(data, o))
-            o += 8 * k
+        arrays: list = []
+        o = _f64s_at(data, o, ("position", "velocity", "effort"), arrays)
     except struct.error as exc:                  # a count or length cut off by the end
         raise MalformedCdrError(f"truncated after byte {o} of {n}: {exc}") from None
     return JointStateView(Header(Stamp(sec, nanosec), frame_id), names, *arrays)
@@ -665,34 +678,16 @@ def decode_estimate(data: bytes) -> EstimateView:
     CDR_LE, truncated, a count or string length past the end, a string without its NUL); the
     two bools read as rclpy reads them (any nonzero byte is true)."""
     n = len(data)
-    if n < 16:
-        raise MalformedCdrError(f"{n} bytes: shorter than an Estimate")
-    if data[0] != 0 or data[1] != 1:
-        raise MalformedCdrError(f"encapsulation {bytes(data[:2]).hex()}: expected 0001 (CDR_LE)")
-    o = 4
+    sec, nanosec, frame_id, o = _open_payload(data, "an Estimate")
     try:
-        sec, nanosec, k = _HEAD.unpack_from(data, 4)
-        frame_id = _string_at(data, 16, k, "header.frame_id")
-        o = 16 + k
         texts = []
         for what in ("estimator", "role"):
             o += -o % 4
             (k,) = _U32_AT(data, o)
             texts.append(_string_at(data, o + 4, k, what))
             o += 4 + k
-        vectors = []
-        for what in _ESTIMATE_VECTORS:
-            o += -o % 4
-            (k,) = _U32_AT(data, o)
-            o += 4
-            if k == 0:
-                vectors.append(())
-                continue
-            o += (4 - o) % 8                     # float64: 8-aligned relative to byte 4
-            if k > (n - o) // 8:
-                raise MalformedCdrError(f"{what}: {k} values do not fit in {n - o} bytes")
-            vectors.append(_f64_unpack(k)(data, o))
-            o += 8 * k
+        vectors: list = []
+        o = _f64s_at(data, o, _ESTIMATE_VECTORS, vectors)
         o += (4 - o) % 8
         (nis,) = _F64_AT(data, o)
         o += 8
