@@ -299,7 +299,8 @@ class ControllerNode(Node):
                 raise ValueError(f"relay_tick_timeout_s: expected a finite value > 0, got {tmo!r}")
             self._tick_timeout_ns = int(tmo * 1e9)
             self._wall = Clock(clock_type=ClockType.STEADY_TIME)
-            self.create_subscription(ClockMsg, "/relay/tick", self._on_relay_tick, 10)
+            self._tick_sub = self.create_subscription(ClockMsg, "/relay/tick", self._on_relay_tick, 10)
+            self._links_up = False
             self.create_timer(min(0.05, tmo / 5), self._check_tick_timeout, clock=self._wall)
         self.create_timer(1.0, self._publish_diagnostics)
 
@@ -428,7 +429,8 @@ class ControllerNode(Node):
                                     viscous=msg.viscous, coulomb=msg.coulomb)
         if not ok:
             return                                    # no command: the device's watchdog acts
-        if self._tick_gate and self._tick_ns < ns:    # the relay's deliveries of t_k not yet in
+        if self._tick_gate and (self._tick_ns < ns or not self._links_matched()):
+            # the relay's deliveries of t_k not yet in (or the relay cannot hear us yet)
             if self._waiting is not None:             # an older one still waits: answer it first
                 self.counts["relay_tick_timeouts"] += 1
                 self._answer(*self._waiting[:2])
@@ -448,19 +450,38 @@ class ControllerNode(Node):
             self.counts["relay_ticks_rejected"] += 1
             return
         self._tick_ns = max(self._tick_ns, t)
+        self._release_waiting()
+
+    def _links_matched(self) -> bool:
+        """Lockstep gate: DDS has matched this controller's links with the relay: every
+        discovered subscriber of ``outbound`` (the relay, the recorder) matched our writer, and
+        ``inbound`` and ``/relay/tick`` each matched a writer. The graph can show a node before
+        its endpoints are matched pairwise (the simulator sees the graph up, but the first packets
+        of a loaded start were lost between a site and the relay); once true, it stays true."""
+        if not self._links_up:
+            out = self.out_pub
+            self._links_up = (0 < self.count_subscribers(out.topic_name) <= out.get_subscription_count()
+                              and self._inbound_sub.get_publisher_count() > 0
+                              and self._tick_sub.get_publisher_count() > 0)
+        return self._links_up
+
+    def _release_waiting(self) -> None:
         w = self._waiting
-        if w is not None and w[1] <= self._tick_ns:
+        if w is not None and w[1] <= self._tick_ns and self._links_matched():
             self._waiting = None
             self._answer(w[0], w[1])
 
     @guarded
     def _check_tick_timeout(self) -> None:
+        self._release_waiting()                        # the links may have matched since
         w = self._waiting
         if w is not None and self._wall.now().nanoseconds - w[2] > self._tick_timeout_ns:
             self._waiting = None
             self.counts["relay_tick_timeouts"] += 1
+            why = ("no /relay/tick" if self._links_matched() else
+                   "the links to the relay (outbound, inbound, /relay/tick) not matched")
             self.get_logger().warning(
-                f"no /relay/tick for t_k = {w[1] / 1e9:.6f} s within relay_tick_timeout_s; "
+                f"{why} for t_k = {w[1] / 1e9:.6f} s within relay_tick_timeout_s; "
                 "answering the estimate without it (counted: relay_tick_timeouts)",
                 throttle_duration_sec=5.0)
             self._answer(w[0], w[1])

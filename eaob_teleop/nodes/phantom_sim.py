@@ -153,6 +153,9 @@ def latency_summary(hist: np.ndarray) -> dict:
             "p99_us": edge(np.searchsorted(cum, 0.99 * n)), "max_us": edge(np.flatnonzero(hist)[-1])}
 
 
+#: lockstep: the longest wait (wall s, after lockstep_start_delay_s) for every /clock reader to match
+CLOCK_MATCH_WAIT_S = 5.0
+
 #: lockstep: a progress line ("lockstep: K of N steps ...") at most this often (wall s)
 PROGRESS_PERIOD_S = 5.0
 
@@ -547,6 +550,16 @@ class PhantomSimNode(Node):
             elif self._start_ns is None:
                 self._start_ns = now + int(self.get_parameter("lockstep_start_delay_s").value * 1e9)
             elif now >= self._start_ns:
+                # every /clock reader of the graph matched (DDS matching, not only discovered: a
+                # relay that missed /clock 0 would deliver and tick nothing for step 0), for at
+                # most CLOCK_MATCH_WAIT_S more (a reader that never matches, e.g. a stranger's
+                # with an incompatible QoS, must not hold the start for good)
+                unmatched = self.count_subscribers("/clock") - self.clock_pub.get_subscription_count()
+                if unmatched > 0 and now < self._start_ns + int(CLOCK_MATCH_WAIT_S * 1e9):
+                    return
+                if unmatched > 0:
+                    self.get_logger().warning(f"lockstep: {unmatched} /clock reader(s) still not "
+                                              f"matched after {CLOCK_MATCH_WAIT_S:g} s; starting")
                 self._lockstep_publish(0)
             return
         if self._pending and self._wall.now().nanoseconds > self._deadline_ns:
