@@ -32,14 +32,12 @@ import numpy as np
 import pytest
 import yaml
 
-from eaob_teleop.bag import BagReader
-from eaob_teleop.bag.schema import ESTIMATE_FIELDS
 from eaob_teleop.launch.hosts import HOSTS, Hosts, can_make_namespaces, sweep_stale, two_host_processes
 from eaob_teleop.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "test" / "integration"))
-from lockstep_reference import offline_with_estimates  # noqa: E402
+from lockstep_reference import bag_messages as _messages, max_differences, offline_with_estimates  # noqa: E402
 
 OK, WHY = can_make_namespaces()
 needs_ns = pytest.mark.skipif(not OK, reason=f"no network namespaces here: {WHY}")
@@ -144,15 +142,6 @@ def _wait_for(tmp_path, proc, needle: str, timeout: float) -> None:
     raise AssertionError(f"no {needle!r} in {timeout:g} s")
 
 
-def _messages(bag_dir) -> dict[str, list]:
-    bag = BagReader(bag_dir)
-    out: dict[str, list] = {}
-    for m in bag.decoded_messages():
-        out.setdefault(m.topic, []).append(m.msg)
-    bag.close()
-    return out
-
-
 def _short_scenario(tmp_path, duration: float) -> Path:
     data = yaml.safe_load((ROOT / "config" / "scenarios" / "thesis_5_4_3.yaml").read_text())
     data["duration_s"] = duration
@@ -203,24 +192,8 @@ def test_lockstep_across_hosts_equals_the_offline_runner(tmp_path):
     off, kept = offline_with_estimates(cfg)
     N = len(off.t)
     msgs = _messages(tmp_path / "bags" / "relay" / "s")
-    worst = {}
-    for s in SIDES:
-        est = msgs[f"/{s}/estimate"]
-        assert len(est) == N == len(kept[s])
-        for m, ref in zip(est, kept[s]):
-            for field, attr in ESTIMATE_FIELDS.items():
-                got = np.array(getattr(m, field), dtype=float).ravel()
-                d = float(np.max(np.abs(got - ref[attr]))) if got.size else 0.0
-                worst[f"{s}.{field}"] = max(worst.get(f"{s}.{field}", 0.0), d)
-        a = off.loops[s].arrays
-        for topic, key, get in (("hw/torque", "tau", "effort"), ("torque_cmd", "tau", "effort"),
-                                ("truth", "q", "position"), ("hw/encoder", "y", "position")):
-            ms = msgs[f"/{s}/{topic}"]
-            if topic == "torque_cmd":                # the controller's (signed), not the stranger's
-                ms = [m for m in ms if m.header.frame_id.startswith("hmac-sha256:")]
-            got = np.array([getattr(m, get) for m in ms])
-            assert got.shape == a[key].shape, (s, topic)
-            worst[f"{s}.{topic}"] = float(np.max(np.abs(got - a[key])))
+    # the controller's (signed) commands, not the stranger's
+    worst = max_differences(msgs, off, kept, commands=lambda m: m.header.frame_id.startswith("hmac-sha256:"))
     print("max |two hosts - offline|:", json.dumps(worst))
     assert all(v == 0.0 for v in worst.values()), {k: v for k, v in worst.items() if v}
     # every packet crossed the hosts signed, every command was its controller's (none refused)

@@ -18,17 +18,14 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
 
-from eaob_teleop.bag import BagReader
-from eaob_teleop.bag.schema import ESTIMATE_FIELDS
 from eaob_teleop.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "test" / "integration"))
-from lockstep_reference import offline_with_estimates  # noqa: E402
+from lockstep_reference import bag_messages as _messages, max_differences, offline_with_estimates  # noqa: E402
 
 SIDES = ("master", "slave")
 DURATION = 1.2                     # past t = 1 s: the nodes' 1 Hz diagnostics
@@ -73,15 +70,6 @@ def _run(tmp_path, composition: str, scenario: Path) -> str:
     return text
 
 
-def _messages(bag_dir) -> dict[str, list]:
-    bag = BagReader(bag_dir)
-    out: dict[str, list] = {}
-    for m in bag.decoded_messages():
-        out.setdefault(m.topic, []).append(m.msg)
-    bag.close()
-    return out
-
-
 def _last_status(msgs, name: str) -> dict:
     found = [{kv.key: kv.value for kv in st.values}
              for m in msgs.get("/diagnostics", []) for st in m.status if st.name == name]
@@ -97,23 +85,8 @@ def test_lockstep_composed_equals_the_offline_runner(tmp_path, composition):
     rates = [line for line in text.splitlines() if "steps/s" in line]
     print(f"lockstep --composed {composition}:", rates[-1] if rates else "(no progress line)")
     off, kept = offline_with_estimates(load_scenario(str(scenario)))
-    N = len(off.t)
     msgs = _messages(tmp_path / "bags" / "s")
-    worst = {}
-    for s in SIDES:
-        est = msgs[f"/{s}/estimate"]
-        assert len(est) == N == len(kept[s]), (s, len(est), N)
-        for m, ref in zip(est, kept[s]):
-            for field, attr in ESTIMATE_FIELDS.items():
-                got = np.array(getattr(m, field), dtype=float).ravel()
-                d = float(np.max(np.abs(got - ref[attr]))) if got.size else 0.0
-                worst[f"{s}.{field}"] = max(worst.get(f"{s}.{field}", 0.0), d)
-        a = off.loops[s].arrays
-        for topic, key, get in (("hw/torque", "tau", "effort"), ("torque_cmd", "tau", "effort"),
-                                ("truth", "q", "position"), ("hw/encoder", "y", "position")):
-            got = np.array([getattr(m, get) for m in msgs[f"/{s}/{topic}"]])
-            assert got.shape == a[key].shape, (s, topic, got.shape)
-            worst[f"{s}.{topic}"] = float(np.max(np.abs(got - a[key])))
+    worst = max_differences(msgs, off, kept)
     bad = {k: v for k, v in worst.items() if v != 0.0}
     assert not bad, bad
     sim = _last_status(msgs, "/phantom_sim")
