@@ -69,16 +69,24 @@ def bench_graph(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *, config
     figures under its configuration's name: ``{..., "separate": {...}, "composed": {...}}``.
     With ``keep_dir`` each configuration keeps its bag and log in ``keep_dir/CONFIG``."""
     configs = graph_configs(config)
+    runs = run_each_config(configs, lambda c: bench_graph_config(
+        seconds, scenario, config=c, domain_id=domain_id,
+        keep_dir=None if keep_dir is None else os.path.join(keep_dir, c),
+        startup_timeout_s=startup_timeout_s, log=log), log)
+    return {**runs[configs[-1]], **runs}
+
+
+def run_each_config(configs, run, log=None) -> dict[str, dict]:
+    """``{config: run(config)}`` for each configuration, one after the other, with a pause
+    between two (the previous graph's participants leave discovery)."""
     runs: dict[str, dict] = {}
     for i, c in enumerate(configs):
         if i:
-            time.sleep(2.0)         # the previous graph's participants leave discovery
+            time.sleep(2.0)
         if log:
             log(f"configuration {c}")
-        runs[c] = bench_graph_config(seconds, scenario, config=c, domain_id=domain_id,
-                                     keep_dir=None if keep_dir is None else os.path.join(keep_dir, c),
-                                     startup_timeout_s=startup_timeout_s, log=log)
-    return {**runs[configs[-1]], **runs}
+        runs[c] = run(c)
+    return runs
 
 
 #: what a configuration must hold at a rate (the realtime issue's composed targets, per period):

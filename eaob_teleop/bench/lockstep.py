@@ -78,7 +78,7 @@ from ..launch import Supervisor, child_env, graph_processes
 from ..launch.graph import usable_cpus
 from ..scenario import load_scenario
 from .graph import (STOP_TIMEOUT_S, _cpu_percent, _drain_diagnostics, _init_context, _proc_ticks, _Probe,
-                    _wait_graph_up, _work_dir, graph_configs)
+                    _wait_graph_up, _work_dir, graph_configs, run_each_config)
 
 __all__ = ["LOCKSTEP_TARGET_STEPS_PER_S", "EQUAL_TOPICS", "bench_lockstep", "bench_lockstep_config",
            "compare_with_offline", "offline_reference"]
@@ -393,14 +393,9 @@ def bench_lockstep(steps: int = 4000, scenario: str = "thesis_5_4_3", *, config:
         if log:
             log(f"offline reference: {scenario}, {steps} samples")
         ref = offline_reference(scenario, steps)
-    for i, c in enumerate(configs):
-        if i:
-            time.sleep(2.0)         # the previous graph's participants leave discovery
-        if log:
-            log(f"configuration {c}")
-        out[c] = bench_lockstep_config(steps, scenario, config=c, domain_id=domain_id,
-                                       keep_dir=None if keep_dir is None else os.path.join(keep_dir, c),
-                                       check_equal=check_equal, reference=ref,
-                                       startup_timeout_s=startup_timeout_s, log=log)
+    out.update(run_each_config(configs, lambda c: bench_lockstep_config(
+        steps, scenario, config=c, domain_id=domain_id,
+        keep_dir=None if keep_dir is None else os.path.join(keep_dir, c),
+        check_equal=check_equal, reference=ref, startup_timeout_s=startup_timeout_s, log=log), log))
     out["loadavg_1min_end"] = os.getloadavg()[0]
     return out
