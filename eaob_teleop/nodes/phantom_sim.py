@@ -612,9 +612,8 @@ class PhantomSimNode(Node):
             status.message = f"{timeouts} lockstep timeouts, {self.counts['torque_rejected']} torques rejected"
         else:
             status.level, status.message = DiagnosticStatus.OK, "ok"
-        malformed = {s: c.malformed for s, c in self._torque_in.items()}
         values = {"t_s": round(self._t(max(self.k, 0)), 9), "finished": self.finished, **self.counts,
-                  "torque_malformed": sum(malformed.values()),
+                  "torque_malformed": sum(c.malformed for c in self._torque_in.values()),
                   "last_torque_malformed": next((c.last_malformed for c in self._torque_in.values()
                                                  if c.last_malformed), ""),
                   "last_torque_rejection": self.last_torque_rejection, **callback_error_values(self)}
