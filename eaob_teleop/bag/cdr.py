@@ -47,7 +47,8 @@ from ..errors import EaobError
 __all__ = ["LAYOUTS", "NESTED", "encode", "decode", "fast_encoder", "layout_matches",
            "encode_columns", "dicts_from_columns", "MalformedCdrError", "decode_joint_state",
            "JointStateView", "JointStateEncoder", "EstimateEncoder", "ESTIMATE_VECTORS",
-           "EstimateView", "decode_estimate"]
+           "EstimateView", "decode_estimate", "decode_clock_ns", "encode_clock", "PacketView", "decode_packet",
+           "PacketEncoder", "PACKET_VECTORS", "restamp"]
 
 HEADER = "std_msgs/Header"
 TIME = "builtin_interfaces/Time"
@@ -655,6 +656,28 @@ def decode_joint_state(data: bytes) -> JointStateView:
     return JointStateView(Header(Stamp(sec, nanosec), frame_id), names, *arrays)
 
 
+_CLOCK = struct.Struct("<iI")
+
+
+def decode_clock_ns(data: bytes) -> int:
+    """One rosgraph_msgs/Clock payload's time in ns (``sec * 10**9 + nanosec``), refused as
+    :func:`decode_joint_state` refuses (:class:`MalformedCdrError`: not CDR_LE, shorter than the
+    message; bytes after it ignored)."""
+    if len(data) < 12:
+        raise MalformedCdrError(f"{len(data)} bytes: shorter than a Clock")
+    if data[0] != 0 or data[1] != 1:
+        raise MalformedCdrError(f"encapsulation {bytes(data[:2]).hex()}: expected 0001 (CDR_LE)")
+    sec, nanosec = _CLOCK.unpack_from(data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def encode_clock(t_ns: int) -> bytes:
+    """One rosgraph_msgs/Clock payload for ``t_ns`` ns (>= 0: sec = t_ns // 10**9, as rclpy's
+    Time.to_msg); ``struct.error`` past int32 seconds."""
+    sec, nanosec = divmod(int(t_ns), 1_000_000_000)
+    return _ENCAPSULATION + _CLOCK.pack(sec, nanosec)
+
+
 class EstimateView:
     """eaob_teleop_msgs/Estimate as decoded: ``header``, ``estimator``, ``role``, the float64[]
     fields of :data:`ESTIMATE_VECTORS` (tuples of float), ``nis``, ``contact``, ``healthy``."""
@@ -698,6 +721,85 @@ def decode_estimate(data: bytes) -> EstimateView:
         raise MalformedCdrError(f"truncated after byte {o} of {n}: {exc}") from None
     return EstimateView(Header(Stamp(sec, nanosec), frame_id), texts[0], texts[1], vectors, nis,
                         contact, healthy)
+
+
+#: eaob_teleop_msgs/TeleopPacket's float64[] fields in .msg order
+PACKET_VECTORS = ("position", "velocity", "acceleration", "torque")
+_SEQ_STAMP = struct.Struct("<QiI")               # seq, send_stamp sec, nanosec
+
+
+class PacketView:
+    """eaob_teleop_msgs/TeleopPacket as decoded: ``header``, ``seq``, ``send_stamp``
+    (:class:`Stamp`), the float64[] fields of :data:`PACKET_VECTORS` (tuples of float), ``mac``."""
+
+    __slots__ = ("header", "seq", "send_stamp", *PACKET_VECTORS, "mac")
+
+    def __init__(self, header: Header, seq: int, send_stamp: Stamp, vectors, mac: str) -> None:
+        self.header, self.seq, self.send_stamp = header, seq, send_stamp
+        self.position, self.velocity, self.acceleration, self.torque = vectors
+        self.mac = mac
+
+
+def decode_packet(data: bytes) -> PacketView:
+    """One eaob_teleop_msgs/TeleopPacket payload (a raw subscription's ``bytes``) decoded,
+    refused as :func:`decode_joint_state` refuses (:class:`MalformedCdrError` with the reason:
+    not CDR_LE, truncated, a count or string length past the end, a string without its NUL)."""
+    n = len(data)
+    sec, nanosec, frame_id, o = _open_payload(data, "a TeleopPacket")
+    try:
+        o += (4 - o) % 8
+        seq, ssec, snsec = _SEQ_STAMP.unpack_from(data, o)
+        o += 16
+        vectors: list = []
+        o = _f64s_at(data, o, PACKET_VECTORS, vectors)
+        o += -o % 4
+        (k,) = _U32_AT(data, o)
+        mac = _string_at(data, o + 4, k, "mac")
+    except struct.error as exc:                  # a count or length cut off by the end
+        raise MalformedCdrError(f"truncated after byte {o} of {n}: {exc}") from None
+    return PacketView(Header(Stamp(sec, nanosec), frame_id), seq, Stamp(ssec, snsec), vectors, mac)
+
+
+_STAMP = struct.Struct("<iI")
+
+
+def restamp(data: bytes, sec: int, nanosec: int) -> bytes:
+    """A payload whose message begins with a std_msgs/Header, with ``header.stamp`` replaced
+    (every other byte as it was). ``struct.error`` for a stamp int32 / uint32 cannot hold."""
+    return data[:4] + _STAMP.pack(sec, nanosec) + data[12:]
+
+
+class PacketEncoder:
+    """eaob_teleop_msgs/TeleopPacket payloads, as :func:`encode` writes them (zero padding):
+    ``encode(sec, nanosec, frame_id, seq, send_sec, send_nanosec, vectors, mac) -> bytes``,
+    ``vectors`` the four float64[] fields in :data:`PACKET_VECTORS` order (sequences of reals),
+    ``seq`` a uint64, ``mac`` a str. One ``struct`` call per message."""
+
+    def __init__(self) -> None:
+        self._packer = _Packer()
+
+    @staticmethod
+    def _format(lf: int, lengths: tuple, lm: int) -> str:
+        o = 8 + 4 + lf + 1
+        fmt = [f"<4siII{lf + 1}s{-o % 8}xQiI"]
+        o += -o % 8 + 16
+        tail, o = _f64s_format(o, lengths)
+        return "".join(fmt) + tail + f"{-o % 4}xI{lm + 1}s"
+
+    def encode(self, sec: int, nanosec: int, frame_id: str, seq: int, send_sec: int,
+               send_nanosec: int, vectors, mac: str = "") -> bytes:
+        if len(vectors) != len(PACKET_VECTORS):
+            raise ValueError(f"vectors: expected {len(PACKET_VECTORS)} sequences, got {len(vectors)}")
+        fb, mb = frame_id.encode("utf-8"), mac.encode("utf-8")
+        lengths = tuple(map(len, vectors))
+        s = self._packer.get((len(fb), lengths, len(mb)),
+                             lambda: self._format(len(fb), lengths, len(mb)))
+        args = [_ENCAPSULATION, sec, nanosec, len(fb) + 1, fb, seq, send_sec, send_nanosec]
+        for v in vectors:
+            args.append(len(v))
+            args.extend(v)
+        args += (len(mb) + 1, mb)
+        return s.pack(*args)
 
 
 def _string_block(s: str) -> bytes:

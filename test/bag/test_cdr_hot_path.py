@@ -1,5 +1,6 @@
-"""eaob_teleop.bag.cdr, the nodes' hot path: JointStateEncoder / EstimateEncoder and
-decode_joint_state against rclpy's own serializer and the DDS wire.
+"""eaob_teleop.bag.cdr, the nodes' hot path: JointStateEncoder / EstimateEncoder / PacketEncoder,
+decode_joint_state / decode_estimate / decode_packet, restamp and the Clock codec against rclpy's
+own serializer and the DDS wire.
 
 What "the same message" means here, as measured on this host (docs/findings/bag.md#hot-path):
 rclpy's serializer (Fast-CDR) leaves the alignment padding bytes as it found them in memory (a
@@ -26,10 +27,12 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
 from eaob_teleop.bag import cdr
-from eaob_teleop_msgs.msg import Estimate
+from eaob_teleop_msgs.msg import Estimate, TeleopPacket
+from rosgraph_msgs.msg import Clock
 
 JS = "sensor_msgs/msg/JointState"
 EST = "eaob_teleop_msgs/msg/Estimate"
+PKT = "eaob_teleop_msgs/msg/TeleopPacket"
 #: NaN with a sign and a payload, NaN, infinities, -0.0, a subnormal, the largest double
 ODD = [struct.unpack("<d", b"\x01\x00\x00\x00\x00\x00\xf8\xff")[0], math.nan, math.inf, -math.inf,
        -0.0, 5e-324, 1.7976931348623157e308]
@@ -77,6 +80,20 @@ def _estimates(n: int, seed: int = 13):
         yield m
 
 
+def _packets(n: int, seed: int = 14):
+    rng = random.Random(seed)
+    for _ in range(n):
+        m = TeleopPacket()
+        m.header.stamp.sec, m.header.stamp.nanosec = _stamp(rng)
+        m.header.frame_id = _frame_id(rng)
+        m.seq = rng.choice([0, 1, 2**64 - 1, rng.randrange(2**64)])
+        m.send_stamp.sec, m.send_stamp.nanosec = _stamp(rng)
+        for f in cdr.PACKET_VECTORS:
+            setattr(m, f, _floats(rng))
+        m.mac = rng.choice(["", "0123456789abcdef" * 4, "ü", "x" * rng.randint(0, 9)])
+        yield m
+
+
 def _js_bytes(m: JointState) -> bytes:
     h = m.header
     return cdr.JointStateEncoder(m.name).encode(h.stamp.sec, h.stamp.nanosec, h.frame_id,
@@ -88,6 +105,13 @@ def _est_bytes(m: Estimate) -> bytes:
     return cdr.EstimateEncoder(m.estimator, m.role).encode(
         h.stamp.sec, h.stamp.nanosec, h.frame_id, [list(getattr(m, f)) for f in cdr.ESTIMATE_VECTORS],
         m.nis, m.contact, m.healthy)
+
+
+def _pkt_bytes(m: TeleopPacket) -> bytes:
+    h, s = m.header, m.send_stamp
+    return cdr.PacketEncoder().encode(h.stamp.sec, h.stamp.nanosec, h.frame_id, m.seq, s.sec,
+                                      s.nanosec, [list(getattr(m, f)) for f in cdr.PACKET_VECTORS],
+                                      m.mac)
 
 
 def _js_dict(m: JointState) -> dict:
@@ -103,6 +127,15 @@ def _est_dict(m: Estimate) -> dict:
          "estimator": m.estimator, "role": m.role, "nis": m.nis, "contact": m.contact,
          "healthy": m.healthy}
     d.update({f: list(getattr(m, f)) for f in cdr.ESTIMATE_VECTORS})
+    return d
+
+
+def _pkt_dict(m: TeleopPacket) -> dict:
+    h = m.header
+    d = {"header": {"stamp": {"sec": h.stamp.sec, "nanosec": h.stamp.nanosec}, "frame_id": h.frame_id},
+         "seq": m.seq, "send_stamp": {"sec": m.send_stamp.sec, "nanosec": m.send_stamp.nanosec},
+         "mac": m.mac}
+    d.update({f: list(getattr(m, f)) for f in cdr.PACKET_VECTORS})
     return d
 
 
@@ -154,6 +187,18 @@ def _padding_est(m: Estimate) -> tuple[set, int]:
     return w.pad, w.o
 
 
+def _padding_pkt(m: TeleopPacket) -> tuple[set, int]:
+    w = _Walk()
+    w.o += 8
+    w.string(m.header.frame_id)
+    w.align(8)
+    w.o += 8 + 8                                # seq, send_stamp
+    for f in cdr.PACKET_VECTORS:
+        w.f64s(getattr(m, f))
+    w.string(m.mac)
+    return w.pad, w.o
+
+
 def _bits(v) -> list[bytes]:
     return [struct.pack("<d", x) for x in v]
 
@@ -175,6 +220,15 @@ def _same_est(a, b) -> None:
         assert _bits(getattr(a, f)) == _bits(getattr(b, f)), f
 
 
+def _same_pkt(a, b) -> None:
+    assert (a.header.stamp.sec, a.header.stamp.nanosec, a.header.frame_id, a.seq, a.send_stamp.sec,
+            a.send_stamp.nanosec, a.mac) == (b.header.stamp.sec, b.header.stamp.nanosec,
+                                             b.header.frame_id, b.seq, b.send_stamp.sec,
+                                             b.send_stamp.nanosec, b.mac)
+    for f in cdr.PACKET_VECTORS:
+        assert _bits(getattr(a, f)) == _bits(getattr(b, f)), f
+
+
 def _same_but_padding(ours: bytes, theirs: bytes, pad: set) -> None:
     assert len(theirs) >= len(ours)
     assert all(ours[i] == 0 for i in pad)
@@ -182,12 +236,14 @@ def _same_but_padding(ours: bytes, theirs: bytes, pad: set) -> None:
     assert diff == [], f"bytes {diff[:8]} differ (ours {ours.hex()}, rclpy {theirs.hex()})"
 
 
-@pytest.mark.parametrize("kind", ["JointState", "Estimate"])
+KINDS = {"JointState": (_joint_states, _js_bytes, _js_dict, _padding_js, _same_js, JointState, JS),
+         "Estimate": (_estimates, _est_bytes, _est_dict, _padding_est, _same_est, Estimate, EST),
+         "TeleopPacket": (_packets, _pkt_bytes, _pkt_dict, _padding_pkt, _same_pkt, TeleopPacket, PKT)}
+
+
+@pytest.mark.parametrize("kind", sorted(KINDS))
 def test_the_encoders_write_rclpys_message_with_zero_padding(kind):
-    gen, mine, ref, walk, same, typ, name = {
-        "JointState": (_joint_states, _js_bytes, _js_dict, _padding_js, _same_js, JointState, JS),
-        "Estimate": (_estimates, _est_bytes, _est_dict, _padding_est, _same_est, Estimate, EST),
-    }[kind]
+    gen, mine, ref, walk, same, typ, name = KINDS[kind]
     for m in gen(400):
         ours = mine(m)
         assert ours == cdr.encode(name, ref(m))            # = the generic serializer (test_cdr.py)
@@ -271,7 +327,9 @@ def test_on_the_wire_the_bytes_are_rclpys_and_read_back_as_the_message():
         cases = [(JointState, "/cdr_wire/js", list(_joint_states(40, seed=41)), _js_bytes, _padding_js,
                   _same_js),
                  (Estimate, "/cdr_wire/est", list(_estimates(40, seed=42)), _est_bytes, _padding_est,
-                  _same_est)]
+                  _same_est),
+                 (TeleopPacket, "/cdr_wire/pkt", list(_packets(40, seed=43)), _pkt_bytes, _padding_pkt,
+                  _same_pkt)]
         for typ, topic, msgs, mine, walk, same in cases:
             raw, typed = [], []
             pub = node.create_publisher(typ, topic, 100)
@@ -331,3 +389,71 @@ def test_malformed_estimates_are_refused_with_a_reason_and_nothing_else():
             cdr.decode_estimate(b"\x00\x01\x00\x00" + rng.randbytes(rng.randint(0, 300)))
         except cdr.MalformedCdrError:
             pass
+
+
+def test_decode_packet_reads_rclpys_bytes_as_rclpy_does():
+    for m in _packets(400, seed=51):
+        d = cdr.decode_packet(serialize_message(m))          # trailing bytes included
+        _same_pkt(d, m)
+        assert type(d.torque) is tuple and type(d.seq) is int
+
+
+def test_malformed_packets_are_refused_with_a_reason_and_nothing_else():
+    rng = random.Random(7)
+    for m in _packets(40, seed=52):
+        data = _pkt_bytes(m)
+        for cut in range(len(data)):                        # every truncation
+            with pytest.raises(cdr.MalformedCdrError):
+                cdr.decode_packet(data[:cut])
+        for head in (b"\x00\x00", b"\x00\x07"):             # big-endian, XCDR2 / garbage
+            with pytest.raises(cdr.MalformedCdrError, match="encapsulation"):
+                cdr.decode_packet(head + data[2:])
+        for _ in range(30):                                 # flipped bytes: decoded or refused
+            b = bytearray(data)
+            for _ in range(rng.randint(1, 4)):
+                b[rng.randrange(4, len(b))] = rng.randrange(256)
+            try:
+                cdr.decode_packet(bytes(b))
+            except cdr.MalformedCdrError:
+                pass
+    for _ in range(2000):                                   # garbage after a CDR_LE header
+        try:
+            cdr.decode_packet(b"\x00\x01\x00\x00" + rng.randbytes(rng.randint(0, 300)))
+        except cdr.MalformedCdrError:
+            pass
+    with pytest.raises(cdr.MalformedCdrError, match="mac: no terminating NUL"):
+        good = _pkt_bytes(next(_packets(1, seed=53)))
+        cdr.decode_packet(good[:-1] + b"x")
+    with pytest.raises(ValueError):
+        cdr.PacketEncoder().encode(0, 0, "", 0, 0, 0, [[]] * 3)
+    with pytest.raises(struct.error):
+        cdr.PacketEncoder().encode(0, 0, "", -1, 0, 0, [[]] * 4)
+
+
+def test_restamp_replaces_the_header_stamp_and_nothing_else():
+    for m in _packets(200, seed=54):
+        data = serialize_message(m)
+        out = cdr.restamp(data, 12, 345)
+        assert len(out) == len(data) and out[:4] == data[:4] and out[12:] == data[12:]
+        back = deserialize_message(out, TeleopPacket)
+        assert (back.header.stamp.sec, back.header.stamp.nanosec) == (12, 345)
+        m.header.stamp.sec, m.header.stamp.nanosec = 12, 345
+        _same_pkt(back, m)
+    with pytest.raises(struct.error):
+        cdr.restamp(data, 2**31, 0)
+
+
+def test_the_clock_codec_is_rclpys():
+    for t in (0, 1, 999_999_999, 1_000_000_000, 1_797_555_682_273_263_358, (2**31 - 1) * 10**9):
+        m = Clock()
+        m.clock.sec, m.clock.nanosec = divmod(t, 10**9)
+        assert cdr.encode_clock(t) == serialize_message(m)[:12] == cdr.encode("rosgraph_msgs/msg/Clock", {
+            "clock": {"sec": m.clock.sec, "nanosec": m.clock.nanosec}})
+        assert cdr.decode_clock_ns(serialize_message(m)) == t
+        back = deserialize_message(cdr.encode_clock(t), Clock)
+        assert (back.clock.sec, back.clock.nanosec) == (m.clock.sec, m.clock.nanosec)
+    for bad in (b"", b"\x00\x01\x00\x00" + bytes(7), b"\x01\x00\x00\x00" + bytes(8)):
+        with pytest.raises(cdr.MalformedCdrError):
+            cdr.decode_clock_ns(bad)
+    with pytest.raises(struct.error):
+        cdr.encode_clock(2**31 * 10**9)
