@@ -30,7 +30,7 @@ _BUDGET_METHODS = (
     ("controller node (gates, packet, command)", "ControllerNode", "_on_inbound"),
     ("relay", "DelayRelayNode", "_on_packet"),
     ("relay", "DelayRelayNode", "_on_timer"),
-    ("recorder callback", "RecorderNode", "_on_message"),
+    ("recorder (batched take + record)", "RecorderNode", "_drain"),
     ("1 Hz diagnostics, relay stats, recorder discovery", "*", "_publish_diagnostics"),
     ("1 Hz diagnostics, relay stats, recorder discovery", "DelayRelayNode", "_publish_stats"),
     ("1 Hz diagnostics, relay stats, recorder discovery", "RecorderNode", "_discover"),

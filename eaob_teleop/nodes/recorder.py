@@ -2,13 +2,20 @@
 
 Thin: the file format is :class:`eaob_teleop.bag.BagWriter` (profile ros2, ros2msg schemas,
 cdr, zstd chunks, QoS and type hash per channel, metadata.yaml). Subscriptions are raw (the
-serialized CDR goes straight into the bag, no deserialization), so one rclpy process keeps up
-with the whole graph under the EventsExecutor.
+serialized CDR goes straight into the bag, no deserialization) and taken in batches: they are
+not the executor's, a wall-clock timer every ``drain_period_s`` takes everything DDS has queued
+on each of them (rclpy's ``take_message``) and writes it in reception order. The executor wakes
+the recorder once per drain instead of once per message (~20 messages per period of the graph:
+measured in docs/findings/nodes.md#recorder); the subscriptions' keep_last 1000 queues hold a
+drain period many times over at 1 kHz. Closing drains what is still queued before the bag is
+finished.
 
 Topics are discovered every ``discovery_period_s`` (all of them, or the ``topics`` list), minus
 ``exclude``; each is subscribed, once it has a publisher, with the QoS its publishers offer
-(reliable if all are, transient-local if all are). Messages are stamped with the receive time of the node's clock
-(sim time under ``use_sim_time``), as ``ros2 bag record`` does. Chunks close at least every
+(reliable if all are, transient-local if all are). Messages are stamped with their receive time, as ``ros2 bag
+record`` does: the time DDS received them (the message info's ``received_timestamp``, system
+clock), or under ``use_sim_time`` the sim time then: the last ``/clock`` received before them
+(the recorded ``/clock`` in reception order; the node clock where ``/clock`` is not recorded). Chunks close at least every
 ``chunk_interval_s`` of log time, so a recorder killed with SIGKILL loses at most that much
 (``eaob_teleop.bag.repair`` restores the rest). Per-topic counts are on /diagnostics and in
 metadata.yaml, so a test can prove no message was lost.
@@ -58,7 +65,6 @@ Findings: docs/findings/nodes.md#recorder
 
 from __future__ import annotations
 
-import functools
 import json
 import time
 from pathlib import Path
@@ -66,14 +72,18 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.type_support import check_is_valid_msg_type
+from rosgraph_msgs.msg import Clock as ClockMsg
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..bag import BagWriter
 from ..bag import metadata as md
 from ..bag.errors import BagError
 from ..bag.writer import BagIOError
-from .runtime import accept_cli_values, lock_use_sim_time, publish_diagnostics, run_node, with_message_info
+from ..bag.cdr import MalformedCdrError, decode_clock_ns
+from .runtime import accept_cli_values, lock_use_sim_time, publish_diagnostics, run_node
 
 __all__ = ["RecorderNode", "main", "offered_profile"]
 
@@ -116,6 +126,9 @@ class RecorderNode(Node):
         self.declare_parameter("discovery_period_s", 0.2, d(description="topic discovery period (s)",
                                                             floating_point_range=rng(0.01, 60.0),
                                                             read_only=True))
+        self.declare_parameter("drain_period_s", 0.005,
+                               d(description="take the queued messages this often (s, wall clock)",
+                                 floating_point_range=rng(0.0005, 0.1), read_only=True))
         self.declare_parameter("chunk_interval_s", 0.5,
                                d(description="close a chunk at least this often (s of log time)",
                                  floating_point_range=rng(0.001, 3600.0), read_only=True))
@@ -124,7 +137,11 @@ class RecorderNode(Node):
         self.path = Path(g("bag_dir")) / session
         self.only = {t for t in g("topics") if t}
         self.exclude = set(g("exclude"))
-        self._subs: dict[str, object] = {}
+        self._subs: dict[str, object] = {}     # topic -> raw subscription handle (None: not recorded)
+        self._readers: list[tuple[str, object, object]] = []   # (topic, handle, message class)
+        self._sim_ns: int | None = None         # the last recorded /clock (use_sim_time)
+        self._time_source_fed = None             # the TimeSource the recorded /clock sets
+        self._feed_pending = False
         self._stopped: str | None = None        # why recording stopped (None: recording)
         self.write_failures = 0                 # times recording stopped on a write error (0/1)
         self._dropped: dict[str, int] = {}
@@ -142,6 +159,7 @@ class RecorderNode(Node):
         # no /clock override = CLOCK_REALTIME), read as time.time_ns() (~0.05 us instead of
         # ~3.4 us for clock.now() per message); use_sim_time cannot change on a running node
         self._system_stamps = not self.get_parameter("use_sim_time").value
+        self.drains = 0                         # drain timer callbacks that took something
         lock_use_sim_time(self)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._discover()
@@ -149,6 +167,7 @@ class RecorderNode(Node):
         # /clock, and discovery must run before it (the messages keep their sim-time stamps)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(g("discovery_period_s"), self._discover, clock=steady)
+        self.create_timer(g("drain_period_s"), self._drain, clock=steady)
         self.create_timer(1.0, self._publish_diagnostics, clock=steady)
         if self._stopped is None:
             self.get_logger().info(f"recording to {self.path}")
@@ -202,16 +221,75 @@ class RecorderNode(Node):
                     self.get_logger().warning(f"{topic}: {exc}; not recorded")
                     self._subs[topic] = None
                     continue
-            # after a stop the topic is still subscribed: its messages are counted as dropped
-            sub = self.create_subscription(
-                cls, topic, functools.partial(self._on_message, topic), qos, raw=True)
-            with_message_info(sub)
-            self._subs[topic] = sub
+            # after a stop the topic is still subscribed: its messages are counted as dropped.
+            # Not the executor's (node.create_subscription would dispatch every message): the
+            # drain timer takes them in batches
+            check_is_valid_msg_type(cls)      # imports the type support, as create_subscription
+            with self.handle:
+                handle = _rclpy.Subscription(self.handle, cls, topic, qos.get_c_qos_profile())
+            self._subs[topic] = handle
+            self._readers.append((topic, handle, cls))
+            if topic == "/clock" and not self._system_stamps:
+                self._feed_pending = True    # at the next drain: by then a composed process has
+                #                              shared its TimeSources (site.share_sim_time)
+
+    def _take_sim_time_from_recording(self) -> None:
+        """Under sim time, once /clock is recorded (called from the first drain after, i.e. once
+        the executor spins): the node clock is set from the recorded /clock messages (at each
+        drain), and rclpy's TimeSource drops its own /clock subscription (one delivery fewer per
+        step). Only where the TimeSource drives this node's clock alone: in a composed process
+        whose nodes share it (site.share_sim_time, done before the executor spins) it stays as
+        it is; without access to it (another rclpy) too."""
+        ts = getattr(self, "_time_source", None)
+        own = getattr(ts, "_clock_sub", None)
+        clocks = getattr(ts, "_associated_clocks", None)
+        if own is None or clocks is None or len(clocks) != 1 or self.get_clock() not in clocks:
+            return
+        self.destroy_subscription(own)
+        ts._clock_sub = None
+        self._time_source_fed = ts
 
     # -- messages -------------------------------------------------------------------------------
-    def _on_message(self, topic: str, data, info=None) -> None:
-        if info is None and type(data) is tuple:  # the EventsExecutor's one (msg, info) argument
-            data, info = data
+    def _drain(self) -> None:
+        """Take every queued message of every subscription and record them in the order DDS
+        received them (the message info's ``received_timestamp``; one topic's are in order
+        already). Nothing escapes the timer."""
+        batch = []
+        try:
+            for topic, handle, cls in self._readers:
+                while True:
+                    with handle:
+                        taken = handle.take_message(cls, True)
+                    if taken is None:
+                        break
+                    info = taken[1]
+                    batch.append((info.get("received_timestamp") or 0, len(batch), topic, taken[0], info))
+        except Exception as exc:  # noqa: BLE001 - node going down (a destroyed handle): record what was taken
+            if self.context.ok():
+                self.get_logger().error(f"taking messages failed ({type(exc).__name__}: {exc})",
+                                        throttle_duration_sec=10.0)
+        if self._feed_pending:
+            self._feed_pending = False
+            self._take_sim_time_from_recording()
+        if not batch:
+            return
+        self.drains += 1
+        if len(self._readers) > 1:
+            batch.sort()
+        for rx_ns, _, topic, data, info in batch:
+            self._on_message(topic, data, info, rx_ns)
+        ts = self._time_source_fed
+        if ts is not None and self._sim_ns is not None:
+            try:
+                msg = ClockMsg()
+                msg.clock.sec, msg.clock.nanosec = divmod(self._sim_ns, 1_000_000_000)
+                ts.clock_callback(msg)       # the node clock: the newest recorded /clock
+            except Exception as exc:  # noqa: BLE001 - nothing escapes the timer
+                self.get_logger().error(f"setting the clock failed ({type(exc).__name__}: {exc})",
+                                        throttle_duration_sec=10.0)
+
+    def _on_message(self, topic: str, data, info=None, rx_ns: int = 0) -> None:
+        """Record one message: its sequence number counted, written with its receive stamp."""
         if info is not None and topic not in self._several:
             try:
                 seq = info.get("publication_sequence_number")
@@ -225,7 +303,15 @@ class RecorderNode(Node):
         if self._stopped is not None:
             self._dropped[topic] = self._dropped.get(topic, 0) + 1
             return
-        t = time.time_ns() if self._system_stamps else self.get_clock().now().nanoseconds
+        if self._system_stamps:
+            t = rx_ns or time.time_ns()
+        else:
+            if topic == "/clock":
+                try:
+                    self._sim_ns = decode_clock_ns(data)
+                except MalformedCdrError:
+                    pass                     # recorded as it came; the stamps keep the last good one
+            t = self._sim_ns if self._sim_ns is not None else self.get_clock().now().nanoseconds
         try:
             self.writer.write(topic, t, data)
         except BagIOError as exc:
@@ -356,6 +442,7 @@ class RecorderNode(Node):
         if w is None:
             return
         if not w.closed:
+            self._drain()                    # what DDS still holds goes into the bag first
             try:
                 w.close()
             except BagIOError as exc:  # the last chunk, the finish or metadata.yaml failed
@@ -378,6 +465,9 @@ class RecorderNode(Node):
 
     def destroy_node(self) -> None:
         self.close()
+        for _, handle, _ in self._readers:
+            handle.destroy_when_not_in_use()
+        self._readers = []
         super().destroy_node()
 
 

@@ -106,3 +106,137 @@ def test_the_bag_records_the_publishers_offered_qos(tmp_path):
     assert f["depth"] != 1000 and lt["depth"] != 1000, (f, lt)
     with BagReader(path) as r:                       # the MCAP channel says the same
         assert r.topics["/fast"].qos[0]["reliability"] == "best_effort"
+
+
+def _spin_until(ex, cond, timeout_s=10.0):
+    import time
+    end = time.monotonic() + timeout_s
+    while not cond() and time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.01)
+    return cond()
+
+
+def test_sim_time_stamps_are_the_last_clock_received_and_taken_in_batches(tmp_path):
+    """Under use_sim_time each message's log time is the last /clock received before it (the
+    drain merges the topics in reception order), the node clock follows the recorded /clock and
+    rclpy's own /clock subscription is gone (one delivery fewer per step), and the executor
+    ran fewer drains than there were messages; closing takes what is still queued."""
+    from rosgraph_msgs.msg import Clock
+
+    from eaob_teleop.bag.cdr import encode_clock
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        rec = RecorderNode(context=ctx, parameter_overrides=[
+            rclpy.parameter.Parameter("bag_dir", value=str(tmp_path)),
+            rclpy.parameter.Parameter("session", value="sim"),
+            rclpy.parameter.Parameter("use_sim_time", value=True)])
+        talker = rclpy.create_node("talker", context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(rec)
+        ex.add_node(talker)
+        clock = talker.create_publisher(Clock, "/clock", 10)
+        js = talker.create_publisher(JointState, "/a", 100)
+        est = talker.create_publisher(EstimateMsg, "/b", 100)
+        assert _spin_until(ex, lambda: {"/clock", "/a", "/b"} <= set(rec._subs)
+                           and js.get_subscription_count() == 1 and est.get_subscription_count() == 1)
+        # the recorded /clock sets the clock from the first drain after its subscription on
+        assert _spin_until(ex, lambda: rec._time_source._clock_sub is None)
+        assert clock.get_subscription_count() == 1
+        n, expected = 300, []
+        for k in range(n):
+            if k % 3 == 0:
+                clock.publish(encode_clock(1_000_000 * (k + 1)))  # raw, as phantom_sim sends it
+            t = 1_000_000 * (k - k % 3 + 1)
+            m = JointState()
+            m.header.stamp.nanosec = k
+            js.publish(m)
+            e = EstimateMsg()
+            e.nis = float(k)
+            est.publish(e)
+            expected.append((k, t))
+            if k % 50 == 0:
+                ex.spin_once(timeout_sec=0.0)
+        assert _spin_until(ex, lambda: rec.get_clock().now().nanoseconds == 1_000_000 * (n - 2))
+        for _ in range(5):
+            js.publish(JointState())                           # queued, never drained by the timer
+        drains, path = rec.drains, rec.path
+        rec.destroy_node()                                     # closing drains them
+        talker.destroy_node()
+    finally:
+        ctx.try_shutdown()
+    assert 0 < drains < 2 * n
+    reader = BagReader(path)
+    assert reader.counts["/a"] == n + 5 and reader.counts["/b"] == n and reader.counts["/clock"] == n // 3
+    a = [(d.msg.header.stamp.nanosec, d.t_ns) for d in reader.decoded_messages(["/a"])]
+    b = [(int(d.msg.nis), d.t_ns) for d in reader.decoded_messages(["/b"])]
+    assert a[:n] == expected and b == expected
+    assert [t for _, t in a[n:]] == [1_000_000 * (n - 2)] * 5
+
+
+def test_realtime_stamps_are_the_dds_receive_times(tmp_path):
+    import time
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        rec, talker, ex = _recorder_and_talker(ctx, tmp_path, "rt")
+        js = talker.create_publisher(JointState, "/a", 100)
+        assert _spin_until(ex, lambda: "/a" in rec._subs and js.get_subscription_count() == 1)
+        spans = []
+        for k in range(50):
+            t0 = time.time_ns()
+            m = JointState()
+            m.header.stamp.nanosec = k
+            js.publish(m)
+            spans.append((t0, time.time_ns()))
+            time.sleep(0.002)
+        assert _spin_until(ex, lambda: rec.counts.get("/a") == 50)
+        path = rec.path
+        rec.destroy_node()
+        talker.destroy_node()
+    finally:
+        ctx.try_shutdown()
+    got = [(d.msg.header.stamp.nanosec, d.t_ns) for d in BagReader(path).decoded_messages(["/a"])]
+    assert [k for k, _ in got] == list(range(50))
+    # received in the publishing call (same process: DDS delivers synchronously), not at the drain
+    assert all(lo <= t <= hi for (lo, hi), (_, t) in zip(spans, got)), [
+        (t - lo, hi - t) for (lo, hi), (_, t) in zip(spans, got)][:5]
+
+
+def test_a_composed_recorder_that_drives_the_shared_clock_keeps_its_time_source(tmp_path):
+    """In a composed process the recorder may be the node whose TimeSource sets every other
+    node's clock (site.share_sim_time picks the first): it then keeps rclpy's own /clock
+    subscription, so the others' clocks follow each /clock at once, not at the recorder's drains
+    (here /clock is published before the nodes exist, so the recorder subscribes to it at once)."""
+    from rosgraph_msgs.msg import Clock
+
+    from eaob_teleop.bag.cdr import encode_clock
+    from eaob_teleop.nodes.site import share_sim_time
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        talker = rclpy.create_node("talker", context=ctx)
+        clock = talker.create_publisher(Clock, "/clock", 10)
+        sim = [rclpy.parameter.Parameter("use_sim_time", value=True)]
+        rec = RecorderNode(context=ctx, parameter_overrides=[
+            rclpy.parameter.Parameter("bag_dir", value=str(tmp_path)),
+            rclpy.parameter.Parameter("session", value="c"), *sim])
+        other = rclpy.create_node("other", context=ctx, parameter_overrides=sim)
+        assert share_sim_time([rec, other]) == 1
+        ex = SingleThreadedExecutor(context=ctx)
+        for n in (rec, other, talker):
+            ex.add_node(n)
+        assert _spin_until(ex, lambda: "/clock" in rec._subs and clock.get_subscription_count() == 2)
+        assert _spin_until(ex, lambda: rec.drains > 0 or not rec._feed_pending)
+        for k in range(1, 20):
+            clock.publish(encode_clock(k * 1_000_000))
+            assert _spin_until(ex, lambda: other.get_clock().now().nanoseconds == k * 1_000_000, 2.0)
+        assert rec._time_source._clock_sub is not None and rec._time_source_fed is None
+        rec.destroy_node()
+        other.destroy_node()
+        talker.destroy_node()
+    finally:
+        ctx.try_shutdown()
