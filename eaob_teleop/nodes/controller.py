@@ -24,6 +24,8 @@ Topics (relative, so ``-r __ns:=/master`` places them):
   bounds, a send stamp ahead of the clock or not newer than the last accepted, a seq without a
   valid session epoch or whose counter jumped further than the stamps allow. A packet of a new
   session (the other controller restarted) is accepted at once (``packet_sessions``).
+  Taken raw and decoded by :func:`eaob_teleop.bag.cdr.decode_packet`: a payload that is no
+  TeleopPacket is counted (``packets_malformed``, ``last_malformed_packet``), never used.
 - sub ``ready`` (std_msgs/Bool, reliable + transient_local): this side's device; with an
   ``auth_key_file``, ``ready_signed`` (eaob_teleop_msgs/Ready, the device's signed word) instead.
 - Authentication (``auth_key_file``: the per-session secret both sites read; network/auth.py):
@@ -40,7 +42,7 @@ Topics (relative, so ``-r __ns:=/master`` places them):
   ``relay_tick_timeout_s`` of wall time (``relay_tick_timeouts``).
 - pub ``torque_cmd`` (sensor_msgs/JointState, sent as CDR bytes: ``effort`` = T_c saturated to ``output_torque_limit``, ``header.stamp`` = the estimate's
   stamp, which is what the device and the lockstep simulator match on).
-- pub ``outbound`` (eaob_teleop_msgs/TeleopPacket): ``seq`` = ``make_seq(epoch, k)``: the
+- pub ``outbound`` (eaob_teleop_msgs/TeleopPacket, sent as CDR bytes: bag.cdr.PacketEncoder): ``seq`` = ``make_seq(epoch, k)``: the
   counter k = 0, 1, 2, ... per estimate under a per-start session epoch (the first estimate's
   time in ms: 0 in a lockstep graph, so the seqs are the offline runner's 0, 1, 2, ...);
   ``send_stamp`` = ``header.stamp`` = the estimate's stamp, ``position`` / ``velocity`` /
@@ -99,7 +101,7 @@ from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 from eaob_teleop_msgs.msg import Ready as ReadyMsg
 from eaob_teleop_msgs.msg import TeleopPacket
 
-from ..bag.cdr import JointStateEncoder, decode_estimate
+from ..bag.cdr import JointStateEncoder, MalformedCdrError, PacketEncoder, PacketView, decode_estimate, decode_packet
 from ..scenario import assemble, load_scenario
 from ..control import ENGAGE_RAMP_S, RemoteSample
 from ..estimation.base import Estimate
@@ -248,7 +250,7 @@ class ControllerNode(Node):
             self.bounds.fields({"position": "position", "velocity": "velocity",
                                 "acceleration": "acceleration", "torque": "torque"}),
             period_s=self.cfg.dt, future_tolerance_s=sp["future_tolerance_s"])
-        self._remote: TeleopPacket | None = None
+        self._remote: PacketView | None = None
         self._remote_send_ns = 0
         self._ready: bool | None = None           # the device's last word (None: not heard yet)
         self._was_ready = False
@@ -258,7 +260,9 @@ class ControllerNode(Node):
                        "packets_sent": 0, "packets_withheld": 0, "late_deliveries": 0,
                        "non_finite_torque": 0, "torques_saturated": 0,
                        "packets_unsigned": 0, "packets_bad_mac": 0, "ready_rejected": 0,
-                       "relay_tick_waits": 0, "relay_tick_timeouts": 0, "relay_ticks_rejected": 0}
+                       "relay_tick_waits": 0, "relay_tick_timeouts": 0, "relay_ticks_rejected": 0,
+                       "packets_malformed": 0}
+        self.last_malformed_packet = ""
         self.last_ready_rejection = ""
         self._last_est_ns: int | None = None
         self._epoch: int | None = None   # this start's session: from its first estimate's time
@@ -268,9 +272,8 @@ class ControllerNode(Node):
         self._engaged_at = self._disengaged_at = -1.0
         self._last_est_healthy = True
 
-        # one outgoing message per topic, refilled every estimate (publish() copies it out at once)
-        self._pkt = TeleopPacket()
-        self._pkt.header.frame_id = self.role
+        # packets go out as CDR bytes (bag.cdr.PacketEncoder), header.frame_id = the role
+        self._pkt_encoder = PacketEncoder()
         # torque_cmd goes out as CDR bytes (bag.cdr.JointStateEncoder): the physical joints, as
         # the device's, and effort only
         self._cmd_names = list(self.model.joint_names)
@@ -283,7 +286,9 @@ class ControllerNode(Node):
         # raw: decoded here (bag.cdr.decode_estimate), a payload that is no Estimate is counted
         self.skips.subscribe(self, EstimateMsg, "estimate", self._on_estimate, self.input_depth,
                              decode=decode_estimate)
-        self._inbound_sub = self.create_subscription(TeleopPacket, "inbound", self._on_inbound, 10)
+        # raw: decoded here (bag.cdr.decode_packet), a payload that is no packet is counted
+        self._inbound_sub = self.create_subscription(TeleopPacket, "inbound", self._on_inbound_raw, 10,
+                                                     raw=True)
         if self._key is None:
             self.create_subscription(Bool, "ready", self._on_ready, READY_QOS)
         else:                               # only the device's signed word (a stranger's Bool is moot)
@@ -363,7 +368,16 @@ class ControllerNode(Node):
         self._was_ready = self._was_ready or self._ready
 
     @guarded
-    def _on_inbound(self, msg: TeleopPacket) -> None:
+    def _on_inbound_raw(self, data: bytes) -> None:
+        try:
+            msg = decode_packet(data)
+        except MalformedCdrError as exc:          # a stranger's bytes: a count, never a packet
+            self.counts["packets_malformed"] += 1
+            self.last_malformed_packet = f"inbound: {exc}"
+            return
+        self._on_inbound(msg)
+
+    def _on_inbound(self, msg: PacketView) -> None:
         ns = _ns(msg.send_stamp)
         if self._key is not None and not self._authentic(msg, ns):
             return                                  # rejected, counted; never reaches the gate
@@ -379,7 +393,7 @@ class ControllerNode(Node):
         self._remote = msg
         self._remote_send_ns = ns
 
-    def _authentic(self, msg: TeleopPacket, ns: int) -> bool:
+    def _authentic(self, msg: PacketView, ns: int) -> bool:
         """With a session key: the packet's ``mac`` is its code (network/auth.py), else counted
         as unsigned or bad and refused before the packet gate (so a forgery never advances the
         accepted seq). A replay of a signed packet is the gate's (seq not newer)."""
@@ -406,10 +420,10 @@ class ControllerNode(Node):
         h = self._inbound_sub.handle
         while True:
             with h:
-                taken = h.take_message(TeleopPacket, False)
+                taken = h.take_message(TeleopPacket, True)
             if taken is None:
                 return
-            self._on_inbound(taken[0])
+            self._on_inbound_raw(taken[0])
 
     def _remote_sample(self, t_ns: int) -> RemoteSample | None:
         r = self._remote
@@ -502,18 +516,12 @@ class ControllerNode(Node):
         else:
             if self._epoch is None:               # (the clock is checked: within the tolerance)
                 self._epoch = session_epoch(max(ns, now_ns(self)))
-            pkt = self._pkt
-            pkt.header.stamp = msg.header.stamp
-            pkt.seq = make_seq(self._epoch, self._seq)
-            pkt.send_stamp = msg.header.stamp
-            pkt.position = msg.position
-            pkt.velocity = msg.velocity
-            pkt.acceleration = msg.acceleration
-            pkt.torque = msg.external_torque
-            if self._key is not None:
-                pkt.mac = packet_mac(self._key, self.role, pkt.seq, ns, msg.position, msg.velocity,
-                                     msg.acceleration, msg.external_torque)
-            self.out_pub.publish(pkt)
+            seq = make_seq(self._epoch, self._seq)
+            vectors = (msg.position, msg.velocity, msg.acceleration, msg.external_torque)
+            mac = "" if self._key is None else packet_mac(self._key, self.role, seq, ns, *vectors)
+            st = msg.header.stamp
+            self.out_pub.publish(self._pkt_encoder.encode(st.sec, st.nanosec, self.role, seq, st.sec,
+                                                          st.nanosec, vectors, mac))
             self._seq += 1
             self.counts["packets_sent"] += 1
         remote = self._remote_sample(ns)
@@ -590,6 +598,7 @@ class ControllerNode(Node):
                   "skipped_samples": self.skips.skipped, "input_depth": self.input_depth,
                   "estimates_malformed": self.skips.malformed,
                   "last_malformed_estimate": self.skips.last_malformed,
+                  "last_malformed_packet": self.last_malformed_packet,
                   "device_ready": self._ready, **self.counts, **self.pkt_gate.counts(),
                   **{"estimates_" + k: v for k, v in self.est_gate.rejected.as_dict().items()},
                   "session_epoch": -1 if self._epoch is None else self._epoch,

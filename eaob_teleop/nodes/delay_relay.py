@@ -10,9 +10,11 @@ Topics (absolute):
 - sub ``/master/outbound`` -> forward channel -> pub ``/slave/inbound``;
   sub ``/slave/outbound`` -> backward channel -> pub ``/master/inbound``
   (eaob_teleop_msgs/TeleopPacket). A packet enters its channel at its ``send_stamp`` and is
-  forwarded unchanged except ``header.stamp``, which becomes the delivery time. Dropped at the
+  forwarded unchanged except ``header.stamp``, which becomes the delivery time: its serialized
+  bytes as they came (raw subscription, checked through :func:`eaob_teleop.bag.cdr.decode_packet`)
+  with the stamp's 8 bytes replaced (:func:`~eaob_teleop.bag.cdr.restamp`). Dropped at the
   input and counted per direction (``<direction>_rejected_<why>`` on /diagnostics), so garbage
-  never enters (or holds up) a FIFO channel: a send stamp ahead of the node clock by more than
+  never enters (or holds up) a FIFO channel: a payload that is no TeleopPacket (``malformed``), a send stamp ahead of the node clock by more than
   ``future_tolerance_s`` (it would hold every later packet) or older than ``max_send_age_s``, a
   seq without a valid session epoch (:func:`eaob_teleop.safety.split_seq`), arrays of the wrong
   length (the scenario model's n; without a scenario: unequal lengths), non-finite or outside
@@ -66,6 +68,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from eaob_teleop_msgs.msg import RelayStats, TeleopPacket
 
+from ..bag.cdr import MalformedCdrError, decode_packet, restamp
 from ..scenario import assemble, load_scenario
 from ..network import Link, Packet
 from ..safety import (MAX_EPOCH, PhysicalBounds, check_fields, prepare_bounds, split_seq,
@@ -152,13 +155,15 @@ class DelayRelayNode(Node):
         self.lockstep = bool(self.get_parameter("use_sim_time").value)
         lock_use_sim_time(self)
         #: per direction: packets dropped at the input, by reason
-        self.rejected = {name: {"future": 0, "stale": 0, "seq": 0, "fields": 0} for name in DIRECTIONS}
+        self.rejected = {name: {"malformed": 0, "future": 0, "stale": 0, "seq": 0, "fields": 0}
+                         for name in DIRECTIONS}
         self.last_rejection = ""
         self.channels = {name: getattr(self.link, attr) for name, (attr, _, _) in DIRECTIONS.items()}
         self.pubs = {name: self.create_publisher(TeleopPacket, dst, 100)
                      for name, (_, _, dst) in DIRECTIONS.items()}
         for name, (_, src, _) in DIRECTIONS.items():
-            self.create_subscription(TeleopPacket, src, lambda m, d=name: self._on_packet(d, m), 100)
+            self.create_subscription(TeleopPacket, src, lambda m, d=name: self._on_packet(d, m), 100,
+                                     raw=True)
         self.stats_pub = self.create_publisher(RelayStats, "/relay/stats", 10)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.now_ns = 0                             # the latest delivery time used (node clock)
@@ -183,7 +188,13 @@ class DelayRelayNode(Node):
         return (ns - self.base_ns) / 1e9
 
     @guarded
-    def _on_packet(self, direction: str, msg: TeleopPacket) -> None:
+    def _on_packet(self, direction: str, data: bytes) -> None:
+        try:
+            msg = decode_packet(data)
+        except MalformedCdrError as exc:
+            self.rejected[direction]["malformed"] += 1
+            self.last_rejection = f"{direction}: not a TeleopPacket: {exc}"
+            return
         send_ns = _ns(msg.send_stamp)
         problem = stamp_problem(send_ns, now_ns(self), self._tol_ns, self._max_age_ns)
         if problem is not None:                       # a future one would hold its FIFO for good
@@ -202,7 +213,7 @@ class DelayRelayNode(Node):
             self.last_rejection = f"{direction}: seq {msg.seq}: {problem[1]}"
             return
         t_send = self._s(send_ns)
-        self.channels[direction].send(Packet(int(msg.seq), t_send, {"msg": msg}), t_send)
+        self.channels[direction].send(Packet(int(msg.seq), t_send, {"msg": data}), t_send)
         if not self.lockstep:                       # already due (zero delay): at once
             self.deliver(self.get_clock().now().nanoseconds)
 
@@ -217,9 +228,7 @@ class DelayRelayNode(Node):
         for direction, ch in self.channels.items():
             pub = self.pubs[direction]
             for p in ch.receive(t):
-                m = p.data["msg"]
-                m.header.stamp.sec, m.header.stamp.nanosec = sec, nsec
-                pub.publish(m)
+                pub.publish(restamp(p.data["msg"], sec, nsec))
                 count += 1
         return count
 

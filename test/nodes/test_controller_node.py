@@ -579,3 +579,32 @@ def test_malformed_estimate_payloads_are_counted_and_never_answered(harness):
     values = _values(harness.diagnostics())
     assert values["estimates_malformed"] == str(len(garbage))
     assert values["last_malformed_estimate"].startswith("estimate: ")
+
+
+def test_inbound_payloads_that_are_no_packet_are_counted_and_never_used(harness):
+    """Bytes on ``inbound`` that are no TeleopPacket (the subscription is raw): counted
+    (packets_malformed, the reason in last_malformed_packet), never reach the packet gate, no
+    callback error; a genuine packet after them is accepted."""
+    from rclpy.serialization import serialize_message
+
+    harness.clock(1 * MS)
+    msg = TeleopPacket()
+    _stamp(msg.header.stamp, 1 * MS)
+    _stamp(msg.send_stamp, 1 * MS)
+    d = remote_data(0)
+    msg.position, msg.velocity = list(d["q"]), list(d["qd"])
+    msg.acceleration, msg.torque = list(d["qdd"]), list(d["torque"])
+    good = serialize_message(msg)
+    garbage = [b"", b"\x00\x01\x00\x00", good[:30], good[:-40], b"\x00\x00" + good[2:],
+               b"\x00\x07" + good[2:], bytes(range(256))]
+    for data in garbage:
+        harness.in_pub.publish(data)
+    c = harness.node.counts
+    harness.spin_until(lambda: c["packets_malformed"] == len(garbage))
+    gate = harness.node.pkt_gate
+    assert gate.accepted == 0 and gate.rejected_total == 0 and harness.node._remote is None
+    assert not getattr(harness.node, "callback_errors", {})
+    harness.packet(0, 1 * MS, d)                               # a genuine one: accepted
+    values = _values(harness.diagnostics())
+    assert values["packets_malformed"] == str(len(garbage))
+    assert values["last_malformed_packet"].startswith("inbound: ")

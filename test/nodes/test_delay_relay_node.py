@@ -222,8 +222,9 @@ def test_packets_stamped_off_the_clock_are_dropped_and_counted():
         h.send("slave_to_master", 2, 6_000 * MS)                    # the next genuine one
         h.tick(6_002 * MS)
         assert [m.seq for m in h.got["slave_to_master"]] == [0, 2]
-        assert h.node.rejected == {"master_to_slave": {"future": 2, "stale": 0, "seq": 1, "fields": 0},
-                                   "slave_to_master": {"future": 0, "stale": 1, "seq": 0, "fields": 0}}
+        assert h.node.rejected == {
+            "master_to_slave": {"malformed": 0, "future": 2, "stale": 0, "seq": 1, "fields": 0},
+            "slave_to_master": {"malformed": 0, "future": 0, "stale": 1, "seq": 0, "fields": 0}}
         assert "stale" in h.node.last_rejection
         # use_sim_time cannot change on the running relay
         client = AsyncParameterClient(h.h, "/delay_relay")
@@ -241,6 +242,48 @@ def test_packets_stamped_off_the_clock_are_dropped_and_counted():
         assert values["master_to_slave_rejected_future"] == "2"
         assert values["slave_to_master_rejected_stale"] == "1"
         assert values["master_to_slave_rejected_seq"] == "1"
+    finally:
+        h.close()
+
+
+def test_payloads_that_are_no_packet_are_counted_and_packets_go_on_byte_for_byte():
+    """Bytes on an outbound topic that are no TeleopPacket (the subscription is raw): counted as
+    ``malformed`` per direction, never in a channel, no callback error. A genuine packet goes on
+    with its serialized bytes unchanged but the header stamp (the delivery time)."""
+    from rclpy.serialization import serialize_message
+
+    h = Harness(use_sim_time=True, delay_forward_s=0.002, delay_backward_s=0.002)
+    raw: list = []
+    h.h.create_subscription(TeleopPacket, "/slave/inbound", raw.append, 100, raw=True)
+    try:
+        h.tick(10 * MS)
+        h.spin_until(lambda: h.node.get_clock().now().nanoseconds == 10 * MS)
+        msg = TeleopPacket()
+        msg.seq = 3
+        _set(msg.send_stamp, 10 * MS)
+        _set(msg.header.stamp, 10 * MS)
+        msg.position = [0.1, 0.5, -0.5]
+        msg.velocity = msg.acceleration = msg.torque = [0.25] * 3
+        msg.header.frame_id = "master"
+        msg.mac = "ab" * 32
+        good = serialize_message(msg)
+        garbage = [b"", b"\x00\x01\x00\x00", good[:40], good[:-70], b"\x00\x00" + good[2:],
+                   b"\x00\x07" + good[2:], bytes(range(256))]
+        for data in garbage:
+            h.out["master_to_slave"].publish(data)
+        h.spin_until(lambda: h.node.rejected["master_to_slave"]["malformed"] == len(garbage))
+        assert h.node.channels["master_to_slave"].stats.sent == 0
+        assert "not a TeleopPacket" in h.node.last_rejection
+        h.out["master_to_slave"].publish(good)
+        h.spin_until(lambda: h.node.channels["master_to_slave"].stats.sent == 1)
+        h.tick(12 * MS)
+        h.spin_until(lambda: len(raw) == 1 and len(h.got["master_to_slave"]) == 1)
+        out = raw[0]
+        assert out[:4] == good[:4] and out[12:len(good)] == good[12:]
+        got = h.got["master_to_slave"][0]
+        assert _ns(got.header.stamp) == 12 * MS and got.seq == 3 and got.mac == "ab" * 32
+        assert list(got.torque) == [0.25] * 3
+        assert not getattr(h.node, "callback_errors", {})
     finally:
         h.close()
 
