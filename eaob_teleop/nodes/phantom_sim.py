@@ -95,7 +95,7 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from ..bag.cdr import JointStateEncoder, decode_joint_state
+from ..bag.cdr import JointStateEncoder, decode_joint_state, encode_clock
 from ..scenario import Scenario, assemble, load_scenario
 from ..safety import stamp_problem
 from .runtime import (SkipCounter, accept_cli_values, callback_error_values, declare_from_scenario,
@@ -425,9 +425,7 @@ class PhantomSimNode(Node):
     # --- lockstep ---------------------------------------------------------------------
     def _lockstep_publish(self, k: int) -> None:
         t_ns = k * self.dt_ns
-        clk = ClockMsg()
-        clk.clock.sec, clk.clock.nanosec = divmod(t_ns, 1_000_000_000)
-        self.clock_pub.publish(clk)
+        self.clock_pub.publish(encode_clock(t_ns))   # CDR bytes (bag.cdr), the Clock message
         self._deadline_ns = (self._wall.now().nanoseconds
                              + int(self.get_parameter("lockstep_timeout_s").value * 1e9))
         if self._wait_relay:
