@@ -100,6 +100,20 @@ _PROGRESS = re.compile(r"lockstep: (\d+) of (\d+) steps \((\d+) steps/s")
 ROOT = Path(__file__).resolve().parents[2]
 
 
+PROBE_NODE = "_lockstep_bench_probe"
+
+
+def _probe_sees_step_0(procs: list) -> list:
+    """The graph's processes with phantom_sim (the last node of the last process, as
+    graph_processes orders them) holding step 0 until the probe subscribes to /clock: the
+    simulator waits only for the /clock readers it has discovered, and a probe discovered late
+    would miss the first steps."""
+    last = procs[-1]
+    if not last.nodes or last.nodes[-1] != "/phantom_sim":
+        raise ValueError(f"graph processes: phantom_sim is not the last node ({last.nodes})")
+    return [*procs[:-1], last._replace(argv=(*last.argv, "-p", f"lockstep_wait_clock_readers:=[{PROBE_NODE}]"))]
+
+
 class _ClockProbe(_Probe):
     """graph.py's probe (its graph queries, spin and close), subscribed to ``/clock`` (the wall
     receipt time of the first and the last step) and ``/diagnostics`` only."""
@@ -114,7 +128,7 @@ class _ClockProbe(_Probe):
 
         self._rclpy = rclpy
         self.ctx = _init_context(rclpy, domain)
-        self.node = rclpy.create_node("_lockstep_bench_probe", context=self.ctx)
+        self.node = rclpy.create_node(PROBE_NODE, context=self.ctx)
         self.ex = make_executor("events", context=self.ctx)
         self.ex.add_node(self.node)
         self.diags: dict[str, dict[str, str]] = {}
@@ -286,8 +300,8 @@ def bench_lockstep_config(steps: int = 4000, scenario: str = "thesis_5_4_3", *, 
     work = _work_dir(keep_dir)
     shutil.rmtree(work / SESSION, ignore_errors=True)
     domain = int(os.environ.get("ROS_DOMAIN_ID", 0)) if domain_id is None else domain_id
-    procs = graph_processes(config, scenario, mode="lockstep", bag_dir=str(work), session=SESSION,
-                            max_steps=steps)
+    procs = _probe_sees_step_0(graph_processes(config, scenario, mode="lockstep", bag_dir=str(work),
+                                               session=SESSION, max_steps=steps))
     load_start = os.getloadavg()[0]
     log_path = work / "graph.log"
     t_start = time.monotonic()

@@ -224,6 +224,10 @@ class PhantomSimNode(Node):
         self.declare_parameter("lockstep_wait_recorder", False, ParameterDescriptor(
             description="lockstep: with lockstep_wait_graph, also wait for the recorder (see there)",
             **ro))
+        self.declare_parameter("lockstep_wait_clock_readers", [""], ParameterDescriptor(
+            description="lockstep: before step 0 also wait until a node of each of these names "
+                        "subscribes to /clock (e.g. a benchmark's measuring probe, which must see "
+                        "step 0); empty: none", **ro))
         self.declare_parameter("lockstep_wait_relay", False, ParameterDescriptor(
             description="lockstep: publish sample k only once the delay_relay has delivered the "
                         "packets due at t_k (its /relay/tick k after /clock k), so that every "
@@ -498,6 +502,9 @@ class PhantomSimNode(Node):
         if self.count_publishers("/relay/tick") == 0 and (
                 self._wait_relay or any(i.node_name != "recorder"
                                         for i in self.get_subscriptions_info_by_topic("/relay/tick"))):
+            return False
+        wanted = {n for n in self.get_parameter("lockstep_wait_clock_readers").value if n}
+        if wanted and not wanted <= {i.node_name for i in self.get_subscriptions_info_by_topic("/clock")}:
             return False
         if not self.get_parameter("lockstep_wait_graph").value:
             return True

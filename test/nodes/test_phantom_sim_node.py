@@ -412,3 +412,27 @@ def test_malformed_torque_payloads_are_counted_and_never_applied(scenario_file):
         assert values["last_torque_malformed"].startswith("slave/hw/torque: ")
     finally:
         h.close()
+
+
+def test_lockstep_step_0_waits_for_the_named_clock_readers(scenario_file):
+    """``lockstep_wait_clock_readers``: no /clock (step 0) until a node of each name subscribes
+    to /clock; then every step from 0 on reaches it (what eaob-bench lockstep's probe needs)."""
+    N = 6
+    h = Harness({"scenario": str(scenario_file), "role": "both", "mode": "lockstep", "max_steps": N,
+                 "lockstep_start_delay_s": 0.0, "lockstep_wait_clock_readers": ["late_probe"]})
+    probe = None
+    try:
+        h.settle(50)                                          # ~0.5 s: everything else is up
+        assert h.clock == [] and h.sim.k < 0 and not h.sim.finished
+        probe = rclpy.create_node("late_probe", context=h.ctx)
+        got: list[int] = []
+        probe.create_subscription(ClockMsg, "/clock",
+                                  lambda m: got.append(m.clock.sec * 1_000_000_000 + m.clock.nanosec), 10)
+        h.ex.add_node(probe)
+        h.spin_until(lambda: h.sim.finished and len(got) == N, timeout=20.0)
+        assert got == h.clock == [k * 1_000_000 for k in range(N)]
+    finally:
+        if probe is not None:
+            h.ex.remove_node(probe)
+            probe.destroy_node()
+        h.close()
