@@ -332,7 +332,8 @@ class BilateralLaw:
     def safe_torque(self, est) -> np.ndarray:
         """Gravity compensation plus damping, ``g(q_hat, theta_hat) - B qd_hat``: the output with
         no (or a too old) remote packet."""
-        return self.model.gravity(est.q, est.theta) - self._safe_B @ est.qd
+        # ndarray.dot: matmul's cblas_dgemv call for a C-contiguous (n, n) B, the same bits
+        return self.model.gravity(est.q, est.theta) - self._safe_B.dot(est.qd)
 
     def _torque(self, est, remote: RemoteSample, t: float) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
@@ -357,7 +358,7 @@ class BilateralLaw:
         """
         t = float(t)
         was_called, self._called = self._called, True
-        limit = self.packet_age_limit
+        limit = self.max_age_s if self.max_age_s is not None else self.link_timeout_s  # packet_age_limit
         if remote is not None and limit is not None and remote.age_s > limit:
             remote = None
         if remote is None or not getattr(est, "healthy", True):

@@ -99,6 +99,7 @@ class DelayedForcePosition(BilateralLaw):
         s = "m" if self.is_master else "s"
         self.K = self._gain(f"K{s}", K)
         self.P = self._gain(f"P{s}", P)
+        self._neg_K = -self.K                 # -K of (4.27)'s -K qd (negation is exact)
         self.variant = _choice("variant", variant, VARIANTS, prefix=prefix)
         self.eps = _number("eps", eps, prefix=prefix, minimum=0.0)
         self.compensate_friction = bool(compensate_friction)
@@ -142,13 +143,17 @@ class DelayedForcePosition(BilateralLaw):
             old = self._qd_hist[0]
             self._qd_hist.append(np.array(est.qd, dtype=float))
             est = replace(est, qd=old, tf=est.vc * np.sign(old) + est.vv * old)
-        return super().torque(est, remote, t)
+        return BilateralLaw.torque(self, est, remote, t)
 
     __call__ = torque
 
     def _torque(self, est, remote: RemoteSample, t: float) -> np.ndarray:
-        tau = (-self.K @ est.qd - self.P @ (est.q - remote.q)                # (4.27a/b) P+d
-               + self.model.gravity(est.q, est.theta))
+        # (4.27a/b) P+d: -K qd - P (q - q_r) + g. ndarray.dot is matmul's cblas_dgemv call for a
+        # C-contiguous (n, n) gain and an (n,) vector (the same bits, less dispatch), and the
+        # in-place -= / += are the same IEEE operations on the new array as (a - b) + c
+        tau = self._neg_K.dot(est.qd)
+        tau -= self.P.dot(est.q - remote.q)
+        tau += self.model.gravity(est.q, est.theta)
         if self.variant == "printed":
             if self.is_master:
                 Th = -est.te                                                  # T_h_hat(t)
@@ -158,7 +163,7 @@ class DelayedForcePosition(BilateralLaw):
                 tau = tau + est.te                                            # (4.27b)
             return tau
         if self.compensate_friction:
-            tau = tau + est.tf
+            tau += est.tf
         if self.variant == "pd_reflection":
             if self.is_master:
                 tau = tau - self.reflection_gain * remote.torque              # -T_e_hat(t - t2)
