@@ -142,13 +142,18 @@ def _packet(k: int, tk: float, e, Packet):
 def _estimate_problem(side: str, e, bound: float, tk: float) -> str:
     """Why the estimate ``e`` stops the run ("" if it does not): non-finite or unhealthy, or
     |q_hat| above the divergence bound."""
-    q = e.q
-    if q.ndim == 1 and q.size and e.qd.ndim == 1 and e.te.ndim == 1 and e.theta.ndim == 1:
+    q, qd, te, theta = e.q, e.qd, e.te, e.theta
+    if q.ndim == 1 and q.size and qd.ndim == 1 and te.ndim == 1 and theta.ndim == 1:
         # _finite's sums on the lists (the same additions in the same order), then max |q|
         ql = q.tolist()
-        ok = e.healthy and math.isfinite(sum(ql) + sum(e.qd.tolist()) + sum(e.te.tolist())
-                                         + sum(e.theta.tolist()))
-        big = max(map(abs, ql)) if ok else 0.0
+        ok = e.healthy and math.isfinite(sum(ql) + sum(qd.tolist()) + sum(te.tolist())
+                                         + sum(theta.tolist()))
+        if ok:
+            # max |q_i| > bound, as max(q) > bound or min(q) < -bound (q is finite here)
+            hi, lo = max(ql), min(ql)
+            big = hi if hi >= -lo else -lo
+        else:
+            big = 0.0
     else:
         ok = e.healthy and _finite(e.q, e.qd, e.te, e.theta)
         big = float(np.max(np.abs(q))) if ok else 0.0
@@ -174,28 +179,39 @@ class _SideRun:
         a["q_d"] = np.full((N, n), np.nan)
         a["remote_age"] = np.full(N, np.nan)
         a["remote_seq"] = np.full(N, -1, dtype=np.int64)
+        # the recorded arrays this loop fills row by row (bound once, not looked up per sample)
+        self._rows = (a["q"], a["qd"], a["y"], a["tau"])
+        self._remote_rows = (a["q_d"], a["remote_age"], a["remote_seq"])
         self.tau_prev = np.zeros(n)
 
     def record(self, k: int, q, qd, y, tau, est, remote, latest) -> None:
-        a = self.rec.a
-        a["q"][k] = q
-        a["qd"][k] = qd
-        a["y"][k] = y
-        a["tau"][k] = tau
+        rq, rqd, ry, rtau = self._rows
+        rq[k] = q
+        rqd[k] = qd
+        ry[k] = y
+        rtau[k] = tau
         self.rec.estimate(k, est)
         if remote is not None:
-            a["q_d"][k] = remote.q
-            a["remote_age"][k] = remote.age_s
-            a["remote_seq"][k] = latest[0].seq
+            rqd_d, rage, rseq = self._remote_rows
+            rqd_d[k] = remote.q
+            rage[k] = remote.age_s
+            rseq[k] = latest[0].seq
 
 
 def _step_all(runs, k: int, tk: float, dt: float, bound: float, Packet, RemoteSample) -> tuple[list, str]:
     """Sample k on every side: measure, estimate, send, receive, torque. Returns the torques
     and "" or why the run stops at k."""
-    states = [(r.plant.q, r.plant.qd) for r in runs]
-    ys = [r.encoder.measure(q) for r, (q, _) in zip(runs, states)]
+    # one pass per stage over the sides (the order of the stages is the causal order above)
+    states = []
+    ys = []
+    for r in runs:
+        q = r.plant.q
+        states.append((q, r.plant.qd))
+        ys.append(r.encoder.measure(q))
+    ests = []
     try:
-        ests = [r.estimator.step(y, r.tau_prev, dt) for r, y in zip(runs, ys)]
+        for r, y in zip(runs, ys):
+            ests.append(r.estimator.step(y, r.tau_prev, dt))
     except NUMERIC_ERRORS as exc:
         return [], f"estimator raised {type(exc).__name__}: {exc} at t = {tk:.4f} s"
     for r, e in zip(runs, ests):
@@ -206,8 +222,17 @@ def _step_all(runs, k: int, tk: float, dt: float, bound: float, Packet, RemoteSa
     for r, e in zip(runs, ests):
         if not r.outbox.send(_packet(k, tk, e, Packet), tk):
             r.lost.append(k)
-    latest = [r.inbox.latest(tk) for r in runs]
-    remotes = [_remote(lat, RemoteSample) for lat in latest]
+    latest = []
+    remotes = []
+    for r in runs:
+        lat = r.inbox.latest(tk)
+        latest.append(lat)
+        packet = lat[0]                        # _remote(lat, RemoteSample), inline
+        if packet is None:
+            remotes.append(None)
+        else:
+            d = packet.data
+            remotes.append(RemoteSample(d["q"], d["qd"], d["qdd"], d["torque"], float(lat[1])))
     taus = [r.law.torque(e, rem, tk) for r, e, rem in zip(runs, ests, remotes)]
     if not _finite2(*taus):
         return [], f"control torque non-finite at t = {tk:.4f} s"

@@ -25,19 +25,24 @@ class Recorder:
         self._pd = None
         self._td = None
         self._inn = None
+        # the per-sample arrays of estimate(), bound once (not looked up by name every sample)
+        self._est_rows = tuple(self.a[f] for f in ("est_q", "est_qd", "est_qdd", "est_te", "est_tf",
+                                                   "est_theta", "est_vv", "est_vc", "est_nis",
+                                                   "est_contact"))
 
     def estimate(self, k: int, est) -> None:
         a = self.a
-        a["est_q"][k] = est.q
-        a["est_qd"][k] = est.qd
-        a["est_qdd"][k] = est.qdd
-        a["est_te"][k] = est.te
-        a["est_tf"][k] = est.tf
-        a["est_theta"][k] = est.theta
-        a["est_vv"][k] = est.vv
-        a["est_vc"][k] = est.vc
-        a["est_nis"][k] = est.nis
-        a["est_contact"][k] = est.contact
+        r_q, r_qd, r_qdd, r_te, r_tf, r_theta, r_vv, r_vc, r_nis, r_contact = self._est_rows
+        r_q[k] = est.q
+        r_qd[k] = est.qd
+        r_qdd[k] = est.qdd
+        r_te[k] = est.te
+        r_tf[k] = est.tf
+        r_theta[k] = est.theta
+        r_vv[k] = est.vv
+        r_vc[k] = est.vc
+        r_nis[k] = est.nis
+        r_contact[k] = est.contact
         pd = est.p_diag
         if self._pd is None:
             self._pd = a["est_p_diag"] = np.full((self.T, len(pd)), np.nan)
