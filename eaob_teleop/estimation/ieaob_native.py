@@ -158,7 +158,7 @@ class CompiledSteps:
         n = obs.n
         flat = lin.flat
         if flat is not None and flat.size == self._lin.size:
-            self._lin[:] = flat                                   # one copy (models' packed layout)
+            self._lin[...] = flat                                 # one copy (models' packed layout)
         else:
             lp = self._lin_parts
             lp[0][:] = lin.qdd
@@ -166,8 +166,8 @@ class CompiledSteps:
             lp[2][:] = lin.dtau_dq.ravel()
             lp[3][:] = lin.dtau_dqd.ravel()
             lp[4][:] = lin.Y.T.ravel()                            # Y column by column
-        self._qbuf[:] = qvec
-        self._ybuf[:] = y
+        self._qbuf[...] = qvec           # [...] = : the same copy as [:] =, a little cheaper
+        self._ybuf[...] = y
         p = obs.layout.params
         p0, p1 = (p.start, p.stop) if frozen else (0, 0)
         if obs.form == "standard":
@@ -197,8 +197,8 @@ class CompiledSteps:
     def _inputs(self, y, tau):
         """y, tau and this step's diagonal Q into the fused kernel's buffers; the contact detector."""
         obs = self._obs
-        self._ybuf[:] = y
-        self._taubuf[:] = tau
+        self._ybuf[...] = y              # [...] = : the same copy as [:] =, a little cheaper
+        self._taubuf[...] = tau
         c = obs.contact
         k = self._qkey                 # this step's diagonal Q into the kernel's buffer, if it changed
         qd = obs._Q_diag

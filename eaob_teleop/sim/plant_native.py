@@ -100,6 +100,10 @@ class PlantKernel:
         self._te_buf = np.zeros(3 * n)                # q qd -> T_e of plant_env_te
         self._te_addr = self._te_buf.ctypes.data
         self._sbuf = np.zeros(3 * n + 2)              # q qd tau_c t dt of plant_step_tbl
+        # its q, qd, tau_c parts as views (step fills them with view[...] = v: the same copy,
+        # without building the slice on every call)
+        self._sq, self._sqd, self._stau = (self._sbuf[0:n], self._sbuf[n:2 * n],
+                                          self._sbuf[2 * n:3 * n])
         self._tbl = np.array([self._sbuf.ctypes.data, self._par.ctypes.data, self._ep.ctypes.data,
                               et, substeps, self._model], dtype=np.int64)
         self._tbl_addr = self._tbl.ctypes.data
@@ -109,9 +113,9 @@ class PlantKernel:
         """One control period from (q, qd) with ``tau_c`` held: (q, qd, tau_c as float64), three
         disjoint views of one new array."""
         n, buf = self._n, self._sbuf
-        buf[0:n] = q
-        buf[n:2 * n] = qd
-        buf[2 * n:3 * n] = tau_c          # float64 whatever tau_c's dtype, as np.array(.., float)
+        self._sq[...] = q
+        self._sqd[...] = qd
+        self._stau[...] = tau_c           # float64 whatever tau_c's dtype, as np.array(.., float)
         buf[3 * n] = t
         buf[3 * n + 1] = dt
         self._step_tbl(self._tbl_addr)

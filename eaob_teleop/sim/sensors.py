@@ -57,6 +57,7 @@ class Encoder:
         self._std = np.sqrt(self.noise_var)
         self._noisy = bool(np.any(self.noise_var > 0))
         self._shape = (n,)
+        self._z = np.empty(n)           # the noise draw's buffer (measure)
 
     def quantize(self, q) -> np.ndarray:
         """Round ``q`` to the nearest count (joints with resolution 0 pass unchanged)."""
@@ -83,7 +84,8 @@ class Encoder:
             y = self.quantize(q)
         if self._noisy:
             # one draw of n standard normals per sample: same sequence for every observer
-            z = self.rng.standard_normal(self.n)
+            # (standard_normal(out=) draws the same numbers as standard_normal(n), into a buffer)
+            z = self.rng.standard_normal(out=self._z)
             z *= self._std
             y += z
         return y
