@@ -486,7 +486,8 @@ class IEAOB(Estimator):
             q=q, qd=qd, qdd=self._last_qdd, te=te,
             tf=vc * np.sign(qd) + vv * qd,                        # (3.18)
             theta=theta, vv=vv, vc=vc,
-            te_derivs=x[self._s_derivs].reshape(self.order - 1, self.n),
+            te_derivs=(x[self._s_derivs].reshape(self.order - 1, self.n) if self.order > 1
+                       else self._no_derivs),            # IEAOB-1: the empty (0, n), as the fused step
             p_diag=p_diag, innovation=self._last_innov, nis=self._last_nis,
             contact=bool(self.contact is not None and self.contact.in_contact),
             healthy=self.healthy,

@@ -83,6 +83,8 @@ class CompiledSteps:
                              addr(self._qbuf), addr(self._rdiag), addr(self._ybuf),
                              addr(self._lin), addr(self._fixed), addr(self._out), addr(self._work),
                              addr(self._unit)]
+        p = L.params                    # the parameter states (step's frozen range), built once
+        self._params01 = (p.start, p.stop)
         self.fused = 0
         self.slices = None
         self._setup_fused()
@@ -168,8 +170,7 @@ class CompiledSteps:
             lp[4][:] = lin.Y.T.ravel()                            # Y column by column
         self._qbuf[...] = qvec           # [...] = : the same copy as [:] =, a little cheaper
         self._ybuf[...] = y
-        p = obs.layout.params
-        p0, p1 = (p.start, p.stop) if frozen else (0, 0)
+        p0, p1 = self._params01 if frozen else (0, 0)    # obs.layout.params (a frozen layout)
         if obs.form == "standard":
             a = self._addr_std
             a[2] = dt
