@@ -68,7 +68,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from eaob_teleop_msgs.msg import RelayStats, TeleopPacket
 
-from ..bag.cdr import MalformedCdrError, decode_packet, restamp
+from ..bag.cdr import MalformedCdrError, decode_packet, encode_clock, restamp
 from ..scenario import assemble, load_scenario
 from ..network import Link, Packet
 from ..safety import (MAX_EPOCH, PhysicalBounds, check_fields, prepare_bounds, split_seq,
@@ -254,8 +254,9 @@ class DelayRelayNode(Node):
     @guarded
     def _on_clock(self, msg: ClockMsg) -> None:
         self.ticks += 1
-        self.deliver(_ns(msg.clock))
-        self.tick_pub.publish(msg)
+        t_ns = _ns(msg.clock)
+        self.deliver(t_ns)
+        self.tick_pub.publish(encode_clock(t_ns))     # the Clock message, as CDR bytes
 
     @guarded
     def _on_timer(self) -> None:
