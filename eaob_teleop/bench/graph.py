@@ -217,22 +217,33 @@ def bench_graph_config(seconds: float = 10.0, scenario: str = "thesis_5_4_3", *,
     work, session = _work_dir(keep_dir), "graph"
     domain = int(os.environ.get("ROS_DOMAIN_ID", 0)) if domain_id is None else domain_id
     procs = graph_processes(config, scenario, bag_dir=str(work), session=session, max_steps=max_steps)
-    with open(work / "graph.log", "w", encoding="utf-8") as logf:
-        sup = Supervisor("graph", env={**child_env(), "ROS_DOMAIN_ID": str(domain)},
-                         stop_timeout_s=STOP_TIMEOUT_S, output=logf, log=say, log_argv=False)
-        probe = _Probe(domain, self_gated=config in SELF_GATED)
-        try:
-            _start_graph(sup, probe, procs, config in SELF_GATED, seconds, startup_timeout_s, say)
-            samples = _run_until_torque_stops(probe, {n: p.pid for n, p in sup.started}, seconds,
-                                              startup_timeout_s)
-            _drain_diagnostics(probe)
-        finally:
-            sup.stop_all()
-            probe.close()
-    return {"config": config, "scenario": scenario, "seconds": seconds, "dt": cfg.dt, "native": native.status(),
-            **_figures(probe, samples, {n: p.pid for n, p in sup.started}, work / session, cfg.dt, max_steps),
-            "exit_codes": {name: p.returncode for name, p in sup.started},
-            "bag": str(work / session), "log": str(work / "graph.log"), "cpus": os.cpu_count()}
+    failed = True
+    try:
+        with open(work / "graph.log", "w", encoding="utf-8") as logf:
+            sup = Supervisor("graph", env={**child_env(), "ROS_DOMAIN_ID": str(domain)},
+                             stop_timeout_s=STOP_TIMEOUT_S, output=logf, log=say, log_argv=False)
+            probe = _Probe(domain, self_gated=config in SELF_GATED)
+            try:
+                _start_graph(sup, probe, procs, config in SELF_GATED, seconds, startup_timeout_s, say)
+                samples = _run_until_torque_stops(probe, {n: p.pid for n, p in sup.started}, seconds,
+                                                  startup_timeout_s)
+                _drain_diagnostics(probe)
+            finally:
+                sup.stop_all()
+                probe.close()
+        out = {"config": config, "scenario": scenario, "seconds": seconds, "dt": cfg.dt,
+               "native": native.status(),
+               **_figures(probe, samples, {n: p.pid for n, p in sup.started}, work / session, cfg.dt, max_steps),
+               "exit_codes": {name: p.returncode for name, p in sup.started},
+               "bag": str(work / session) if keep_dir else None,
+               "log": str(work / "graph.log") if keep_dir else None, "cpus": os.cpu_count()}
+        failed = False
+        return out
+    finally:
+        if failed:
+            say(f"{config}: failed; the nodes' log and the bag are in {work}")
+        elif not keep_dir:                   # the figures are read: the temporary folder goes
+            shutil.rmtree(work, ignore_errors=True)
 
 
 def _work_dir(keep_dir: str | None) -> Path:

@@ -44,14 +44,21 @@ def test_graph_bench_reports_the_design_keys(tmp_path):
     assert (tmp_path / "run" / "separate" / "graph").is_dir() and (tmp_path / "run" / "composed" / "graph").is_dir()
 
 
-def test_graph_bench_all_and_split_configurations(tmp_path):
+def test_graph_bench_all_and_split_configurations(tmp_path, monkeypatch):
     """--config all,split: every node in one process, and two processes pinned to one CPU each;
     the DESIGN keys of each, the simulator's own latency (one figure per torque it received) and
-    the probe's beside it."""
+    the probe's beside it. Without --keep each configuration's temporary folder is removed once
+    its figures are read."""
+    import tempfile
+
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
     out = tmp_path / "bench.json"
-    assert bench_main(["graph", "--seconds", "2", "--config", "all,split", "--keep", str(tmp_path / "run"),
-                       "--json", str(out)]) == 0
+    assert bench_main(["graph", "--seconds", "2", "--config", "all,split", "--json", str(out)]) == 0
+    assert list(tmp.iterdir()) == []
     g = json.loads(out.read_text())["graph"]
+    assert g["all"]["bag"] is None and g["split"]["log"] is None
     assert g["all"]["config"] == "all" and g["split"]["config"] == "split"
     _check_design_keys(g["all"], ("all",))
     _check_design_keys(g["split"], ("recorder+relay", "sim+sites"))
