@@ -275,27 +275,34 @@ def _refused(data) -> str:
     return str(exc.value)
 
 
-def test_malformed_payloads_are_refused_with_a_reason_and_nothing_else():
-    rng = random.Random(5)
-    for m in _joint_states(60, seed=31):
-        data = _js_bytes(m)
+def _fuzz(decode, payloads, rng, garbage_max: int) -> None:
+    """``decode`` refuses every truncation of each payload and its big-endian / XCDR2 forms
+    with a MalformedCdrError naming the encapsulation, and either decodes or refuses (nothing
+    else) the payloads with random bytes flipped and random bytes after a CDR_LE header."""
+    for data in payloads:
         for cut in range(len(data)):                        # every truncation
-            _refused(data[:cut])
-        assert "encapsulation" in _refused(b"\x00\x00" + data[2:])          # big-endian
-        assert "encapsulation" in _refused(b"\x00\x07" + data[2:])          # XCDR2 / garbage
+            with pytest.raises(cdr.MalformedCdrError):
+                decode(data[:cut])
+        for head in (b"\x00\x00", b"\x00\x07"):             # big-endian, XCDR2 / garbage
+            with pytest.raises(cdr.MalformedCdrError, match="encapsulation"):
+                decode(head + data[2:])
         for _ in range(30):                                 # flipped bytes: decoded or refused
             b = bytearray(data)
             for _ in range(rng.randint(1, 4)):
                 b[rng.randrange(4, len(b))] = rng.randrange(256)
             try:
-                cdr.decode_joint_state(bytes(b))
+                decode(bytes(b))
             except cdr.MalformedCdrError:
                 pass
     for _ in range(2000):                                   # garbage after a CDR_LE header
         try:
-            cdr.decode_joint_state(b"\x00\x01\x00\x00" + rng.randbytes(rng.randint(0, 200)))
+            decode(b"\x00\x01\x00\x00" + rng.randbytes(rng.randint(0, garbage_max)))
         except cdr.MalformedCdrError:
             pass
+
+
+def test_malformed_payloads_are_refused_with_a_reason_and_nothing_else():
+    _fuzz(cdr.decode_joint_state, [_js_bytes(m) for m in _joint_states(60, seed=31)], random.Random(5), 200)
     huge = b"\x00\x01\x00\x00" + bytes(8) + struct.pack("<I", 1) + b"\x00" + bytes(3)
     assert "do not fit" in _refused(huge + struct.pack("<I", 2**32 - 1))   # names
     assert "do not fit" in _refused(huge + bytes(4) + struct.pack("<I", 2**31) + bytes(8))
@@ -367,28 +374,7 @@ def test_decode_estimate_reads_rclpys_bytes_as_rclpy_does():
 
 
 def test_malformed_estimates_are_refused_with_a_reason_and_nothing_else():
-    rng = random.Random(6)
-    for m in _estimates(40, seed=42):
-        data = _est_bytes(m)
-        for cut in range(len(data)):                        # every truncation
-            with pytest.raises(cdr.MalformedCdrError):
-                cdr.decode_estimate(data[:cut])
-        for head in (b"\x00\x00", b"\x00\x07"):             # big-endian, XCDR2 / garbage
-            with pytest.raises(cdr.MalformedCdrError, match="encapsulation"):
-                cdr.decode_estimate(head + data[2:])
-        for _ in range(30):                                 # flipped bytes: decoded or refused
-            b = bytearray(data)
-            for _ in range(rng.randint(1, 4)):
-                b[rng.randrange(4, len(b))] = rng.randrange(256)
-            try:
-                cdr.decode_estimate(bytes(b))
-            except cdr.MalformedCdrError:
-                pass
-    for _ in range(2000):                                   # garbage after a CDR_LE header
-        try:
-            cdr.decode_estimate(b"\x00\x01\x00\x00" + rng.randbytes(rng.randint(0, 300)))
-        except cdr.MalformedCdrError:
-            pass
+    _fuzz(cdr.decode_estimate, [_est_bytes(m) for m in _estimates(40, seed=42)], random.Random(6), 300)
 
 
 def test_decode_packet_reads_rclpys_bytes_as_rclpy_does():
@@ -399,28 +385,7 @@ def test_decode_packet_reads_rclpys_bytes_as_rclpy_does():
 
 
 def test_malformed_packets_are_refused_with_a_reason_and_nothing_else():
-    rng = random.Random(7)
-    for m in _packets(40, seed=52):
-        data = _pkt_bytes(m)
-        for cut in range(len(data)):                        # every truncation
-            with pytest.raises(cdr.MalformedCdrError):
-                cdr.decode_packet(data[:cut])
-        for head in (b"\x00\x00", b"\x00\x07"):             # big-endian, XCDR2 / garbage
-            with pytest.raises(cdr.MalformedCdrError, match="encapsulation"):
-                cdr.decode_packet(head + data[2:])
-        for _ in range(30):                                 # flipped bytes: decoded or refused
-            b = bytearray(data)
-            for _ in range(rng.randint(1, 4)):
-                b[rng.randrange(4, len(b))] = rng.randrange(256)
-            try:
-                cdr.decode_packet(bytes(b))
-            except cdr.MalformedCdrError:
-                pass
-    for _ in range(2000):                                   # garbage after a CDR_LE header
-        try:
-            cdr.decode_packet(b"\x00\x01\x00\x00" + rng.randbytes(rng.randint(0, 300)))
-        except cdr.MalformedCdrError:
-            pass
+    _fuzz(cdr.decode_packet, [_pkt_bytes(m) for m in _packets(40, seed=52)], random.Random(7), 300)
     with pytest.raises(cdr.MalformedCdrError, match="mac: no terminating NUL"):
         good = _pkt_bytes(next(_packets(1, seed=53)))
         cdr.decode_packet(good[:-1] + b"x")
