@@ -253,11 +253,24 @@ def test_the_encoders_write_rclpys_message_with_zero_padding(kind):
         same(deserialize_message(ours, typ), m)
 
 
-def test_decode_joint_state_reads_rclpys_bytes_as_rclpy_does():
-    for m in _joint_states(400, seed=21):
-        d = cdr.decode_joint_state(serialize_message(m))   # trailing bytes included
-        _same_js(d, m)
-        assert type(d.position) is tuple and type(d.name) is list
+DECODERS = {"JointState": (cdr.decode_joint_state, _joint_states, _same_js, "position"),
+            "Estimate": (cdr.decode_estimate, _estimates, _same_est, "position"),
+            "TeleopPacket": (cdr.decode_packet, _packets, _same_pkt, "torque")}
+
+
+@pytest.mark.parametrize("kind", sorted(DECODERS))
+def test_the_decoders_read_rclpys_bytes_as_rclpy_does(kind):
+    decode, gen, same, vector = DECODERS[kind]
+    for m in gen(400, seed=21):
+        d = decode(serialize_message(m))                     # trailing bytes included
+        same(d, m)
+        assert type(getattr(d, vector)) is tuple
+    if kind == "JointState":
+        assert type(d.name) is list
+    elif kind == "Estimate":
+        assert type(d.healthy) is bool
+    else:
+        assert type(d.seq) is int
 
 
 def test_strings_read_as_rclpy_reads_them():
@@ -366,22 +379,8 @@ def test_on_the_wire_the_bytes_are_rclpys_and_read_back_as_the_message():
         ctx.try_shutdown()
 
 
-def test_decode_estimate_reads_rclpys_bytes_as_rclpy_does():
-    for m in _estimates(400, seed=41):
-        d = cdr.decode_estimate(serialize_message(m))        # trailing bytes included
-        _same_est(d, m)
-        assert type(d.position) is tuple and type(d.healthy) is bool
-
-
 def test_malformed_estimates_are_refused_with_a_reason_and_nothing_else():
     _fuzz(cdr.decode_estimate, [_est_bytes(m) for m in _estimates(40, seed=42)], random.Random(6), 300)
-
-
-def test_decode_packet_reads_rclpys_bytes_as_rclpy_does():
-    for m in _packets(400, seed=51):
-        d = cdr.decode_packet(serialize_message(m))          # trailing bytes included
-        _same_pkt(d, m)
-        assert type(d.torque) is tuple and type(d.seq) is int
 
 
 def test_malformed_packets_are_refused_with_a_reason_and_nothing_else():
