@@ -187,7 +187,6 @@ class BagPlayer(Node):
         try:
             if opts.delay_s > 0:
                 self._wait_until(time.monotonic() + opts.delay_s, None, stop)
-            t_begin = time.monotonic()
             while opts.loops == 0 or rep.passes < opts.loops:
                 rep.passes += 1
                 # the first chunk is read before the pass's time zero, so its decompression
@@ -195,6 +194,8 @@ class BagPlayer(Node):
                 messages = iter(self.reader.messages(wanted, start_ns=sched.start_ns))
                 first = next(messages, None)
                 pass0 = time.monotonic()
+                if t_begin is None:               # wall_s from the first pass's time zero
+                    t_begin = pass0
                 if self._clock_pub is not None:   # the pass starts at bag time start_ns
                     self._publish_clock(0.0)
                     self._next_clock = pass0 + self._clock_period

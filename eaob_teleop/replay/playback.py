@@ -240,7 +240,8 @@ class PlayReport:
         skipped: bag topic -> messages not published because the type is not available here.
         skipped_reason: bag topic -> why it was skipped.
         passes: passes started (a pass cut short by a stop counts).
-        wall_s: seconds from the first pass's start to the end (the delay excluded).
+        wall_s: seconds from the first pass's time zero to the end (the delay and the reading
+            of its first chunk, which come before it, excluded).
         max_late_s / mean_late_s: how long after its due time a message was published.
         clock_published: /clock messages sent.
         interrupted: stopped by Ctrl-C / SIGTERM before the end.
