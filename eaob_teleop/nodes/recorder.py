@@ -74,15 +74,15 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.type_support import check_is_valid_msg_type
 from rosgraph_msgs.msg import Clock as ClockMsg
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ..bag import BagWriter
 from ..bag import metadata as md
+from ..bag.cdr import MalformedCdrError, decode_clock_ns
 from ..bag.errors import BagError
 from ..bag.writer import BagIOError
-from ..bag.cdr import MalformedCdrError, decode_clock_ns
 from .runtime import accept_cli_values, lock_use_sim_time, publish_diagnostics, run_node
 
 __all__ = ["RecorderNode", "main", "offered_profile"]
@@ -156,7 +156,8 @@ class RecorderNode(Node):
         except BagIOError as exc:  # a full / failing disk at start: run, count, say so
             self._stop(exc, "nothing recorded")
         # receive stamps: without sim time the node clock IS the system clock (RCL_ROS_TIME with
-        # no /clock override = CLOCK_REALTIME), read as time.time_ns() (~0.05 us instead of
+        # no /clock override = CLOCK_REALTIME), so the DDS receive time of the message info
+        # (system clock) is the stamp, time.time_ns() where it is missing (~0.05 us instead of
         # ~3.4 us for clock.now() per message); use_sim_time cannot change on a running node
         self._system_stamps = not self.get_parameter("use_sim_time").value
         self.drains = 0                         # drain timer callbacks that took something
