@@ -594,14 +594,18 @@ def _string_at(data: bytes, o: int, k: int, what: str) -> str:
     return b.decode("utf-8", "replace")
 
 
+def _check_cdr_le(data: bytes, size: int, what: str) -> None:
+    """Refuse a payload shorter than ``size`` bytes or not CDR_LE-encapsulated."""
+    if len(data) < size:
+        raise MalformedCdrError(f"{len(data)} bytes: shorter than {what}")
+    if data[0] != 0 or data[1] != 1:
+        raise MalformedCdrError(f"encapsulation {bytes(data[:2]).hex()}: expected 0001 (CDR_LE)")
+
+
 def _open_payload(data: bytes, what: str) -> tuple[int, int, str, int]:
     """The checked start of a payload whose message begins with a std_msgs/Header: (sec,
     nanosec, frame_id, the offset after it); refused as the decoders below say."""
-    n = len(data)
-    if n < 16:
-        raise MalformedCdrError(f"{n} bytes: shorter than {what}")
-    if data[0] != 0 or data[1] != 1:
-        raise MalformedCdrError(f"encapsulation {bytes(data[:2]).hex()}: expected 0001 (CDR_LE)")
+    _check_cdr_le(data, 16, what)
     sec, nanosec, k = _HEAD.unpack_from(data, 4)
     return sec, nanosec, _string_at(data, 16, k, "header.frame_id"), 16 + k
 
@@ -656,18 +660,15 @@ def decode_joint_state(data: bytes) -> JointStateView:
     return JointStateView(Header(Stamp(sec, nanosec), frame_id), names, *arrays)
 
 
-_CLOCK = struct.Struct("<iI")
+_STAMP = struct.Struct("<iI")                   # builtin_interfaces/Time: sec, nanosec
 
 
 def decode_clock_ns(data: bytes) -> int:
     """One rosgraph_msgs/Clock payload's time in ns (``sec * 10**9 + nanosec``), refused as
     :func:`decode_joint_state` refuses (:class:`MalformedCdrError`: not CDR_LE, shorter than the
     message; bytes after it ignored)."""
-    if len(data) < 12:
-        raise MalformedCdrError(f"{len(data)} bytes: shorter than a Clock")
-    if data[0] != 0 or data[1] != 1:
-        raise MalformedCdrError(f"encapsulation {bytes(data[:2]).hex()}: expected 0001 (CDR_LE)")
-    sec, nanosec = _CLOCK.unpack_from(data, 4)
+    _check_cdr_le(data, 12, "a Clock")
+    sec, nanosec = _STAMP.unpack_from(data, 4)
     return sec * 1_000_000_000 + nanosec
 
 
@@ -675,7 +676,7 @@ def encode_clock(t_ns: int) -> bytes:
     """One rosgraph_msgs/Clock payload for ``t_ns`` ns (>= 0: sec = t_ns // 10**9, as rclpy's
     Time.to_msg); ``struct.error`` past int32 seconds."""
     sec, nanosec = divmod(int(t_ns), 1_000_000_000)
-    return _ENCAPSULATION + _CLOCK.pack(sec, nanosec)
+    return _ENCAPSULATION + _STAMP.pack(sec, nanosec)
 
 
 class EstimateView:
@@ -758,9 +759,6 @@ def decode_packet(data: bytes) -> PacketView:
     except struct.error as exc:                  # a count or length cut off by the end
         raise MalformedCdrError(f"truncated after byte {o} of {n}: {exc}") from None
     return PacketView(Header(Stamp(sec, nanosec), frame_id), seq, Stamp(ssec, snsec), vectors, mac)
-
-
-_STAMP = struct.Struct("<iI")
 
 
 def restamp(data: bytes, sec: int, nanosec: int) -> bytes:
