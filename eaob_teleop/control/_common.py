@@ -358,7 +358,7 @@ class BilateralLaw:
         """
         t = float(t)
         was_called, self._called = self._called, True
-        limit = self.max_age_s if self.max_age_s is not None else self.link_timeout_s  # packet_age_limit
+        limit = self.packet_age_limit
         if remote is not None and limit is not None and remote.age_s > limit:
             remote = None
         if remote is None or not getattr(est, "healthy", True):

@@ -148,12 +148,7 @@ def _estimate_problem(side: str, e, bound: float, tk: float) -> str:
         ql = q.tolist()
         ok = e.healthy and math.isfinite(sum(ql) + sum(qd.tolist()) + sum(te.tolist())
                                          + sum(theta.tolist()))
-        if ok:
-            # max |q_i| > bound, as max(q) > bound or min(q) < -bound (q is finite here)
-            hi, lo = max(ql), min(ql)
-            big = hi if hi >= -lo else -lo
-        else:
-            big = 0.0
+        big = max(map(abs, ql)) if ok else 0.0
     else:
         ok = e.healthy and _finite(e.q, e.qd, e.te, e.theta)
         big = float(np.max(np.abs(q))) if ok else 0.0
@@ -227,12 +222,7 @@ def _step_all(runs, k: int, tk: float, dt: float, bound: float, Packet, RemoteSa
     for r in runs:
         lat = r.inbox.latest(tk)
         latest.append(lat)
-        packet = lat[0]                        # _remote(lat, RemoteSample), inline
-        if packet is None:
-            remotes.append(None)
-        else:
-            d = packet.data
-            remotes.append(RemoteSample(d["q"], d["qd"], d["qdd"], d["torque"], float(lat[1])))
+        remotes.append(_remote(lat, RemoteSample))
     taus = [r.law.torque(e, rem, tk) for r, e, rem in zip(runs, ests, remotes)]
     if not _finite2(*taus):
         return [], f"control torque non-finite at t = {tk:.4f} s"
