@@ -11,11 +11,18 @@ from eaob_teleop.nodes.recorder import RecorderNode
 from eaob_teleop_msgs.msg import Estimate as EstimateMsg
 
 
-def _recorder_and_talker(ctx, bag_dir, session):
-    """A recorder writing ``bag_dir/session``, a publishing node, one executor spinning both."""
-    rec = RecorderNode(context=ctx, parameter_overrides=[
+def _recorder(ctx, bag_dir, session, **params):
+    """A recorder writing ``bag_dir/session``, with ``params`` as further parameters."""
+    return RecorderNode(context=ctx, parameter_overrides=[
         rclpy.parameter.Parameter("bag_dir", value=str(bag_dir)),
-        rclpy.parameter.Parameter("session", value=session)])
+        rclpy.parameter.Parameter("session", value=session),
+        *(rclpy.parameter.Parameter(k, value=v) for k, v in params.items())])
+
+
+def _recorder_and_talker(ctx, bag_dir, session, **params):
+    """A recorder writing ``bag_dir/session`` (``params``: further parameters), a publishing
+    node, one executor spinning both."""
+    rec = _recorder(ctx, bag_dir, session, **params)
     pub_node = rclpy.create_node("talker", context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(rec)
@@ -128,14 +135,7 @@ def test_sim_time_stamps_are_the_last_clock_received_and_taken_in_batches(tmp_pa
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     try:
-        rec = RecorderNode(context=ctx, parameter_overrides=[
-            rclpy.parameter.Parameter("bag_dir", value=str(tmp_path)),
-            rclpy.parameter.Parameter("session", value="sim"),
-            rclpy.parameter.Parameter("use_sim_time", value=True)])
-        talker = rclpy.create_node("talker", context=ctx)
-        ex = SingleThreadedExecutor(context=ctx)
-        ex.add_node(rec)
-        ex.add_node(talker)
+        rec, talker, ex = _recorder_and_talker(ctx, tmp_path, "sim", use_sim_time=True)
         clock = talker.create_publisher(Clock, "/clock", 10)
         js = talker.create_publisher(JointState, "/a", 100)
         est = talker.create_publisher(EstimateMsg, "/b", 100)
@@ -220,11 +220,9 @@ def test_a_composed_recorder_that_drives_the_shared_clock_keeps_its_time_source(
     try:
         talker = rclpy.create_node("talker", context=ctx)
         clock = talker.create_publisher(Clock, "/clock", 10)
-        sim = [rclpy.parameter.Parameter("use_sim_time", value=True)]
-        rec = RecorderNode(context=ctx, parameter_overrides=[
-            rclpy.parameter.Parameter("bag_dir", value=str(tmp_path)),
-            rclpy.parameter.Parameter("session", value="c"), *sim])
-        other = rclpy.create_node("other", context=ctx, parameter_overrides=sim)
+        rec = _recorder(ctx, tmp_path, "c", use_sim_time=True)
+        other = rclpy.create_node("other", context=ctx,
+                                  parameter_overrides=[rclpy.parameter.Parameter("use_sim_time", value=True)])
         assert share_sim_time([rec, other]) == 1
         ex = SingleThreadedExecutor(context=ctx)
         for n in (rec, other, talker):
